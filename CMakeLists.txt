@@ -1,0 +1,33 @@
+cmake_minimum_required(VERSION 3.25)
+project(softgait VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SOFTGAIT_BUILD_TESTS "Build the test suite" ON)
+option(SOFTGAIT_BUILD_AUTHOR "Build softgait-author (tools/)" ON)
+option(SOFTGAIT_BUILD_EVOLVER "Build softgait-evolve (evolver/)" ON)
+option(SOFTGAIT_WERROR "Treat warnings in our own code as errors" OFF)
+
+# Every design-card dependency is found here, so a missing package fails at configure time.
+include(cmake/dependencies.cmake)
+
+add_library(softgait_warnings INTERFACE)
+target_compile_options(softgait_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${SOFTGAIT_WERROR}>:-Werror>)
+
+add_subdirectory(shared)
+if(SOFTGAIT_BUILD_AUTHOR)
+  add_subdirectory(tools)
+endif()
+if(SOFTGAIT_BUILD_EVOLVER)
+  add_subdirectory(evolver)
+endif()
+
+if(SOFTGAIT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

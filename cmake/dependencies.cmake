@@ -1,0 +1,51 @@
+# Debian 12 packages (tools/setup.sh installs them). Each is wrapped in one imported target of ours
+# and linked PRIVATE by the one library that uses it.
+find_package(PkgConfig REQUIRED)
+
+function(softgait_require found package what)
+  if(NOT ${found})
+    message(FATAL_ERROR "softgait needs ${what} (Debian package ${package}); run tools/setup.sh")
+  endif()
+endfunction()
+
+find_package(assimp CONFIG QUIET)
+softgait_require(assimp_FOUND libassimp-dev "assimp")
+
+find_package(CGAL CONFIG QUIET)
+softgait_require(CGAL_FOUND libcgal-dev "CGAL")
+
+find_package(embree 3 CONFIG QUIET)
+softgait_require(embree_FOUND libembree-dev "Embree 3")
+
+pkg_check_modules(BULLET QUIET IMPORTED_TARGET bullet-float64)
+softgait_require(BULLET_FOUND "libbullet-dev libbullet-extras-dev" "Bullet built in double precision (pkg-config bullet-float64)")
+
+find_package(Eigen3 CONFIG QUIET)
+softgait_require(Eigen3_FOUND libeigen3-dev "Eigen 3")
+
+pkg_check_modules(OSMESA QUIET IMPORTED_TARGET osmesa)
+softgait_require(OSMESA_FOUND libosmesa6-dev "OSMesa")
+
+find_package(nlohmann_json CONFIG QUIET)
+softgait_require(nlohmann_json_FOUND nlohmann-json3-dev "nlohmann JSON")
+
+find_package(CLI11 CONFIG QUIET)
+softgait_require(CLI11_FOUND libcli11-dev "CLI11")
+
+find_package(TBB CONFIG QUIET)
+softgait_require(TBB_FOUND libtbb-dev "oneTBB")
+
+find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb)
+softgait_require(STB_INCLUDE_DIR libstb-dev "stb (stb_image_write.h)")
+add_library(softgait_stb INTERFACE)
+target_include_directories(softgait_stb SYSTEM INTERFACE ${STB_INCLUDE_DIR})
+
+find_package(MPI QUIET COMPONENTS CXX)
+softgait_require(MPI_CXX_FOUND "libopenmpi-dev openmpi-bin" "MPI (OpenMPI)")
+
+find_package(Threads REQUIRED)
+
+if(SOFTGAIT_BUILD_TESTS)
+  find_package(GTest CONFIG QUIET)
+  softgait_require(GTest_FOUND libgtest-dev "GoogleTest")
+endif()

@@ -1,0 +1,60 @@
+#pragma once
+/// A bundle: the folder the author writes and the evolver reads (see docs/formats.md).
+#include <string>
+#include <vector>
+
+#include "softgait/geometry.h"
+#include "softgait/muscle.h"
+
+namespace softgait {
+
+constexpr int kBundleFormatVersion = 1;
+
+/// Manifest entry of one density.
+struct DensityInfo {
+  std::string name;       ///< [a-z0-9_-]+, unique in the bundle
+  std::string obj_file, tet_file, muscles_file;
+  long long vertex_count = 0, tet_count = 0, muscle_count = 0;
+  std::string hash;       ///< content_hash of the three files' bytes, concatenated in that order
+};
+
+/// `bundle.json`.
+struct Manifest {
+  int format_version = kBundleFormatVersion;
+  std::string units = "m";
+  std::string model_name;   ///< the source model's file name
+  std::string source_hash;  ///< content_hash of the source model's bytes
+  Plane symmetry{};         ///< left-right mirror plane of the model
+  std::vector<DensityInfo> densities;  ///< coarse to fine
+};
+
+/// One density's meshes and muscles.
+struct Density {
+  std::string name;
+  TetMesh tet;
+  SurfaceMesh surface;   ///< boundary of `tet`, outward
+  std::vector<Muscle> muscles;
+};
+
+struct Bundle {
+  Manifest manifest;
+  std::vector<Density> densities;  ///< same order as manifest.densities
+  /// The density called `name`; throws Error listing the available names.
+  const Density& density(const std::string& name) const;
+};
+
+/// Parse `bundle.json` text; `file` names it in errors.
+Manifest parse_manifest(const std::string& text, const std::string& file);
+std::string format_manifest(const Manifest& manifest);
+
+/// Read and validate a bundle folder: manifest, every file, counts and hashes.
+Bundle read_bundle(const std::string& dir);
+/// Write a bundle folder. The manifest's density entries (files, counts, hashes) are filled from
+/// `densities`; the folder is built under a temporary name and renamed into place, replacing an
+/// existing bundle only once the new one is complete.
+void write_bundle(const std::string& dir, const Manifest& manifest, const std::vector<Density>& densities);
+
+/// Hash identifying a whole bundle (of its manifest's density hashes and source hash).
+std::string bundle_hash(const Manifest& manifest);
+
+}  // namespace softgait

@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+# softgait_add_test(NAME SOURCES... LIBS...): one GoogleTest executable, registered with CTest.
+function(softgait_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} softgait_warnings GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    SOFTGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SOFTGAIT_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../data")
+  set(props "")
+  if(T_LABELS)
+    set(props PROPERTIES LABELS "${T_LABELS}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${props})
+endfunction()
+
+add_subdirectory(shared)
+if(SOFTGAIT_BUILD_AUTHOR)
+  add_subdirectory(tools)
+endif()
+if(SOFTGAIT_BUILD_EVOLVER)
+  add_subdirectory(evolver)
+endif()

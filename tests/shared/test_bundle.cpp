@@ -1,0 +1,166 @@
+#include "softgait/bundle.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/formats.h"
+#include "test_meshes.h"
+
+using namespace softgait;
+namespace fs = std::filesystem;
+
+namespace {
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("softgait-test-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+std::vector<Density> two_densities() {
+  std::vector<Density> out;
+  for (auto [name, n] : {std::pair{"low", 1}, std::pair{"med", 3}}) {
+    Density d;
+    d.name = name;
+    d.tet = test::grid_box({1.0, 0.5, 0.25}, {2 * n, n, n});
+    d.surface = boundary_surface(d.tet);
+    d.muscles = remap_muscles({{"m_l", {0, 0}, {Vec3{0, 0, 0}, Vec3{1, 0.5, 0.25}}}}, d.tet);
+    out.push_back(d);
+  }
+  return out;
+}
+
+Manifest manifest() {
+  Manifest m;
+  m.model_name = "box.obj";
+  m.source_hash = content_hash("box");
+  m.symmetry = {{0, 0, 1}, 0.125};
+  return m;
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void overwrite(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
+}  // namespace
+
+TEST(Bundle, RoundTrip) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  auto dens = two_densities();
+  write_bundle(dir, manifest(), dens);
+  Bundle b = read_bundle(dir);
+  ASSERT_EQ(b.densities.size(), 2u);
+  EXPECT_EQ(b.manifest.model_name, "box.obj");
+  EXPECT_EQ(b.manifest.symmetry.offset, 0.125);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(b.densities[i].tet.vertices, dens[i].tet.vertices);
+    EXPECT_EQ(b.densities[i].tet.tets, dens[i].tet.tets);
+    EXPECT_EQ(b.densities[i].surface.faces, dens[i].surface.faces);
+    EXPECT_EQ(b.densities[i].muscles[0].vertices, dens[i].muscles[0].vertices);
+    EXPECT_EQ(b.manifest.densities[i].vertex_count, static_cast<long long>(dens[i].tet.vertices.size()));
+  }
+  EXPECT_EQ(&b.density("med"), &b.densities[1]);
+  EXPECT_NE(error_of([&] { b.density("max"); }).find("has no density \"max\" (it has: low, med)"), std::string::npos);
+  EXPECT_EQ(format_manifest(parse_manifest(read_file(dir + "/bundle.json"), "x")), read_file(dir + "/bundle.json"));
+}
+
+TEST(Bundle, RewriteReplacesAtomicallyAndLeavesNoTemporaries) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  write_bundle(dir, manifest(), two_densities());
+  auto dens = two_densities();
+  dens.pop_back();
+  write_bundle(dir, manifest(), dens);
+  EXPECT_EQ(read_bundle(dir).densities.size(), 1u);
+  EXPECT_FALSE(fs::exists(dir + "/med.tet"));
+  int entries = 0;
+  for (auto& e : fs::directory_iterator(t.path)) { (void)e; ++entries; }
+  EXPECT_EQ(entries, 1);
+}
+
+TEST(Bundle, RefusesToReplaceSomethingThatIsNotABundle) {
+  TempDir t;
+  fs::create_directories(t.path / "notes");
+  overwrite(t.path / "notes" / "keep.txt", "precious");
+  EXPECT_NE(error_of([&] { write_bundle((t.path / "notes").string(), manifest(), two_densities()); })
+                .find("is not a bundle"), std::string::npos);
+  EXPECT_EQ(read_file((t.path / "notes" / "keep.txt").string()), "precious");
+}
+
+TEST(Bundle, InvalidDensityIsRefusedBeforeAnythingIsWritten) {
+  TempDir t;
+  auto dens = two_densities();
+  dens[1].muscles.push_back(dens[1].muscles[0]);  // duplicate name
+  EXPECT_NE(error_of([&] { write_bundle((t.path / "b").string(), manifest(), dens); }).find("duplicate name"),
+            std::string::npos);
+  EXPECT_TRUE(fs::is_empty(t.path));
+}
+
+TEST(Bundle, DetectsEditedFilesAndBadManifests) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  write_bundle(dir, manifest(), two_densities());
+  const std::string mpath = dir + "/bundle.json";
+  const std::string good = read_file(mpath);
+
+  // A changed mesh file no longer matches its hash.
+  std::string tet = read_file(dir + "/low.tet");
+  overwrite(dir + "/low.tet", tet + "# edited\n");
+  EXPECT_NE(error_of([&] { read_bundle(dir); }).find(mpath + ": density \"low\": content hash"), std::string::npos);
+  overwrite(dir + "/low.tet", tet);
+
+  struct C { std::string from, to, expected; };
+  std::vector<C> cases = {
+      {"\"format_version\": 1", "\"format_version\": 7", mpath + ": format_version: unsupported version 7"},
+      {"\"units\": \"m\"", "\"units\": \"mm\"", mpath + ": units: expected \"m\""},
+      {"\"name\": \"low\"", "\"name\": \"med\"", mpath + ": densities[1].name: duplicate density \"med\""},
+      {"\"tet\": \"low.tet\"", "\"tet\": \"../low.tet\"", mpath + ": densities[0].files: \"../low.tet\" is not a plain"},
+      {"\"units\": \"m\"", "\"units\": \"m\", \"colour\": 3", mpath + ": colour: unknown key"},
+      {"\"units\": \"m\"", "\"units\": \"m\",", mpath + ":"},
+      {"\"normal\": [", "\"normal\": [0,", mpath + ": symmetry_plane.normal: expected an array of 3 numbers"},
+  };
+  for (const C& c : cases) {
+    std::string text = good;
+    size_t at = text.find(c.from);
+    ASSERT_NE(at, std::string::npos) << c.from;
+    text.replace(at, c.from.size(), c.to);
+    overwrite(mpath, text);
+    std::string msg = error_of([&] { read_bundle(dir); });
+    EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
+  }
+  overwrite(mpath, good);
+  EXPECT_NO_THROW(read_bundle(dir));
+
+  // A missing file and a folder where a file should be are named.
+  fs::rename(dir + "/med.obj", dir + "/med.obj.away");
+  EXPECT_EQ(error_of([&] { read_bundle(dir); }).rfind(dir + "/med.obj: cannot open", 0), 0u);
+  fs::create_directories(dir + "/med.obj");
+  EXPECT_EQ(error_of([&] { read_bundle(dir); }).rfind(dir + "/med.obj: is a directory", 0), 0u);
+  EXPECT_EQ(error_of([&] { read_bundle((t.path / "nothing").string()); }).find("is not a bundle folder"),
+            (t.path / "nothing").string().size() + 2);
+}
+
+TEST(Bundle, SurfaceMustBeTheTetBoundary) {
+  TempDir t;
+  auto dens = two_densities();
+  dens[0].surface.faces.pop_back();
+  auto dir = (t.path / "b").string();
+  write_bundle(dir, manifest(), dens);
+  EXPECT_NE(error_of([&] { read_bundle(dir); }).find("low.obj: "), std::string::npos);
+}
