@@ -19,3 +19,5 @@ add_library(softgait_json INTERFACE)
 add_library(softgait::json ALIAS softgait_json)
 target_include_directories(softgait_json INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/json/include)
 target_link_libraries(softgait_json INTERFACE softgait_bundle nlohmann_json::nlohmann_json)
+
+add_subdirectory(render)

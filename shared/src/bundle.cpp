@@ -164,7 +164,8 @@ Bundle read_bundle(const std::string& dir) {
   return b;
 }
 
-void write_bundle(const std::string& dir, const Manifest& manifest_in, const std::vector<Density>& densities) {
+void write_bundle(const std::string& dir, const Manifest& manifest_in, const std::vector<Density>& densities,
+                  const std::function<void(const std::string& tmp_dir)>& extra) {
   if (densities.empty()) throw Error(dir, 0, "a bundle needs at least one density");
   Manifest manifest = manifest_in;
   manifest.densities.clear();
@@ -208,6 +209,7 @@ void write_bundle(const std::string& dir, const Manifest& manifest_in, const std
       write_file_atomic((tmp / info.tet_file).string(), texts[i].tet);
       write_file_atomic((tmp / info.muscles_file).string(), texts[i].muscles);
     }
+    if (extra) extra(tmp.string());
     write_file_atomic((tmp / "bundle.json").string(), manifest_text);
   } catch (...) {
     fs::remove_all(tmp, ec);

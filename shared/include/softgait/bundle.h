@@ -1,5 +1,6 @@
 #pragma once
 /// A bundle: the folder the author writes and the evolver reads (see docs/formats.md).
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -51,8 +52,10 @@ std::string format_manifest(const Manifest& manifest);
 Bundle read_bundle(const std::string& dir);
 /// Write a bundle folder. The manifest's density entries (files, counts, hashes) are filled from
 /// `densities`; the folder is built under a temporary name and renamed into place, replacing an
-/// existing bundle only once the new one is complete.
-void write_bundle(const std::string& dir, const Manifest& manifest, const std::vector<Density>& densities);
+/// existing bundle only once the new one is complete. `extra` (optional) is called with the
+/// temporary folder before the rename, to add files the manifest does not list (previews).
+void write_bundle(const std::string& dir, const Manifest& manifest, const std::vector<Density>& densities,
+                  const std::function<void(const std::string& tmp_dir)>& extra = {});
 
 /// Hash identifying a whole bundle (of its manifest's density hashes and source hash).
 std::string bundle_hash(const Manifest& manifest);

@@ -1,0 +1,130 @@
+#include "softgait/author/pipeline.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#define STB_IMAGE_IMPLEMENTATION
+#include <stb_image.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+
+using namespace softgait;
+using namespace softgait::author;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kAssets = std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped";
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("softgait-pipeline-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+// The shipped spec at two small densities, so the test stays quick.
+AuthorSpec small_spec() {
+  AuthorSpec s = read_author_spec(kAssets + "/quadruped.spec.json");
+  s.densities = {{"low", 100}, {"medlow", 300}};
+  s.previews.width = 320;
+  s.previews.height = 240;
+  s.previews.views = {"iso"};
+  return s;
+}
+
+std::string tree_bytes(const fs::path& dir) {
+  std::string all;
+  std::vector<fs::path> files;
+  for (auto& e : fs::recursive_directory_iterator(dir)) if (e.is_regular_file()) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (auto& f : files) all += fs::relative(f, dir).string() + "\n" + read_file(f.string()) + "\n";
+  return all;
+}
+}  // namespace
+
+TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
+  TempDir t;
+  const std::string spec_file = kAssets + "/quadruped.spec.json";
+  BuildReport r = build_bundle(small_spec(), spec_file, (t.path / "a").string());
+  ASSERT_EQ(r.densities.size(), 2u);
+  EXPECT_EQ(r.muscles, 16);
+  for (const DensityReport& d : r.densities) {
+    EXPECT_NEAR(static_cast<double>(d.vertices), d.target_vertices, 0.2 * d.target_vertices) << d.name;
+    EXPECT_GE(d.min_dihedral_deg, 10.0) << d.name;
+    EXPECT_EQ(d.muscles, 16) << d.name;
+  }
+  EXPECT_LT(r.densities[0].vertices, r.densities[1].vertices);
+
+  Bundle b = read_bundle((t.path / "a").string());
+  for (const Density& d : b.densities) {
+    std::set<std::string> names;
+    for (const Muscle& m : d.muscles) names.insert(m.name);
+    for (const char* n : {"fl_front_l", "fl_front_r", "bl_out_r", "belly_r", "back_l"}) EXPECT_TRUE(names.count(n)) << n;
+  }
+
+  build_bundle(small_spec(), spec_file, (t.path / "b").string());
+  EXPECT_EQ(tree_bytes(t.path / "a"), tree_bytes(t.path / "b"));
+
+  // Re-placing the same muscles on the bundle changes nothing.
+  place_bundle_muscles((t.path / "b").string(), small_spec(), spec_file);
+  EXPECT_EQ(tree_bytes(t.path / "a"), tree_bytes(t.path / "b"));
+}
+
+TEST(Pipeline, PreviewsShowTheBodyAndItsMuscles) {
+  TempDir t;
+  BuildReport r = build_bundle(small_spec(), kAssets + "/quadruped.spec.json", (t.path / "a").string());
+  ASSERT_EQ(r.previews.size(), 3u);  // two densities and a contact sheet
+  for (const std::string& p : r.previews) {
+    int w = 0, h = 0, n = 0;
+    unsigned char* px = stbi_load((t.path / "a" / p).string().c_str(), &w, &h, &n, 4);
+    ASSERT_NE(px, nullptr) << p;
+    long yellow = 0, background = 0, other = 0;
+    for (long i = 0; i < static_cast<long>(w) * h; ++i) {
+      const unsigned char* c = px + 4 * i;
+      if (c[0] > 200 && c[1] > 160 && c[2] < 80) ++yellow;          // muscle yellow
+      else if (c[0] > 245 && c[1] > 245 && c[2] > 245) ++background;
+      else ++other;
+    }
+    stbi_image_free(px);
+    EXPECT_GT(yellow, 100) << p;                  // muscles are drawn
+    EXPECT_GT(other, static_cast<long>(w) * h / 10) << p;  // the body and ground fill the picture
+  }
+}
+
+TEST(Pipeline, ABadModelLeavesNoBundle) {
+  TempDir t;
+  const fs::path model = t.path / "open.obj";
+  std::ofstream(model) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";  // one face missing
+  AuthorSpec s = small_spec();
+  s.model = model.string();
+  EXPECT_THROW(build_bundle(s, "spec.json", (t.path / "out").string()), Error);
+  EXPECT_FALSE(fs::exists(t.path / "out"));
+  for (auto& e : fs::directory_iterator(t.path)) EXPECT_EQ(e.path().filename(), "open.obj");
+}
+
+TEST(Pipeline, InfoAndExport) {
+  TempDir t;
+  const std::string dir = (t.path / "a").string();
+  BuildOptions no_previews;
+  no_previews.previews = false;
+  build_bundle(small_spec(), kAssets + "/quadruped.spec.json", dir, no_previews);
+  BuildReport info = bundle_info(dir);
+  ASSERT_EQ(info.densities.size(), 2u);
+  EXPECT_GT(info.densities[1].volume_ratio, 0.8);
+  EXPECT_LT(info.densities[1].max_snap_error, 0.1);
+  EXPECT_NE(format_report_json(info).find("\"max_snap_error_m\""), std::string::npos);
+  auto files = export_density(dir, "low", "tetgen", (t.path / "low").string());
+  ASSERT_EQ(files.size(), 2u);
+  EXPECT_EQ(read_file(files[0]).rfind(std::to_string(info.densities[0].vertices) + " 3 0 0\n", 0), 0u);
+  files = export_density(dir, "medlow", "vtk", (t.path / "m.vtk").string());
+  EXPECT_NE(read_file(files[0]).find("CELL_TYPES"), std::string::npos);
+  EXPECT_THROW(export_density(dir, "nope", "vtk", (t.path / "x.vtk").string()), Error);
+}

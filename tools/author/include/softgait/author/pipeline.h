@@ -1,0 +1,64 @@
+#pragma once
+/// The authoring tool's commands as library functions (the CLI only parses arguments).
+#include <string>
+#include <vector>
+
+#include "softgait/author/spec.h"
+#include "softgait/author/tetrahedralize.h"
+#include "softgait/bundle.h"
+
+namespace softgait::author {
+
+/// What one density came out as.
+struct DensityReport {
+  std::string name;
+  int target_vertices = 0;     ///< 0 when the density was not meshed by this command
+  long long vertices = 0, tets = 0, surface_faces = 0, muscles = 0;
+  double min_dihedral_deg = 0;
+  double volume = 0;           ///< sum of tet volumes, m³
+  double volume_ratio = 0;     ///< tet volume / source surface volume (0 when unknown)
+  double max_snap_error = 0;   ///< largest muscle-anchor-to-vertex distance, m
+  double mean_snap_error = 0;
+  double seconds = 0;          ///< meshing time
+};
+
+struct BuildReport {
+  std::string bundle;
+  Plane symmetry{};
+  bool symmetry_found = false;  ///< true when the plane was found from the model, not given
+  int muscles = 0;
+  std::vector<DensityReport> densities;
+  std::vector<std::string> previews;  ///< files written inside the bundle
+  double seconds = 0;
+};
+
+struct BuildOptions {
+  bool previews = true;  ///< render previews/ into the bundle
+};
+
+/// `softgait-author build`: import the spec's model, mesh every density, place and mirror the
+/// muscles, render previews, and write the bundle to `out_dir` (atomically).
+BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, const std::string& out_dir,
+                         const BuildOptions& options = {});
+
+/// `softgait-author tetra`: a bundle without muscles from any model file.
+BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec>& densities,
+                         const std::string& out_dir, const BuildOptions& options = {});
+
+/// `softgait-author muscles`: (re)place the spec's muscles on every density of a bundle and rewrite it.
+BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec& spec, const std::string& spec_file,
+                                 const BuildOptions& options = {});
+
+/// `softgait-author info`: per-density statistics of a bundle, read and validated.
+BuildReport bundle_info(const std::string& bundle_dir);
+
+/// One line per density, aligned, for a terminal; and the same as JSON text.
+std::string format_report(const BuildReport& report);
+std::string format_report_json(const BuildReport& report);
+
+/// `softgait-author export`: one density as TetGen (.node + .ele beside `out_base`), VTK (`out_base`
+/// is the .vtk file) — `format` is "tetgen" or "vtk". Returns the files written.
+std::vector<std::string> export_density(const std::string& bundle_dir, const std::string& density,
+                                        const std::string& format, const std::string& out_base);
+
+}  // namespace softgait::author

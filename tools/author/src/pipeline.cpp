@@ -1,0 +1,250 @@
+#include "softgait/author/pipeline.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+#include "softgait/author/import.h"
+#include "softgait/author/muscles.h"
+#include "softgait/author/previews.h"
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/formats.h"
+#include "softgait/json_reader.h"
+
+namespace softgait::author {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+DensityReport describe(const Density& d, double source_volume) {
+  DensityReport r;
+  r.name = d.name;
+  r.vertices = static_cast<long long>(d.tet.vertices.size());
+  r.tets = static_cast<long long>(d.tet.tets.size());
+  r.surface_faces = static_cast<long long>(d.surface.faces.size());
+  r.muscles = static_cast<long long>(d.muscles.size());
+  r.min_dihedral_deg = min_dihedral_angle_deg(d.tet);
+  r.volume = volume(d.tet);
+  r.volume_ratio = source_volume > 0 ? r.volume / source_volume : 0.0;
+  std::vector<double> errors = snap_errors(d.muscles, d.tet);
+  for (double e : errors) {
+    r.max_snap_error = std::max(r.max_snap_error, e);
+    r.mean_snap_error += e / static_cast<double>(errors.size());
+  }
+  return r;
+}
+
+// Previews inside the bundle: one per density and view, and a contact sheet per view.
+std::function<void(const std::string&)> preview_writer(const std::vector<Density>& densities, const PreviewSpec& spec,
+                                                        bool enabled, std::vector<std::string>* written) {
+  if (!enabled) return {};
+  return [&densities, spec, written](const std::string& dir) {
+    fs::create_directories(fs::path(dir) / "previews");
+    for (const std::string& view : spec.views) {
+      for (const Density& d : densities) {
+        std::string name = "previews/" + d.name + "-" + view + ".png";
+        write_density_preview(d, view, spec.width, spec.height, (fs::path(dir) / name).string());
+        written->push_back(name);
+      }
+      std::string sheet = "previews/contact-sheet-" + view + ".png";
+      write_contact_sheet(densities, view, spec.width / 2, spec.height / 2, (fs::path(dir) / sheet).string());
+      written->push_back(sheet);
+    }
+  };
+}
+
+// Mesh every density of `surface`; fills the reports' meshing fields. Sharp features are
+// protected where the target allows; a density too coarse to hold the model's feature edges
+// (their protecting vertices alone outnumber the target) is meshed without them.
+std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vector<DensitySpec>& specs,
+                                    std::vector<TargetReport>* reports) {
+  std::vector<Density> out;
+  reports->clear();
+  for (const DensitySpec& spec : specs) {
+    TargetReport report;
+    Density d;
+    d.name = spec.name;
+    try {
+      d.tet = tetrahedralize_to_target(surface, spec.target_vertices, MeshQuality{}, TargetOptions{}, &report);
+    } catch (const Error&) {
+      MeshQuality smooth;
+      smooth.feature_angle_deg = 180;  // no edge is sharper than this: no features
+      d.tet = tetrahedralize_to_target(surface, spec.target_vertices, smooth, TargetOptions{}, &report);
+    }
+    d.surface = checked_boundary(d.tet, d.name);
+    out.push_back(std::move(d));
+    reports->push_back(report);
+  }
+  for (size_t i = 1; i < out.size(); ++i)
+    if (out[i].tet.vertices.size() <= out[i - 1].tet.vertices.size())
+      throw Error("density \"" + out[i].name + "\" has no more vertices than \"" + out[i - 1].name +
+                  "\": the densities' targets are too close together for this model");
+  return out;
+}
+
+// Resolve and snap the spec's muscles onto every density. Mirrors are cast onto the finest
+// density's surface, so `build` and a later `muscles` on the same bundle place identical muscles.
+int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const Plane& plane,
+                  const std::string& spec_file) {
+  std::vector<const Density*> refs;
+  for (const Density& d : densities) refs.push_back(&d);
+  std::vector<ResolvedMuscle> muscles =
+      resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
+  for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
+  return static_cast<int>(muscles.size());
+}
+
+BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::vector<Density>& densities,
+                   const std::vector<TargetReport>& meshing, double source_volume, const PreviewSpec& previews,
+                   const BuildOptions& options, Clock::time_point t0) {
+  BuildReport report;
+  report.bundle = out_dir;
+  report.symmetry = manifest.symmetry;
+  write_bundle(out_dir, manifest, densities, preview_writer(densities, previews, options.previews, &report.previews));
+  for (size_t i = 0; i < densities.size(); ++i) {
+    DensityReport r = describe(densities[i], source_volume);
+    if (i < meshing.size()) {
+      r.target_vertices = meshing[i].target_vertices;
+      r.seconds = meshing[i].seconds;
+    }
+    report.densities.push_back(r);
+  }
+  report.muscles = densities.empty() ? 0 : static_cast<int>(densities.front().muscles.size());
+  report.seconds = since(t0);
+  return report;
+}
+
+Manifest make_manifest(const std::string& model_path, const Plane& plane) {
+  Manifest m;
+  m.model_name = fs::path(model_path).filename().string();
+  m.source_hash = content_hash(read_file(model_path, ImportLimits{}.max_file_bytes));
+  m.symmetry = plane;
+  return m;
+}
+
+}  // namespace
+
+BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, const std::string& out_dir,
+                         const BuildOptions& options) {
+  const auto t0 = Clock::now();
+  if (spec.model.empty()) throw Error(spec_file, 0, "model: missing (the model file to build from)");
+  SurfaceMesh surface = import_model(spec.model);
+  const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
+  std::vector<TargetReport> meshing;
+  std::vector<Density> densities = mesh_densities(surface, spec.densities, &meshing);
+  place_muscles(densities, spec, plane, spec_file);
+  BuildReport report = finish(out_dir, make_manifest(spec.model, plane), densities, meshing, volume(surface),
+                              spec.previews, options, t0);
+  report.symmetry_found = !spec.symmetry;
+  return report;
+}
+
+BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec>& specs, const std::string& out_dir,
+                         const BuildOptions& options) {
+  const auto t0 = Clock::now();
+  SurfaceMesh surface = import_model(model);
+  const Plane plane = find_symmetry_plane(surface);
+  std::vector<TargetReport> meshing;
+  std::vector<Density> densities = mesh_densities(surface, specs, &meshing);
+  BuildReport report = finish(out_dir, make_manifest(model, plane), densities, meshing, volume(surface),
+                              PreviewSpec{}, options, t0);
+  report.symmetry_found = true;
+  return report;
+}
+
+BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec& spec, const std::string& spec_file,
+                                 const BuildOptions& options) {
+  const auto t0 = Clock::now();
+  Bundle bundle = read_bundle(bundle_dir);
+  const Plane plane = spec.symmetry ? *spec.symmetry : bundle.manifest.symmetry;
+  Manifest manifest = bundle.manifest;
+  manifest.symmetry = plane;
+  place_muscles(bundle.densities, spec, plane, spec_file);
+  return finish(bundle_dir, manifest, bundle.densities, {}, 0.0, spec.previews, options, t0);
+}
+
+BuildReport bundle_info(const std::string& bundle_dir) {
+  const auto t0 = Clock::now();
+  Bundle bundle = read_bundle(bundle_dir);
+  BuildReport report;
+  report.bundle = bundle_dir;
+  report.symmetry = bundle.manifest.symmetry;
+  // The finest density's surface stands in for the source model's volume.
+  const double reference = volume(bundle.densities.back().surface);
+  for (const Density& d : bundle.densities) report.densities.push_back(describe(d, reference));
+  report.muscles = static_cast<int>(bundle.densities.front().muscles.size());
+  report.seconds = since(t0);
+  return report;
+}
+
+std::string format_report(const BuildReport& r) {
+  std::string out = r.bundle + ": " + std::to_string(r.densities.size()) + " densities, " +
+                    std::to_string(r.muscles) + " muscles, symmetry plane normal (" + format_double(r.symmetry.normal.x) +
+                    ", " + format_double(r.symmetry.normal.y) + ", " + format_double(r.symmetry.normal.z) +
+                    ") offset " + format_double(r.symmetry.offset) + (r.symmetry_found ? " (found from the model)" : "") +
+                    "\n";
+  char line[320];
+  std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %9s\n", "density", "target", "vertices",
+                "tets", "muscles", "min-dihed", "volume-m3", "vol-ratio", "max-snap-mm", "mesh-s");
+  out += line;
+  for (const DensityReport& d : r.densities) {
+    std::snprintf(line, sizeof line, "%-10s %8s %8lld %8lld %8lld %10.2f %10.5f %9.4f %12.2f %9.2f\n", d.name.c_str(),
+                  d.target_vertices ? std::to_string(d.target_vertices).c_str() : "-", d.vertices, d.tets, d.muscles,
+                  d.min_dihedral_deg, d.volume, d.volume_ratio, d.max_snap_error * 1000.0, d.seconds);
+    out += line;
+  }
+  for (const std::string& p : r.previews) out += "wrote " + r.bundle + "/" + p + "\n";
+  std::snprintf(line, sizeof line, "total %.2f s\n", r.seconds);
+  out += line;
+  return out;
+}
+
+std::string format_report_json(const BuildReport& r) {
+  json::Json root;
+  root["bundle"] = r.bundle;
+  root["muscles"] = r.muscles;
+  root["symmetry_plane"] = {{"normal", {r.symmetry.normal.x, r.symmetry.normal.y, r.symmetry.normal.z}},
+                            {"offset", r.symmetry.offset}};
+  json::Json list = json::Json::array();
+  for (const DensityReport& d : r.densities) {
+    list.push_back({{"name", d.name},
+                    {"target_vertices", d.target_vertices},
+                    {"vertices", d.vertices},
+                    {"tets", d.tets},
+                    {"surface_faces", d.surface_faces},
+                    {"muscles", d.muscles},
+                    {"min_dihedral_deg", d.min_dihedral_deg},
+                    {"volume_m3", d.volume},
+                    {"volume_ratio", d.volume_ratio},
+                    {"max_snap_error_m", d.max_snap_error},
+                    {"mean_snap_error_m", d.mean_snap_error},
+                    {"mesh_seconds", d.seconds}});
+  }
+  root["densities"] = list;
+  root["previews"] = r.previews;
+  root["seconds"] = r.seconds;
+  return json::dump(root);
+}
+
+std::vector<std::string> export_density(const std::string& bundle_dir, const std::string& density,
+                                        const std::string& format, const std::string& out_base) {
+  Bundle bundle = read_bundle(bundle_dir);
+  const Density& d = bundle.density(density);
+  if (format == "vtk") {
+    write_file_atomic(out_base, format_vtk(d.tet, d.muscles));
+    return {out_base};
+  }
+  if (format == "tetgen") {
+    write_file_atomic(out_base + ".node", format_tetgen_node(d.tet));
+    write_file_atomic(out_base + ".ele", format_tetgen_ele(d.tet));
+    return {out_base + ".node", out_base + ".ele"};
+  }
+  throw Error("unknown export format \"" + format + "\", expected vtk or tetgen");
+}
+
+}  // namespace softgait::author

@@ -1,0 +1,140 @@
+// softgait-author: parses arguments, calls one library function, prints its report.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <iostream>
+
+#include "softgait/author/pipeline.h"
+#include "softgait/author/previews.h"
+#include "softgait/author/spec.h"
+#include "softgait/error.h"
+
+using namespace softgait;
+using namespace softgait::author;
+
+namespace {
+
+std::vector<DensitySpec> parse_densities(const std::string& text) {
+  // "low=100,med=1000" or "100,1000" (named d0, d1, ...).
+  std::vector<DensitySpec> out;
+  size_t start = 0;
+  while (start <= text.size()) {
+    size_t end = text.find(',', start);
+    if (end == std::string::npos) end = text.size();
+    std::string item = text.substr(start, end - start);
+    DensitySpec d;
+    size_t eq = item.find('=');
+    std::string count = eq == std::string::npos ? item : item.substr(eq + 1);
+    d.name = eq == std::string::npos ? "d" + std::to_string(out.size()) : item.substr(0, eq);
+    try {
+      size_t used = 0;
+      d.target_vertices = std::stoi(count, &used);
+      if (used != count.size()) throw std::invalid_argument(count);
+    } catch (const std::exception&) {
+      throw Error("--densities: \"" + item + "\" is not NAME=COUNT or COUNT");
+    }
+    if (d.target_vertices < 8 || d.target_vertices > 200000)
+      throw Error("--densities: \"" + item + "\": expected a vertex count in [8, 200000]");
+    if (!out.empty() && d.target_vertices <= out.back().target_vertices)
+      throw Error("--densities: counts must increase from coarse to fine");
+    out.push_back(d);
+    start = end + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
+               "muscles, previews)"};
+  app.require_subcommand(1);
+  std::string spec_path, out, model, densities, bundle, density, view = "iso", format;
+  int width = 800, height = 600;
+  bool json = false, no_previews = false;
+
+  auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
+                                            "place and mirror muscles, render previews, write the bundle");
+  build->add_option("spec", spec_path, "Authoring spec (JSON, see docs/authoring.md)")->required();
+  build->add_option("-o,--output", out, "Bundle folder to write")->required();
+  build->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  build->add_flag("--json", json, "Print the report as JSON");
+
+  auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
+  tetra->add_option("model", model, "Surface model (.obj, .off, .stl, .ply, ...)")->required();
+  tetra->add_option("-o,--output", out, "Bundle folder to write")->required();
+  tetra->add_option("--densities", densities,
+                    "Comma-separated NAME=VERTICES targets (default low=100,medlow=300,med=1000,high=3000,max=10000)");
+  tetra->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  tetra->add_flag("--json", json, "Print the report as JSON");
+
+  auto* muscles = app.add_subcommand("muscles", "(Re)place the spec's muscles on every density of a bundle");
+  muscles->add_option("bundle", bundle, "Bundle folder (rewritten in place, atomically)")->required();
+  muscles->add_option("spec", spec_path, "Spec with a \"muscles\" section")->required();
+  muscles->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  muscles->add_flag("--json", json, "Print the report as JSON");
+
+  auto* preview = app.add_subcommand("preview", "Render a density (or, without --density, a contact sheet of all)");
+  preview->add_option("bundle", bundle, "Bundle folder")->required();
+  preview->add_option("--density", density, "Density to show (default: a contact sheet of every density)");
+  preview->add_option("--view", view, "side, top, front or iso")->check(CLI::IsMember({"side", "top", "front", "iso"}));
+  preview->add_option("--width", width, "Image width in pixels")->check(CLI::Range(16, 4096));
+  preview->add_option("--height", height, "Image height in pixels")->check(CLI::Range(16, 4096));
+  preview->add_option("-o,--output", out, "PNG file to write")->required();
+
+  auto* info = app.add_subcommand("info", "Densities of a bundle: counts, min dihedral angle, volume, muscle snap errors");
+  info->add_option("bundle", bundle, "Bundle folder")->required();
+  info->add_flag("--json", json, "Print as JSON");
+
+  auto* exp = app.add_subcommand("export", "Export one density for other tools (ParaView: vtk; TetGen: tetgen)");
+  exp->add_option("bundle", bundle, "Bundle folder")->required();
+  exp->add_option("--density", density, "Density to export")->required();
+  exp->add_option("--format", format, "vtk or tetgen")->required()->check(CLI::IsMember({"vtk", "tetgen"}));
+  exp->add_option("-o,--output", out, "Output file (vtk) or base name for .node/.ele (tetgen)")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string what = e.what();
+    std::cerr << "softgait-author: " << what << " (see --help)\n";
+    return 2;
+  }
+
+  try {
+    BuildOptions options;
+    options.previews = !no_previews;
+    BuildReport report;
+    if (*build) {
+      report = build_bundle(read_author_spec(spec_path), spec_path, out, options);
+    } else if (*tetra) {
+      report = tetra_bundle(model, densities.empty() ? default_densities() : parse_densities(densities), out, options);
+    } else if (*muscles) {
+      report = place_bundle_muscles(bundle, read_author_spec(spec_path), spec_path, options);
+    } else if (*info) {
+      report = bundle_info(bundle);
+    } else if (*preview) {
+      Bundle b = read_bundle(bundle);
+      if (density.empty())
+        write_contact_sheet(b.densities, view, width, height, out);
+      else
+        write_density_preview(b.density(density), view, width, height, out);
+      std::cout << "wrote " << out << "\n";
+      return 0;
+    } else if (*exp) {
+      for (const std::string& f : export_density(bundle, density, format, out)) std::cout << "wrote " << f << "\n";
+      return 0;
+    }
+    std::cout << (json ? format_report_json(report) : format_report(report));
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "softgait-author: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "softgait-author: internal error: " << e.what() << "\n";
+    return 3;
+  }
+}
