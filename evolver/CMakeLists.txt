@@ -1,1 +1,35 @@
-# (filled as the library lands)
+# softgait::evolve: genome, GA, co-evolution, and the simulation (sim/, the only user of Bullet).
+# Other parts append their sources with target_sources(softgait_evolve PRIVATE ...).
+add_library(softgait_evolve STATIC
+  sim/material.cpp
+  sim/soft_body_model.cpp
+  sim/voxel_robot.cpp
+  sim/bullet_forces.cpp
+  sim/deformable_solvers.cpp
+  sim/reference_solver.cpp
+  sim/simulate.cpp
+)
+add_library(softgait::evolve ALIAS softgait_evolve)
+target_include_directories(softgait_evolve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(softgait_evolve
+  PUBLIC softgait::bundle
+  PRIVATE softgait_warnings PkgConfig::BULLET Eigen3::Eigen)
+
+# Bullet's CG template code warns (maybe-uninitialized) when inlined into the baseline solver.
+set_source_files_properties(sim/reference_solver.cpp PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized")
+
+# Simulation benchmark (not a test): Bullet's untuned configuration against ours.
+add_executable(softgait_bench_sim bench/bench_sim.cpp)
+target_link_libraries(softgait_bench_sim PRIVATE softgait::evolve softgait_warnings Eigen3::Eigen)
+
+# Viewing tools (issue #7): replays (renderer + ffmpeg), fitness plots (gnuplot), HTML reports.
+target_sources(softgait_evolve PRIVATE viz/process.cpp viz/replay.cpp viz/plot.cpp viz/report.cpp)
+target_link_libraries(softgait_evolve PRIVATE softgait::render softgait::json)
+
+# Genome, GA, co-evolution (ga/), experiment config, evaluators and the run folder (run/).
+target_sources(softgait_evolve PRIVATE ga/genome.cpp ga/ga.cpp ga/coevolution.cpp
+                                       run/evaluator.cpp run/experiment.cpp run/run.cpp)
+target_link_libraries(softgait_evolve PRIVATE softgait::json Threads::Threads)
+
+add_executable(softgait-evolve cli/main.cpp)
+target_link_libraries(softgait-evolve PRIVATE softgait::evolve CLI11::CLI11 softgait_warnings)

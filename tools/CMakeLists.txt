@@ -1,1 +1,27 @@
-# (filled as the library lands)
+# softgait::author: the authoring tool's library (import, tetrahedralize, muscles, mirror).
+# Other parts append their sources with target_sources(softgait_author PRIVATE ...).
+add_library(softgait_author STATIC
+  author/src/import.cpp
+  author/src/tetrahedralize_cgal.cpp
+)
+add_library(softgait::author ALIAS softgait_author)
+target_include_directories(softgait_author PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/author/include)
+target_link_libraries(softgait_author
+  PUBLIC softgait::bundle
+  PRIVATE softgait_warnings assimp::assimp CGAL::CGAL)
+
+# CGAL (the only user is tetrahedralize_cgal.cpp) dominates compile time and debug-info size. g++ 12
+# reports a -Wmaybe-uninitialized inside Boost.Graph (used by CGAL's feature detection) at -O2.
+set_source_files_properties(author/src/tetrahedralize_cgal.cpp PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized")
+
+# Muscles (Embree ray casts for the mirror), the spec, previews (softgait::render) and the commands.
+target_sources(softgait_author PRIVATE
+  author/src/spec.cpp
+  author/src/muscles.cpp
+  author/src/previews.cpp
+  author/src/pipeline.cpp
+)
+target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render)
+
+add_executable(softgait-author cli/main.cpp)
+target_link_libraries(softgait-author PRIVATE softgait::author softgait_warnings CLI11::CLI11)

@@ -1,1 +1,39 @@
-# (filled as the library lands)
+# Simulation (evolver/sim): fast checks by default; the 8000-step walk carries the label "slow"
+# (ctest -LE slow skips it).
+softgait_add_test(test_soft_body_model_sim SOURCES test_soft_body_model_sim.cpp LIBS softgait::evolve)
+softgait_add_test(test_simulate_sim SOURCES test_simulate_sim.cpp LIBS softgait::evolve Eigen3::Eigen Threads::Threads)
+softgait_add_test(test_walk_sim SOURCES test_walk_sim.cpp LIBS softgait::evolve LABELS slow)
+# Viewing tools (evolver/viz): replays, fitness plots, HTML reports.
+softgait_add_test(test_replay SOURCES test_replay.cpp LIBS softgait::evolve softgait::render softgait_stb Eigen3::Eigen)
+# White-box test of the internal Bullet forces (evolver/sim is its include directory).
+softgait_add_test(test_bullet_forces_sim SOURCES test_bullet_forces_sim.cpp LIBS softgait::evolve PkgConfig::BULLET)
+target_include_directories(test_bullet_forces_sim PRIVATE ${PROJECT_SOURCE_DIR}/evolver/sim)
+# Genome, GA, co-evolution and run folder (evolver/ga, evolver/run, the softgait-evolve CLI).
+softgait_add_test(test_genome SOURCES test_genome.cpp LIBS softgait::evolve)
+softgait_add_test(test_ga SOURCES test_ga.cpp LIBS softgait::evolve)
+softgait_add_test(test_coevolution SOURCES test_coevolution.cpp LIBS softgait::evolve softgait::json)
+softgait_add_test(test_plot SOURCES test_plot.cpp LIBS softgait::evolve softgait_stb)
+softgait_add_test(test_run SOURCES test_run.cpp LIBS softgait::evolve softgait::json)
+add_dependencies(test_run softgait-evolve)
+target_compile_definitions(test_run PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+softgait_add_test(test_report SOURCES test_report.cpp LIBS softgait::evolve softgait::render softgait_stb)
+# The same file's headless-chromium check (skips without /usr/bin/chromium).
+softgait_add_test(test_report_browser SOURCES test_report.cpp LIBS softgait::evolve softgait::render softgait_stb
+                  LABELS browser)
+target_compile_definitions(test_report_browser PRIVATE SOFTGAIT_BROWSER_TEST=1)
+# The shipped robot's CGAL meshes (assets/quadruped): a fixture builds its bundle with softgait-author
+# once; test_quadruped_sim reads it (low, medlow, med), the med walk carries the label "slow".
+if(TARGET softgait-author)
+  add_test(NAME make_quadruped_bundle
+           COMMAND softgait-author build ${PROJECT_SOURCE_DIR}/assets/quadruped/quadruped.spec.json
+                   -o ${CMAKE_BINARY_DIR}/quadruped.bundle --no-previews)
+  set_tests_properties(make_quadruped_bundle PROPERTIES FIXTURES_SETUP quadruped_bundle)
+  foreach(t test_quadruped_sim test_quadruped_walk_sim)
+    add_executable(${t} ${t}.cpp)
+    target_link_libraries(${t} PRIVATE softgait::evolve Eigen3::Eigen softgait_warnings GTest::gtest GTest::gtest_main)
+  endforeach()
+  gtest_discover_tests(test_quadruped_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
+                       ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle)
+  gtest_discover_tests(test_quadruped_walk_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
+                       ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle LABELS slow)
+endif()

@@ -58,27 +58,17 @@ std::function<void(const std::string&)> preview_writer(const std::vector<Density
   };
 }
 
-// Mesh every density of `surface`; fills the reports' meshing fields. Sharp features are
-// protected where the target allows; a density too coarse to hold the model's feature edges
-// (their protecting vertices alone outnumber the target) is meshed without them.
+// Mesh every density of `surface` (coarse to fine, sharing one size search); fills the reports.
 std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vector<DensitySpec>& specs,
                                     std::vector<TargetReport>* reports) {
+  std::vector<TetMesh> meshes = tetrahedralize_densities(surface, specs, MeshQuality{}, TargetOptions{}, reports);
   std::vector<Density> out;
-  reports->clear();
-  for (const DensitySpec& spec : specs) {
-    TargetReport report;
+  for (size_t i = 0; i < meshes.size(); ++i) {
     Density d;
-    d.name = spec.name;
-    try {
-      d.tet = tetrahedralize_to_target(surface, spec.target_vertices, MeshQuality{}, TargetOptions{}, &report);
-    } catch (const Error&) {
-      MeshQuality smooth;
-      smooth.feature_angle_deg = 180;  // no edge is sharper than this: no features
-      d.tet = tetrahedralize_to_target(surface, spec.target_vertices, smooth, TargetOptions{}, &report);
-    }
+    d.name = specs[i].name;
+    d.tet = std::move(meshes[i]);
     d.surface = checked_boundary(d.tet, d.name);
     out.push_back(std::move(d));
-    reports->push_back(report);
   }
   for (size_t i = 1; i < out.size(); ++i)
     if (out[i].tet.vertices.size() <= out[i - 1].tet.vertices.size())

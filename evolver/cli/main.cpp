@@ -1,0 +1,112 @@
+// softgait-evolve: evolve gaits and material properties of a soft robot bundle (run, resume),
+// or evaluate one genome (eval). Parses arguments, fills one options struct, calls the library.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include "softgait/error.h"
+#include "softgait/evolve/run.h"
+
+namespace {
+
+void print_progress(const softgait::evolve::Progress& p) {
+  const auto& r = p.record;
+  const long left = static_cast<long>(p.seconds_left);
+  std::fprintf(stderr, "gen %lld/%lld  phase %s  density %s  best %.4g  mean %.4g  %.2f eval/s  %ldh%02ldm%02lds left\n",
+               r.generation + 1, p.generations, to_string(r.phase).c_str(), r.density.c_str(), r.best, r.mean,
+               p.evaluations_per_second, left / 3600, left / 60 % 60, left % 60);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  namespace ev = softgait::evolve;
+  CLI::App app{"softgait-evolve: co-evolve the gait and material properties of a soft robot"};
+  app.require_subcommand(1);
+
+  ev::RunOptions run;
+  bool print_config = false;
+  long long seed = 0, generations = 0;
+  double hours = 0;
+  long steps = 0;
+  CLI::App* run_cmd = app.add_subcommand("run", "start a new run");
+  run_cmd->add_option("bundle", run.bundle, "bundle folder")->required();
+  run_cmd->add_option("--config", run.config, "experiment JSON (default: built-in defaults)");
+  run_cmd->add_option("-o,--out", run.out, "run folder to create");
+  auto* seed_opt = run_cmd->add_option("--seed", seed, "random seed")->check(CLI::Range(0LL, 1LL << 53));
+  auto* gen_opt = run_cmd->add_option("--generations", generations, "generation budget")->check(CLI::NonNegativeNumber);
+  auto* hours_opt = run_cmd->add_option("--hours", hours, "wall-time budget in hours (0: none)")->check(CLI::NonNegativeNumber);
+  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  auto* steps_opt = run_cmd->add_option("--steps", steps, "simulation steps per evaluation")->check(CLI::PositiveNumber);
+  run_cmd->add_flag("--print-config", print_config, "print the resolved settings as JSON and exit");
+
+  std::string resume_dir;
+  int resume_threads = 0;
+  CLI::App* resume_cmd = app.add_subcommand("resume", "continue an interrupted run");
+  resume_cmd->add_option("run", resume_dir, "run folder")->required();
+  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+
+  ev::EvalOptions eval;
+  long long eval_seed = 1;
+  long eval_steps = 0;
+  std::string muscles = "on";
+  bool as_json = false;
+  CLI::App* eval_cmd = app.add_subcommand("eval", "evaluate one genome");
+  eval_cmd->add_option("bundle", eval.bundle, "bundle folder")->required();
+  auto* genome_opt = eval_cmd->add_option("--genome", eval.genome, "genome JSON (e.g. RUN/best.json)");
+  eval_cmd->add_option("--seed", eval_seed, "seed of a random genome (without --genome)")
+      ->check(CLI::Range(0LL, 1LL << 53))
+      ->excludes(genome_opt);
+  eval_cmd->add_option("--density", eval.density, "density name (default: the bundle's first)");
+  eval_cmd->add_option("--config", eval.config, "simulation settings from an experiment JSON or RUN/config.json");
+  auto* eval_steps_opt = eval_cmd->add_option("--steps", eval_steps, "simulation steps")->check(CLI::PositiveNumber);
+  eval_cmd->add_option("--muscles", muscles, "on|off")->check(CLI::IsMember({"on", "off"}));
+  eval_cmd->add_flag("--json", as_json, "print JSON");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string what = e.what();
+    for (char& c : what) if (c == '\n') c = ' ';
+    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    return 2;
+  }
+
+  try {
+    if (run_cmd->parsed()) {
+      if (*seed_opt) run.seed = static_cast<std::uint64_t>(seed);
+      if (*gen_opt) run.generations = generations;
+      if (*hours_opt) run.hours = hours;
+      if (*steps_opt) run.steps = steps;
+      if (print_config) {
+        std::cout << ev::format_experiment(ev::resolve_settings(run));
+        return 0;
+      }
+      if (run.out.empty()) throw softgait::Error("-o: a run folder is required");
+      run.progress = print_progress;
+      const ev::RunSummary s = ev::start_run(run);
+      std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", run.out.c_str(),
+                   s.next_generation, s.best.fitness, s.best.density.c_str());
+    } else if (resume_cmd->parsed()) {
+      const ev::RunSummary s = ev::resume_run(resume_dir, resume_threads, print_progress);
+      std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", resume_dir.c_str(),
+                   s.next_generation, s.best.fitness, s.best.density.c_str());
+    } else if (eval_cmd->parsed()) {
+      eval.seed = static_cast<std::uint64_t>(eval_seed);
+      if (*eval_steps_opt) eval.steps = eval_steps;
+      eval.muscles = muscles == "on";
+      std::cout << ev::format_eval_report(ev::evaluate_genome(eval), as_json);
+    }
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    for (char& c : what) if (c == '\n') c = ' ';
+    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    return 1;
+  }
+  return 0;
+}

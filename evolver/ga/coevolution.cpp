@@ -1,0 +1,209 @@
+#include "softgait/evolve/coevolution.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "softgait/error.h"
+#include "softgait/json_reader.h"
+
+namespace softgait::evolve {
+
+std::string to_string(Mode mode) {
+  switch (mode) {
+    case Mode::Coevolution: return "coevolution";
+    case Mode::Joint: return "joint";
+    case Mode::GaitOnly: return "gait-only";
+    default: return "properties-only";
+  }
+}
+
+std::string to_string(Phase phase) {
+  switch (phase) {
+    case Phase::Gait: return "gait";
+    case Phase::Properties: return "properties";
+    default: return "joint";
+  }
+}
+
+Evolution::Evolution(EvolutionSettings settings, const Problem& problem, Evaluator& evaluator)
+    : m_settings(std::move(settings)), m_problem(problem), m_evaluator(evaluator) {
+  const EvolutionSettings& s = m_settings;
+  if (s.schedule.empty()) throw Error("experiment: schedule: expected at least one density");
+  if (s.ga.population < 2) throw Error("experiment: population: expected at least 2");
+  if (s.generations_per_phase < 1) throw Error("experiment: generations_per_phase: expected at least 1");
+  if (s.mode == Mode::Coevolution && s.first_phase == Phase::Joint)
+    throw Error("experiment: first_phase: expected \"gait\" or \"properties\"");
+  m_muscles = problem.muscle_names(s.schedule.front().density);
+  for (const ScheduleEntry& e : s.schedule) {
+    if (problem.muscle_names(e.density) != m_muscles)
+      throw Error("experiment: schedule: density \"" + e.density + "\" has other muscles than \"" +
+                  s.schedule.front().density + "\", expected the same names in the same order");
+  }
+}
+
+Phase Evolution::phase_of(long long generation) const {
+  switch (m_settings.mode) {
+    case Mode::Joint: return Phase::Joint;
+    case Mode::GaitOnly: return Phase::Gait;
+    case Mode::PropertiesOnly: return Phase::Properties;
+    default: break;
+  }
+  const bool first = (generation / m_settings.generations_per_phase) % 2 == 0;
+  const Phase other = m_settings.first_phase == Phase::Gait ? Phase::Properties : Phase::Gait;
+  return first ? m_settings.first_phase : other;
+}
+
+std::string Evolution::density_of(long long generation, double elapsed_hours) const {
+  std::string density = m_settings.schedule.front().density;
+  for (size_t i = 1; i < m_settings.schedule.size(); ++i) {
+    const ScheduleEntry& e = m_settings.schedule[i];
+    const bool started = e.start_hour >= 0 ? elapsed_hours >= e.start_hour : generation >= e.start_generation;
+    if (started) density = e.density;
+  }
+  return density;
+}
+
+bool Evolution::done(const EvolutionState& state) const {
+  if (state.generation >= m_settings.generations) return true;
+  return m_settings.hours > 0 && state.elapsed_seconds >= m_settings.hours * 3600.0;
+}
+
+EvolutionState Evolution::initial_state() const {
+  const EvolutionSettings& s = m_settings;
+  EvolutionState state;
+  state.gaits.genes = GeneSet::Gait;
+  state.properties.genes = GeneSet::Properties;
+  state.joint.genes = GeneSet::Both;
+  const size_t m = m_muscles.size();
+  auto rng_for = [&](const Population& p, long long id) {
+    const std::uint64_t tag = static_cast<std::uint64_t>(p.genes) << 56;
+    return Rng(s.seed, 0, static_cast<std::uint64_t>(id) ^ tag, RngPurpose::Initial);
+  };
+  const bool gaits = s.mode == Mode::Coevolution || s.mode == Mode::GaitOnly;
+  const bool properties = s.mode == Mode::Coevolution || s.mode == Mode::PropertiesOnly;
+  for (int i = 0; i < s.ga.population; ++i) {
+    if (gaits) {
+      Rng rng = rng_for(state.gaits, state.gaits.next_id);
+      add_member(state.gaits, random_gait(rng, m), Material{});
+    }
+    if (properties) {
+      // Member 0 is the best guess, so the first properties phase starts from the gait phase's partner.
+      Rng rng = rng_for(state.properties, state.properties.next_id);
+      add_member(state.properties, Gait{}, i == 0 ? s.initial_properties : random_material(rng));
+    }
+    if (s.mode == Mode::Joint) {
+      Rng rng = rng_for(state.joint, state.joint.next_id);
+      Gait g = random_gait(rng, m);
+      add_member(state.joint, g, i == 0 ? s.initial_properties : random_material(rng));
+    }
+  }
+  Rng fixed(s.seed, 0, 0, RngPurpose::FixedGait);
+  state.partner.gait = random_gait(fixed, m);
+  state.partner.properties = s.initial_properties;
+  return state;
+}
+
+Population& Evolution::active(EvolutionState& state, Phase phase) const {
+  switch (phase) {
+    case Phase::Gait: return state.gaits;
+    case Phase::Properties: return state.properties;
+    default: return state.joint;
+  }
+}
+
+GenerationRecord Evolution::step(EvolutionState& state) const {
+  const long long g = state.generation;
+  GenerationRecord rec;
+  rec.generation = g;
+  rec.phase = phase_of(g);
+  rec.density = density_of(g, state.elapsed_seconds / 3600.0);
+  Population& pop = active(state, rec.phase);
+  auto event = [&](const char* kind) {
+    json::Json e = json::Json::object();
+    e["generation"] = g;
+    e["event"] = kind;
+    return e;
+  };
+  auto number_or_null = [](double v) { return std::isfinite(v) ? json::Json(v) : json::Json(nullptr); };
+
+  if (g > 0 && m_settings.mode == Mode::Coevolution && rec.phase != phase_of(g - 1)) {
+    json::Json e = event("phase");
+    e["from"] = to_string(phase_of(g - 1));
+    e["to"] = to_string(rec.phase);
+    e["best_so_far"] = state.best.valid ? json::Json(state.best.fitness) : json::Json(nullptr);
+    rec.events.push_back(e.dump());
+  }
+
+  if (!state.density.empty() && rec.density != state.density) {
+    // Re-evaluate the population on both meshes: the transfer ratio compares the bests, the rank
+    // correlation says whether the old mesh ranked the population as the new one does.
+    Population before = pop;
+    rec.evaluations += evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache);
+    rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache);
+    std::vector<double> fa, fb;
+    for (size_t i = 0; i < pop.members.size(); ++i) {
+      fa.push_back(before.members[i].fitness);
+      fb.push_back(pop.members[i].fitness);
+    }
+    const double best_before = *std::max_element(fa.begin(), fa.end());
+    const double best_after = *std::max_element(fb.begin(), fb.end());
+    json::Json e = event("mesh");
+    e["from"] = state.density;
+    e["to"] = rec.density;
+    e["population"] = to_string(pop.genes);
+    e["best_before"] = best_before;
+    e["best_after"] = best_after;
+    e["transfer_ratio"] = best_before > 0 ? number_or_null(best_after / best_before) : json::Json(nullptr);
+    e["rank_correlation"] = spearman(fa, fb);
+    rec.events.push_back(e.dump());
+    state.best = BestGenome{};  // fitness on different meshes is not comparable
+  }
+
+  std::vector<std::pair<long long, std::string>> diverged;
+  rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &diverged);
+  if (!diverged.empty()) {
+    json::Json e = event("diverged");
+    e["population"] = to_string(pop.genes);
+    json::Json ids = json::Json::array(), reasons = json::Json::array();
+    for (const auto& [id, reason] : diverged) {
+      ids.push_back(id);
+      reasons.push_back(reason);
+    }
+    e["ids"] = ids;
+    e["reasons"] = reasons;
+    rec.events.push_back(e.dump());
+  }
+  sort_population(pop);
+  rec.best = pop.members.front().fitness;
+  double sum = 0;
+  int ok = 0;
+  for (const Individual& ind : pop.members) {
+    if (ind.fitness <= kDivergedFitness) {
+      ++rec.diverged;
+    } else {
+      sum += ind.fitness;
+      ++ok;
+    }
+  }
+  rec.mean = ok > 0 ? sum / ok : kDivergedFitness;
+
+  const Candidate best = candidate_of(pop.best, pop.genes, state.partner);
+  if (pop.genes != GeneSet::Properties) state.partner.gait = best.gait;
+  if (pop.genes != GeneSet::Gait) state.partner.properties = best.properties;
+  if (!state.best.valid || pop.best.fitness > state.best.fitness) {
+    state.best.valid = true;
+    state.best.gait = best.gait;
+    state.best.properties = best.properties;
+    state.best.fitness = pop.best.fitness;
+    state.best.density = rec.density;
+    state.best.generation = g;
+  }
+
+  breed(pop, m_settings.ga, m_settings.seed, g);
+  state.density = rec.density;
+  state.generation = g + 1;
+  state.simulations += rec.evaluations;
+  return rec;
+}
+
+}  // namespace softgait::evolve

@@ -1,0 +1,229 @@
+#include "softgait/evolve/genome.h"
+
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/json_reader.h"
+
+namespace softgait::evolve {
+
+namespace {
+
+// Reflect x into [lo, hi] (a mutation step past a bound bounces back rather than piling up there).
+double reflect(double x, double lo, double hi) {
+  const double w = hi - lo;
+  if (w <= 0) return lo;
+  double t = std::fmod(x - lo, 2 * w);
+  if (t < 0) t += 2 * w;
+  return t <= w ? lo + t : lo + 2 * w - t;
+}
+
+double* property(Material& m, int k) {
+  switch (k) {
+    case 0: return &m.shear_modulus;
+    case 1: return &m.poisson_ratio;
+    case 2: return &m.damping;
+    default: return &m.friction;
+  }
+}
+
+constexpr Range kPropertyRanges[4] = {kShearModulusRange, kPoissonRatioRange, kDampingRange, kFrictionRange};
+constexpr const char* kPropertyNames[4] = {"shear_modulus", "poisson_ratio", "damping", "friction"};
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+Gait random_gait(Rng& rng, size_t muscle_count) {
+  Gait gait(muscle_count);
+  for (MuscleWave& w : gait) {
+    w.period = rng.uniform(kPeriodRange.lo, kPeriodRange.hi);
+    w.duty = rng.uniform(kDutyRange.lo, kDutyRange.hi);
+    w.phase = rng.uniform(0.0, w.period);
+  }
+  return gait;
+}
+
+Material random_material(Rng& rng) {
+  Material m;
+  for (int k = 0; k < 4; ++k) *property(m, k) = rng.uniform(kPropertyRanges[k].lo, kPropertyRanges[k].hi);
+  return m;
+}
+
+void mutate(Rng& rng, Gait* gait, Material* properties, double scale) {
+  const size_t gait_genes = gait ? 3 * gait->size() : 0;
+  const size_t genes = gait_genes + (properties ? 4 : 0);
+  if (genes == 0) return;
+  const size_t g = rng.index(genes);
+  if (g < gait_genes) {
+    MuscleWave& w = (*gait)[g / 3];
+    switch (g % 3) {
+      case 0: {
+        // Keep the phase at the same fraction of the period.
+        const double fraction = w.phase / w.period;
+        w.period = reflect(w.period + rng.normal() * scale * (kPeriodRange.hi - kPeriodRange.lo), kPeriodRange.lo,
+                           kPeriodRange.hi);
+        w.phase = std::min(fraction * w.period, std::nextafter(w.period, 0.0));
+        break;
+      }
+      case 1:
+        w.duty = reflect(w.duty + rng.normal() * scale * (kDutyRange.hi - kDutyRange.lo), kDutyRange.lo, kDutyRange.hi);
+        break;
+      default: {
+        // The phase is circular: wrap it.
+        double p = std::fmod(w.phase + rng.normal() * scale * w.period, w.period);
+        if (p < 0) p += w.period;
+        w.phase = p >= w.period ? 0.0 : p;
+        break;
+      }
+    }
+  } else {
+    const int k = static_cast<int>(g - gait_genes);
+    const Range r = kPropertyRanges[k];
+    double* v = property(*properties, k);
+    *v = reflect(*v + rng.normal() * scale * (r.hi - r.lo), r.lo, r.hi);
+  }
+}
+
+Gait crossover(Rng& rng, const Gait& a, const Gait& b) {
+  Gait child(a.size());
+  for (size_t i = 0; i < a.size(); ++i) child[i] = (rng.uniform() < 0.5 || i >= b.size()) ? a[i] : b[i];
+  return child;
+}
+
+Material crossover(Rng& rng, const Material& a, const Material& b) {
+  Material child = a;
+  Material bb = b;
+  for (int k = 0; k < 4; ++k)
+    if (rng.uniform() >= 0.5) *property(child, k) = *property(bb, k);
+  return child;
+}
+
+void check_bounds(const Gait& gait, const Material& properties, const std::vector<std::string>& muscles,
+                  const std::string& file) {
+  auto fail = [&](const std::string& element, double v, const std::string& expected) {
+    throw Error(file, 0, element + ": " + num(v) + " is out of bounds, expected " + expected);
+  };
+  auto range = [](Range r) { return "[" + num(r.lo) + ", " + num(r.hi) + "]"; };
+  for (size_t i = 0; i < gait.size(); ++i) {
+    const std::string name = "gait[" + std::to_string(i) + "]" +
+                             (i < muscles.size() ? " (muscle \"" + muscles[i] + "\")" : std::string());
+    const MuscleWave& w = gait[i];
+    if (!(w.period >= kPeriodRange.lo && w.period <= kPeriodRange.hi))
+      fail(name + ".period", w.period, "a period in " + range(kPeriodRange) + " s");
+    if (!(w.duty >= kDutyRange.lo && w.duty <= kDutyRange.hi))
+      fail(name + ".duty", w.duty, "a duty in " + range(kDutyRange));
+    if (!(w.phase >= 0 && w.phase < w.period)) fail(name + ".phase", w.phase, "a phase in [0, period) s");
+  }
+  Material m = properties;
+  for (int k = 0; k < 4; ++k) {
+    const double v = *property(m, k);
+    if (!(v >= kPropertyRanges[k].lo && v <= kPropertyRanges[k].hi))
+      fail(std::string("properties.") + kPropertyNames[k], v, "a value in " + range(kPropertyRanges[k]));
+  }
+}
+
+std::string format_genome(const Genome& genome, const std::string& extra_json) {
+  json::Json out = json::Json::object();
+  out["format"] = "softgait-genome";
+  out["version"] = 1;
+  json::Json gait = json::Json::array();
+  for (size_t i = 0; i < genome.gait.size(); ++i) {
+    json::Json w = json::Json::object();
+    w["muscle"] = i < genome.muscles.size() ? genome.muscles[i] : std::string();
+    w["period"] = genome.gait[i].period;
+    w["duty"] = genome.gait[i].duty;
+    w["phase"] = genome.gait[i].phase;
+    gait.push_back(w);
+  }
+  out["gait"] = gait;
+  json::Json p = json::Json::object();
+  p["shear_modulus"] = genome.properties.shear_modulus;
+  p["poisson_ratio"] = genome.properties.poisson_ratio;
+  p["damping"] = genome.properties.damping;
+  p["friction"] = genome.properties.friction;
+  out["properties"] = p;
+  if (!extra_json.empty()) {
+    const json::Json extra = json::parse(extra_json, "genome extra fields");
+    for (const auto& [k, v] : extra.items()) out[k] = v;
+  }
+  return json::dump(out);
+}
+
+Genome parse_genome(const std::string& text, const std::string& file, const std::vector<std::string>& expected) {
+  const json::Json root = json::parse(text, file);
+  json::Object top(root, file, "");
+  if (top.string("format") != "softgait-genome") top.fail("format", "expected \"softgait-genome\"");
+  top.integer("version", 1, 1);
+  // Fields best.json and eval add; read so finish() accepts them.
+  if (top.has("fitness")) top.number("fitness");
+  if (top.has("distance")) top.number("distance");
+  if (top.has("density")) top.string("density");
+  if (top.has("generation")) top.integer("generation", 0, 1LL << 60);
+  if (top.has("status")) top.string("status");
+  Genome g;
+  const json::Json& gait = top.at("gait");
+  if (!gait.is_array()) top.fail("gait", "expected an array of muscle waves");
+  if (!expected.empty() && gait.size() != expected.size())
+    top.fail("gait", "has " + std::to_string(gait.size()) + " muscle waves, expected " +
+                         std::to_string(expected.size()) + " (one per muscle of the bundle)");
+  for (size_t i = 0; i < gait.size(); ++i) {
+    json::Object w(gait[i], file, json::item("gait", i));
+    const std::string name = w.string("muscle");
+    if (!expected.empty() && name != expected[i])
+      w.fail("muscle", "is \"" + name + "\", expected \"" + expected[i] + "\" (the bundle's muscle " +
+                           std::to_string(i) + ")");
+    MuscleWave wave;
+    wave.period = w.number("period");
+    wave.duty = w.number("duty");
+    wave.phase = w.number("phase");
+    w.finish();
+    g.muscles.push_back(name);
+    g.gait.push_back(wave);
+  }
+  json::Object p = top.object("properties");
+  g.properties.shear_modulus = p.number("shear_modulus");
+  g.properties.poisson_ratio = p.number("poisson_ratio");
+  g.properties.damping = p.number("damping");
+  g.properties.friction = p.number("friction");
+  p.finish();
+  top.finish();
+  check_bounds(g.gait, g.properties, g.muscles, file);
+  return g;
+}
+
+Genome read_genome(const std::string& path, const std::vector<std::string>& expected) {
+  return parse_genome(read_file(path, 16LL << 20), path, expected);
+}
+
+std::string genome_key(const Gait& gait, const Material& properties, const std::string& density) {
+  std::string bytes = density;
+  bytes.push_back('\0');
+  auto add = [&](double v) {
+    char b[sizeof v];
+    std::memcpy(b, &v, sizeof v);
+    bytes.append(b, sizeof v);
+  };
+  for (const MuscleWave& w : gait) {
+    add(w.period);
+    add(w.duty);
+    add(w.phase);
+  }
+  add(properties.shear_modulus);
+  add(properties.poisson_ratio);
+  add(properties.damping);
+  add(properties.friction);
+  // Two independent 64-bit hashes (of the bytes and of their reverse) make collisions negligible.
+  std::string reversed(bytes.rbegin(), bytes.rend());
+  return density + ":" + content_hash(bytes) + content_hash(reversed);
+}
+
+}  // namespace softgait::evolve

@@ -1,0 +1,97 @@
+#pragma once
+/// The co-evolution schedule (algorithm): gait and properties populations evolved in alternating
+/// phases, each handing its best to the other as the fixed partner; the joint, gait-only and
+/// properties-only baselines; and the mesh-density schedule with its transfer measurements.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "softgait/evolve/ga.h"
+
+namespace softgait::evolve {
+
+enum class Mode { Coevolution, Joint, GaitOnly, PropertiesOnly };
+enum class Phase { Gait, Properties, Joint };
+std::string to_string(Mode mode);
+std::string to_string(Phase phase);
+
+/// One density of the mesh schedule and when it starts (a generation, or an elapsed hour when
+/// start_hour >= 0; the first entry starts at generation 0).
+struct ScheduleEntry {
+  std::string density;
+  long long start_generation = 0;
+  double start_hour = -1;
+};
+
+struct EvolutionSettings {
+  Mode mode = Mode::Coevolution;
+  std::uint64_t seed = 1;
+  GaSettings ga;
+  long long generations = 100;  ///< generation budget
+  double hours = 0;             ///< wall-time budget in hours (0: none)
+  int generations_per_phase = 10;
+  Phase first_phase = Phase::Gait;  ///< Gait or Properties (co-evolution only)
+  Material initial_properties;      ///< the "best guess" partner of the first gait phase
+  std::vector<ScheduleEntry> schedule{{"low", 0, -1}};
+};
+
+/// The best genome of the current mesh so far.
+struct BestGenome {
+  bool valid = false;
+  Gait gait;
+  Material properties;
+  double fitness = 0;
+  std::string density;
+  long long generation = 0;
+};
+
+/// Everything a run needs to continue: a checkpoint holds exactly this.
+struct EvolutionState {
+  long long generation = 0;  ///< the next generation to run
+  std::string density;       ///< mesh of the last generation run (empty before the first)
+  Population gaits, properties, joint;
+  Candidate partner;  ///< best gait and best properties handed between phases
+  BestGenome best;
+  FitnessCache cache;
+  double elapsed_seconds = 0;  ///< wall time of the generations run so far
+  long long simulations = 0;   ///< total simulations run
+};
+
+/// What one generation did (a log.csv row and its events.jsonl lines).
+struct GenerationRecord {
+  long long generation = 0;
+  Phase phase = Phase::Gait;
+  std::string density;
+  double best = 0, mean = 0;  ///< mean over members that did not diverge
+  int diverged = 0;           ///< members with kDivergedFitness
+  long evaluations = 0;       ///< simulations run (cache misses), mesh switch included
+  std::vector<std::string> events;  ///< one compact JSON object each
+};
+
+/// The algorithm: steps an EvolutionState one generation at a time.
+class Evolution {
+ public:
+  /// Checks the settings against the problem (every scheduled density compiled, same muscles).
+  Evolution(EvolutionSettings settings, const Problem& problem, Evaluator& evaluator);
+  /// Generation 0's state: random gaits, best-guess + random properties, as the mode needs.
+  EvolutionState initial_state() const;
+  /// Phase of generation g.
+  Phase phase_of(long long generation) const;
+  /// Density the schedule gives generation g after `elapsed_hours`.
+  std::string density_of(long long generation, double elapsed_hours) const;
+  /// True when the generation or time budget is spent.
+  bool done(const EvolutionState& state) const;
+  /// Run generation state.generation and advance the state (the caller adds its wall time to
+  /// state.elapsed_seconds).
+  GenerationRecord step(EvolutionState& state) const;
+  const EvolutionSettings& settings() const { return m_settings; }
+
+ private:
+  Population& active(EvolutionState& state, Phase phase) const;
+  EvolutionSettings m_settings;
+  const Problem& m_problem;
+  Evaluator& m_evaluator;
+  std::vector<std::string> m_muscles;
+};
+
+}  // namespace softgait::evolve

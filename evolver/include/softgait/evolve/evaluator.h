@@ -1,0 +1,90 @@
+#pragma once
+/// The Problem (a genome on a mesh density -> fitness) and the Evaluators that run one generation's
+/// batch of it: serial or on a thread pool. Only candidates and evaluations cross an Evaluator, so
+/// a process back end (MPI, where every rank builds the same Problem) fits the same interface.
+/// Results never depend on the back end or on the number of threads: simulate() is deterministic
+/// and the evaluator only places each result at its candidate's index.
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "softgait/bundle.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/simulate.h"
+#include "softgait/evolve/soft_body_model.h"
+
+namespace softgait::evolve {
+
+/// One genome to evaluate: a gait for the density's muscles and the properties.
+struct Candidate {
+  Gait gait;
+  Material properties;
+};
+
+/// What the evolution keeps of one simulation.
+struct Evaluation {
+  double fitness = 0;   ///< distance in m, or kDivergedFitness
+  double distance = 0;  ///< m
+  bool diverged = false;
+  std::string reason;   ///< why it diverged (empty when ok)
+};
+
+/// The compiled mesh densities of one experiment and the simulation settings. Immutable once
+/// built; shared read-only by every evaluation.
+class Problem {
+ public:
+  /// Compile the named densities of `bundle` (each name must exist in it).
+  Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim);
+  /// A single named density from a mesh and muscles (tests, voxel robots).
+  Problem(const std::string& density, const TetMesh& mesh, const std::vector<Muscle>& muscles,
+          const SimSettings& sim);
+
+  bool has(const std::string& density) const { return m_models.count(density) > 0; }
+  /// The model of `density`; throws Error naming the available ones.
+  const SoftBodyModel& model(const std::string& density) const;
+  /// #M muscle names of `density`, in gait order.
+  std::vector<std::string> muscle_names(const std::string& density) const;
+  const SimSettings& sim() const { return m_sim; }
+  /// Simulate one candidate on `density` (thread-safe).
+  Evaluation evaluate(const std::string& density, const Candidate& candidate) const;
+
+ private:
+  std::map<std::string, std::shared_ptr<const SoftBodyModel>> m_models;
+  SimSettings m_sim;
+};
+
+/// Runs a batch of candidates of one generation; result i belongs to candidate i.
+class Evaluator {
+ public:
+  virtual ~Evaluator() = default;
+  virtual std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
+                                           const std::vector<Candidate>& batch) = 0;
+  /// Number of evaluations it runs at once.
+  virtual int workers() const = 0;
+};
+
+/// One candidate after another on the calling thread.
+class SerialEvaluator : public Evaluator {
+ public:
+  std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
+                                   const std::vector<Candidate>& batch) override;
+  int workers() const override { return 1; }
+};
+
+/// `threads` worker threads (0: all hardware threads) pulling candidates from a shared counter.
+class ThreadEvaluator : public Evaluator {
+ public:
+  explicit ThreadEvaluator(int threads = 0);
+  std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
+                                   const std::vector<Candidate>& batch) override;
+  int workers() const override { return m_threads; }
+
+ private:
+  int m_threads;
+};
+
+/// A SerialEvaluator for 1 thread, else a ThreadEvaluator (0: all cores).
+std::unique_ptr<Evaluator> make_evaluator(int threads);
+
+}  // namespace softgait::evolve

@@ -1,0 +1,24 @@
+#pragma once
+/// An experiment configuration (experiment.json, docs/evolution.md): the evolution settings and
+/// the simulation settings every evaluation uses. Defaults are the thesis's parameters.
+#include <string>
+
+#include "softgait/evolve/coevolution.h"
+#include "softgait/evolve/simulate.h"
+
+namespace softgait::evolve {
+
+struct ExperimentSettings {
+  EvolutionSettings evolution;
+  SimSettings sim;
+};
+
+/// Parse experiment JSON; unknown keys and out-of-range values throw Error naming `file` and key.
+ExperimentSettings parse_experiment(const std::string& text, const std::string& file);
+/// read_file + parse_experiment.
+ExperimentSettings read_experiment(const std::string& path);
+/// The settings as experiment JSON (parse_experiment(format_experiment(s)) == s). `extra` (a JSON
+/// object's text, may be empty) adds keys after them (the run folder's bundle, hash, version).
+std::string format_experiment(const ExperimentSettings& settings, const std::string& extra_json = {});
+
+}  // namespace softgait::evolve

@@ -1,0 +1,55 @@
+#pragma once
+/// A genome: the gait (one square wave per muscle) and the material properties, with the bounds
+/// the evolution keeps them in, random draws, one-gene mutation, crossover and the JSON genome file
+/// (docs/evolution.md).
+#include <string>
+#include <vector>
+
+#include "softgait/evolve/material.h"
+#include "softgait/evolve/rng.h"
+#include "softgait/evolve/simulate.h"
+
+namespace softgait::evolve {
+
+/// Gait bounds: period in s, duty as a fraction; a phase lies in [0, period).
+inline constexpr Range kPeriodRange{0.25, 4.0};
+inline constexpr Range kDutyRange{0.05, 0.95};
+
+/// #M muscle waves, in the order of the density's muscles.
+using Gait = std::vector<MuscleWave>;
+
+/// Gait and properties, with the muscle names the gait was made for.
+struct Genome {
+  std::vector<std::string> muscles;  ///< #M names, same order as gait
+  Gait gait;                         ///< #M waves
+  Material properties;
+};
+
+/// A random gait of `muscle_count` waves, uniform within the bounds.
+Gait random_gait(Rng& rng, size_t muscle_count);
+/// Random properties, uniform within the four k...Range bounds.
+Material random_material(Rng& rng);
+/// Change one gene, chosen uniformly among the 3 #M gait genes (`gait` true) and the 4 property
+/// genes (`properties` true), by a normal step of sigma = scale x its range, reflected into bounds.
+void mutate(Rng& rng, Gait* gait, Material* properties, double scale);
+/// Uniform crossover: each muscle's wave and each property from either parent.
+Gait crossover(Rng& rng, const Gait& a, const Gait& b);
+Material crossover(Rng& rng, const Material& a, const Material& b);
+
+/// Throw Error (`file: element: what, expected what`) if a wave or property is outside its bounds.
+void check_bounds(const Gait& gait, const Material& properties, const std::vector<std::string>& muscles,
+                  const std::string& file);
+
+/// Genome file text. `extra` (a JSON object's text, may be empty) adds "fitness", "density", ...
+std::string format_genome(const Genome& genome, const std::string& extra_json = {});
+/// Parse a genome file; checks bounds, and, when `expected_muscles` is non-empty, that the muscle
+/// names match them in number and order. `file` names it in errors.
+Genome parse_genome(const std::string& text, const std::string& file,
+                    const std::vector<std::string>& expected_muscles = {});
+/// read_file + parse_genome.
+Genome read_genome(const std::string& path, const std::vector<std::string>& expected_muscles = {});
+
+/// Exact identity of a (gait, properties) pair on a density: a hash of the doubles' bits.
+std::string genome_key(const Gait& gait, const Material& properties, const std::string& density);
+
+}  // namespace softgait::evolve

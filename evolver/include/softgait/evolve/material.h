@@ -1,0 +1,39 @@
+#pragma once
+/// The four evolved material properties, in physical units, with the bounds a genome may take.
+/// The same Material gives the same continuum material at every mesh density.
+namespace softgait::evolve {
+
+/// An isotropic, viscous, Neo-Hookean solid on a Coulomb-friction ground.
+struct Material {
+  double shear_modulus = 17857.142857142857;  ///< Pa, stretching stiffness (default: E 50 kPa at nu 0.4)
+  double poisson_ratio = 0.4;                 ///< volume stiffness, dimensionless, below 0.49
+  double damping = 0.01;                      ///< s, viscosity / stiffness (strain-rate damping time)
+  double friction = 0.8;                      ///< Coulomb coefficient against the ground
+};
+
+/// Closed interval [lo, hi] of one property.
+struct Range {
+  double lo, hi;
+};
+
+/// Bounds of the evolved properties. Damping below ~dt/2 of the simulation substep is unstable with
+/// explicit elasticity (1/240 s substeps: 0.002 s), hence the lower bound; Poisson ratios near 0.5
+/// make the explicit volume term too stiff for the default substep.
+inline constexpr Range kShearModulusRange{5.0e3, 1.0e5};
+inline constexpr Range kPoissonRatioRange{0.0, 0.45};
+inline constexpr Range kDampingRange{0.005, 0.1};
+inline constexpr Range kFrictionRange{0.05, 1.5};
+
+/// Young's modulus E = 2 mu (1 + nu), in Pa.
+inline double youngs_modulus(const Material& m) { return 2.0 * m.shear_modulus * (1.0 + m.poisson_ratio); }
+/// Lame's first parameter lambda = 2 mu nu / (1 - 2 nu), in Pa.
+inline double lame_lambda(const Material& m) {
+  return 2.0 * m.shear_modulus * m.poisson_ratio / (1.0 - 2.0 * m.poisson_ratio);
+}
+
+/// Throws Error naming the first property that is non-finite or physically meaningless
+/// (mu <= 0, nu outside [0, 0.49), damping < 0, friction < 0). The evolution bounds above are
+/// not enforced here, so studies may step outside them.
+void validate(const Material& material);
+
+}  // namespace softgait::evolve

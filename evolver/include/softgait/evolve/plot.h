@@ -1,0 +1,79 @@
+#pragma once
+/// Fitness plots of run folders (thesis figs. 8/9 style), drawn by the gnuplot program, and the
+/// tolerant readers of a run folder's log.csv and events.jsonl that plots and reports share.
+#include <string>
+#include <vector>
+
+namespace softgait::evolve {
+
+/// One row of a run's log.csv (one generation).
+struct LogRow {
+  long generation = 0;
+  std::string phase, density;  ///< empty when the log has no such column
+  double best = 0, mean = 0;   ///< fitness; NaN where it was kDivergedFitness-like (<= -1e8)
+  long evaluations = 0;        ///< cumulative; 0 when the log has no such column
+  double wall_seconds = -1;    ///< elapsed since the run started; -1 when the log has no such column
+};
+
+/// A switch of mesh density or of co-evolution phase, from events.jsonl (or, failing that, from
+/// where log.csv's density/phase column changes).
+struct SwitchEvent {
+  long generation = 0;  ///< first generation of the new mesh or phase
+  std::string from, to;  ///< density or phase names (from may be empty)
+  /// Mesh switches: best fitness on the new mesh / best on the old one (the event's own value when it
+  /// records one, else first best after / last best before from log.csv); NaN when unknown.
+  double transfer_ratio = 0;
+  double best_before = 0, best_after = 0;  ///< the fitnesses the ratio is made of; NaN when unknown
+  double rank_correlation = 0;  ///< the event's Spearman rank correlation old vs new mesh; NaN when absent
+  bool from_log = false;  ///< derived from log.csv rather than read from events.jsonl
+};
+
+/// One line of events.jsonl.
+struct RunEvent {
+  long line = 0;         ///< 1-based line in events.jsonl
+  long generation = -1;  ///< -1 when the event names none
+  std::string type;      ///< its "type" or "event" field, "" when absent
+  std::string json;      ///< the line as written
+};
+
+/// What a run folder holds, read tolerantly (extra columns and unknown events are ignored).
+struct RunData {
+  std::string dir;
+  std::string name;  ///< the folder's last path component
+  std::vector<LogRow> log;
+  std::vector<RunEvent> events;       ///< empty when there is no events.jsonl
+  std::vector<SwitchEvent> mesh_switches, phase_switches;
+};
+
+/// Parse log.csv (a header line naming at least generation, best and mean; columns found by name,
+/// case and spaces ignored). Throws Error `log.csv:LINE: ...` on a malformed line; a last line cut
+/// short by a running writer (no newline) is skipped.
+std::vector<LogRow> read_run_log(const std::string& path);
+/// Parse events.jsonl, one JSON object per line; throws Error `events.jsonl:LINE: ...` for a line
+/// that is not one (except a cut-short last line).
+std::vector<RunEvent> read_run_events(const std::string& path);
+/// Read `dir`/log.csv (required) and `dir`/events.jsonl (optional) and find the switches.
+/// Throws Error naming the missing folder or file.
+RunData read_run(const std::string& dir);
+
+/// A fitness figure of one or more runs.
+struct PlotOptions {
+  std::string out_png;         ///< written atomically
+  bool by_generation = true;   ///< a panel of fitness against generation
+  bool by_hours = true;        ///< a panel of fitness against wall-clock hours (side by side)
+  int width = 1400, height = 520;  ///< pixels of the whole figure, each in [200, 8000]
+  std::vector<std::string> labels;  ///< legend name per run; empty: folder names
+  std::string title;           ///< above the panels; empty for none
+  /// When set, the data files and plot.gp are written here and kept (re-run `gnuplot plot.gp` to
+  /// restyle the figure); otherwise they live in a temporary folder.
+  std::string work_dir;
+};
+
+/// Plot best (solid) and mean (dashed) fitness of each run, overlaid in distinct colours with a
+/// legend, marking mesh switches (dash-dot lines in the run's colour, labelled with the new
+/// density) and phase switches (grey dotted lines, labelled with the phase). Throws Error when a
+/// run cannot be read, a run has no wall-clock column for the hours panel, or gnuplot is missing
+/// or fails.
+void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& options);
+
+}  // namespace softgait::evolve

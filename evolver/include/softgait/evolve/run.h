@@ -1,0 +1,82 @@
+#pragma once
+/// A run folder (docs/evolution.md): start a run, continue an interrupted one from its checkpoint,
+/// and evaluate one genome (the `eval` command). Everything the CLI does, so its main stays thin.
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "softgait/evolve/coevolution.h"
+#include "softgait/evolve/experiment.h"
+#include "softgait/evolve/genome.h"
+
+namespace softgait::evolve {
+
+/// What the progress callback is told after every generation.
+struct Progress {
+  GenerationRecord record;
+  long long generations = 0;     ///< generation budget
+  double evaluations_per_second = 0;  ///< of this generation
+  double seconds_left = 0;       ///< estimate from the mean generation time and the budgets
+};
+using ProgressCallback = std::function<void(const Progress&)>;
+
+/// `softgait-evolve run`.
+struct RunOptions {
+  std::string bundle;  ///< bundle folder
+  std::string config;  ///< experiment JSON (empty: the in-code defaults)
+  std::string out;     ///< run folder to create (must not exist or be empty)
+  std::optional<std::uint64_t> seed;
+  std::optional<long long> generations;
+  std::optional<double> hours;
+  std::optional<long> steps;
+  int threads = 0;               ///< 0: all cores
+  long long stop_after = -1;     ///< stop this process after this many generations (tests)
+  ProgressCallback progress;
+};
+
+/// The experiment the options describe: the config (or defaults) with the flags applied.
+ExperimentSettings resolve_settings(const RunOptions& options);
+
+/// What a run (or its part in this process) did.
+struct RunSummary {
+  long long generations_run = 0;  ///< in this process
+  long long next_generation = 0;
+  bool finished = false;           ///< the budget is spent
+  BestGenome best;
+};
+
+/// Create the run folder and evolve until the budget is spent (or stop_after generations).
+RunSummary start_run(const RunOptions& options);
+/// Continue `run_dir` from its checkpoint (checkpoint.prev.json if the newest is unreadable);
+/// log.csv and events.jsonl are cut back to the checkpoint's generation first.
+RunSummary resume_run(const std::string& run_dir, int threads = 0, const ProgressCallback& progress = {},
+                      long long stop_after = -1);
+
+/// `softgait-evolve eval`.
+struct EvalOptions {
+  std::string bundle;
+  std::string genome;   ///< genome file (empty: a random genome from `seed`)
+  std::uint64_t seed = 1;
+  std::string density;  ///< empty: the bundle's first density
+  /// Experiment JSON or a run's config.json whose simulation settings to use (empty: defaults).
+  std::string config;
+  std::optional<long> steps;  ///< overrides the config's
+  bool muscles = true;  ///< false: muscle strength 0 (the body only settles)
+};
+
+struct EvalReport {
+  Genome genome;
+  std::string density;
+  long steps = 0;
+  double fitness = 0, distance = 0;
+  std::string status;  ///< "ok" or "diverged"
+  std::string reason;  ///< why it diverged
+  double seconds = 0;  ///< wall time of the simulation
+};
+
+EvalReport evaluate_genome(const EvalOptions& options);
+/// One human-readable line, or a JSON object when `json`.
+std::string format_eval_report(const EvalReport& report, bool json);
+
+}  // namespace softgait::evolve

@@ -1,0 +1,111 @@
+#pragma once
+/// One evaluation: a soft body model with a material and muscle waves, simulated in a fresh Bullet
+/// deformable world, scored by how far its centre of mass travelled over the ground.
+/// Deterministic: the same inputs give bitwise the same SimResult, in any thread, in any process.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "softgait/evolve/material.h"
+#include "softgait/evolve/soft_body_model.h"
+#include "softgait/geometry.h"
+
+namespace softgait::evolve {
+
+/// A muscle's square-wave activation: high while ((t - phase) / period) mod 1 < duty.
+struct MuscleWave {
+  double period = 1.0;  ///< s, > 0
+  double duty = 0.5;    ///< fraction of the period the muscle pulls, in [0, 1]
+  double phase = 0.0;   ///< s, delay of the wave's rising edge
+};
+/// True when `wave` is high at time t (s).
+bool muscle_active(const MuscleWave& wave, double t);
+
+/// Muscle strength. While high, a muscle pulls its two ends together with
+/// F = strength * E * reference_area (E = Young's modulus of the material), so a muscle strains
+/// the body the same whatever its stiffness and mesh density. The default A_ref is sized for the
+/// shipped quadruped, whose legs (0.16 x 0.14 m, 0.0224 m^2) each carry three muscles: one muscle
+/// strains its leg by ~5% (F / (E A_leg)); at A_ref 0.04 m^2 (200 N at E 50 kPa) all three together
+/// crushed the legs (centre of mass at half height within 2-12 s on every random gait tried).
+struct MuscleSettings {
+  double strength = 0.1;         ///< dimensionless c
+  double reference_area = 0.012;  ///< m^2, A_ref (about half the shipped robot's leg cross-section)
+};
+
+/// Which elastic force and linear solver to use.
+enum class SolverKind {
+  Tuned,            ///< our Neo-Hookean force, current-frame damping, Jacobi + rigid-mode-deflated CG
+  BulletReference,  ///< Bullet's btDeformableNeoHookeanForce and its own CG (benchmark baseline)
+};
+
+struct SolverSettings {
+  SolverKind kind = SolverKind::Tuned;
+  /// Tuned: stop when |r| <= tolerance * max(|b|, |r0|). BulletReference: Bullet's own rule.
+  double tolerance = 1e-6;
+  int max_iterations = 400;  ///< per solve; a solve that reaches it counts as capped
+};
+
+/// When a run counts as diverged (checked after every step).
+struct DivergenceLimits {
+  double max_extent_ratio = 4.0;     ///< bounding-box diagonal / rest diagonal
+  double max_depth_ratio = 0.25;     ///< a node deeper than this x rest height below the ground
+  double min_volume_ratio = 0.3;     ///< total signed volume / rest volume
+  double max_inverted_fraction = 0.01;  ///< fraction of tets with non-positive volume, tolerated indefinitely
+  /// Above max_inverted_fraction for more than this many consecutive steps is diverged: a coarse
+  /// CGAL mesh's millimetre slivers can flip for a few steps under a foot and recover; a tangled or
+  /// collapsed body stays inverted (and fails the volume and centre-of-mass checks besides).
+  long max_inverted_steps = 30;
+  double max_transient_inverted_fraction = 0.05;  ///< above this fraction, diverged at once
+  double min_com_height_ratio = 0.5;    ///< COM height / rest COM height (with ground only)
+  double max_speed = 100.0;          ///< m/s, any node
+};
+
+/// Settings of one evaluation; the defaults are the evolver's.
+struct SimSettings {
+  double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
+  int substeps = 4;        ///< Bullet steps per step (4 x 1/240 s by default)
+  long steps = 8000;
+  bool gravity = true;
+  double gravity_accel = 9.81;  ///< m/s^2, along -y
+  bool ground = true;           ///< a static box whose top face is y = 0
+  /// The thesis's workaround: forces that keep the centre of mass on z = 0 and stop yaw rotation.
+  bool axis_lock = false;
+  double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
+  double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
+  double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
+  Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
+  MuscleSettings muscles;
+  SolverSettings solver;
+  DivergenceLimits limits;
+};
+
+enum class SimStatus { Ok, Diverged };
+
+/// Fitness of a diverged run: below any distance a run can travel.
+inline constexpr double kDivergedFitness = -1.0e9;
+
+struct SimResult {
+  SimStatus status = SimStatus::Ok;
+  std::string diverged_reason;  ///< empty when ok, else which check failed at which step
+  double fitness = 0;           ///< distance when ok, kDivergedFitness when diverged
+  double distance = 0;          ///< m, horizontal (xz) COM displacement, start to end
+  double heading = 0;           ///< rad, direction of that displacement: atan2(dz, dx), 0 = +x
+  double path_length = 0;       ///< m, sum of per-step horizontal COM moves
+  Vec3 com_start{}, com_end{};  ///< m, mass-weighted centres of mass
+  long steps_done = 0;
+  long solves = 0;              ///< linear solves (one per Bullet step)
+  double cap_fraction = 0;      ///< fraction of solves that hit max_iterations
+  double mean_iterations = 0;   ///< CG iterations per solve
+  std::vector<Vec3> final_positions;  ///< #V x 3 node positions at the end
+};
+
+/// Called after every step with the step count so far and the #V x 3 node positions.
+using StepCallback = std::function<void(long step, const std::vector<Vec3>& positions)>;
+
+/// Simulate `model` with `material` and one wave per muscle (waves.size() == model muscle count).
+/// Throws Error for invalid inputs (wrong wave count, non-finite or out-of-range settings); a run
+/// that blows up is not an error but returns status Diverged.
+SimResult simulate(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                   const SimSettings& settings = {}, const StepCallback& on_step = {});
+
+}  // namespace softgait::evolve

@@ -1,0 +1,101 @@
+#include "softgait/evolve/evaluator.h"
+
+#include <atomic>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include "softgait/error.h"
+
+namespace softgait::evolve {
+
+Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim)
+    : m_sim(sim) {
+  for (const std::string& name : densities) {
+    if (m_models.count(name)) continue;
+    const Density& d = bundle.density(name);
+    try {
+      m_models[name] = std::make_shared<const SoftBodyModel>(d.tet, d.muscles);
+    } catch (const Error& e) {
+      throw Error("density \"" + name + "\": " + e.what());
+    }
+  }
+}
+
+Problem::Problem(const std::string& density, const TetMesh& mesh, const std::vector<Muscle>& muscles,
+                 const SimSettings& sim)
+    : m_sim(sim) {
+  m_models[density] = std::make_shared<const SoftBodyModel>(mesh, muscles);
+}
+
+const SoftBodyModel& Problem::model(const std::string& density) const {
+  auto it = m_models.find(density);
+  if (it == m_models.end()) {
+    std::string names;
+    for (const auto& [name, model] : m_models) names += (names.empty() ? "" : ", ") + name;
+    throw Error("density \"" + density + "\" is not part of the experiment, expected one of: " + names);
+  }
+  return *it->second;
+}
+
+std::vector<std::string> Problem::muscle_names(const std::string& density) const {
+  std::vector<std::string> names;
+  for (const MuscleNodes& m : model(density).muscles()) names.push_back(m.name);
+  return names;
+}
+
+Evaluation Problem::evaluate(const std::string& density, const Candidate& candidate) const {
+  const SimResult r = simulate(model(density), candidate.properties, candidate.gait, m_sim);
+  Evaluation e;
+  e.fitness = r.fitness;
+  e.distance = r.distance;
+  e.diverged = r.status == SimStatus::Diverged;
+  e.reason = r.diverged_reason;
+  return e;
+}
+
+std::vector<Evaluation> SerialEvaluator::evaluate(const Problem& problem, const std::string& density,
+                                                  const std::vector<Candidate>& batch) {
+  std::vector<Evaluation> out;
+  out.reserve(batch.size());
+  for (const Candidate& c : batch) out.push_back(problem.evaluate(density, c));
+  return out;
+}
+
+ThreadEvaluator::ThreadEvaluator(int threads) {
+  if (threads <= 0) threads = static_cast<int>(std::thread::hardware_concurrency());
+  m_threads = threads < 1 ? 1 : threads;
+}
+
+std::vector<Evaluation> ThreadEvaluator::evaluate(const Problem& problem, const std::string& density,
+                                                  const std::vector<Candidate>& batch) {
+  std::vector<Evaluation> out(batch.size());
+  std::atomic<size_t> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto work = [&] {
+    for (size_t i; (i = next.fetch_add(1)) < batch.size();) {
+      try {
+        out[i] = problem.evaluate(density, batch[i]);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        next = batch.size();
+      }
+    }
+  };
+  const size_t n = std::min(static_cast<size_t>(m_threads), batch.size());
+  std::vector<std::thread> pool;
+  for (size_t t = 1; t < n; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  return out;
+}
+
+std::unique_ptr<Evaluator> make_evaluator(int threads) {
+  if (threads == 1) return std::make_unique<SerialEvaluator>();
+  return std::make_unique<ThreadEvaluator>(threads);
+}
+
+}  // namespace softgait::evolve

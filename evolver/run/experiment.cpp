@@ -1,0 +1,150 @@
+#include "softgait/evolve/experiment.h"
+
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/json_reader.h"
+
+namespace softgait::evolve {
+
+namespace {
+
+Mode parse_mode(json::Object& o, const std::string& key, Mode fallback) {
+  if (!o.has(key)) return fallback;
+  const std::string s = o.string(key);
+  for (Mode m : {Mode::Coevolution, Mode::Joint, Mode::GaitOnly, Mode::PropertiesOnly})
+    if (to_string(m) == s) return m;
+  o.fail(key, "is \"" + s + "\", expected \"coevolution\", \"joint\", \"gait-only\" or \"properties-only\"");
+}
+
+Phase parse_phase(json::Object& o, const std::string& key, Phase fallback) {
+  if (!o.has(key)) return fallback;
+  const std::string s = o.string(key);
+  if (s == "gait") return Phase::Gait;
+  if (s == "properties") return Phase::Properties;
+  o.fail(key, "is \"" + s + "\", expected \"gait\" or \"properties\"");
+}
+
+}  // namespace
+
+ExperimentSettings parse_experiment(const std::string& text, const std::string& file) {
+  const json::Json root = json::parse(text, file);
+  json::Object o(root, file, "");
+  ExperimentSettings out;
+  EvolutionSettings& e = out.evolution;
+  SimSettings& sim = out.sim;
+  e.mode = parse_mode(o, "mode", e.mode);
+  e.seed = static_cast<std::uint64_t>(o.integer("seed", 0, (1LL << 53), static_cast<long long>(e.seed)));
+  e.ga.population = static_cast<int>(o.integer("population", 2, 100000, e.ga.population));
+  e.generations = o.integer("generations", 0, 100000000, e.generations);
+  e.hours = o.number_in("hours", 0, 1e6, e.hours);
+  e.generations_per_phase = static_cast<int>(o.integer("generations_per_phase", 1, 100000000, e.generations_per_phase));
+  e.first_phase = parse_phase(o, "first_phase", e.first_phase);
+  e.ga.cull_fraction = o.number_in("cull_fraction", 0.0, 0.95, e.ga.cull_fraction);
+  e.ga.mutation_scale = o.number_in("mutation_scale", 1e-6, 1.0, e.ga.mutation_scale);
+  if (o.has("initial_properties")) {
+    json::Object p = o.object("initial_properties");
+    Material& m = e.initial_properties;
+    m.shear_modulus = p.number_in("shear_modulus", kShearModulusRange.lo, kShearModulusRange.hi, m.shear_modulus);
+    m.poisson_ratio = p.number_in("poisson_ratio", kPoissonRatioRange.lo, kPoissonRatioRange.hi, m.poisson_ratio);
+    m.damping = p.number_in("damping", kDampingRange.lo, kDampingRange.hi, m.damping);
+    m.friction = p.number_in("friction", kFrictionRange.lo, kFrictionRange.hi, m.friction);
+    p.finish();
+  }
+  if (o.has("schedule")) {
+    const json::Json& s = o.at("schedule");
+    if (!s.is_array() || s.empty()) o.fail("schedule", "expected a non-empty array of {density, start_generation}");
+    e.schedule.clear();
+    for (size_t i = 0; i < s.size(); ++i) {
+      json::Object entry(s[i], file, json::item("schedule", i));
+      ScheduleEntry se;
+      se.density = entry.string("density");
+      if (entry.has("start_hour") && entry.has("start_generation"))
+        entry.fail("start_hour", "expected either start_generation or start_hour, not both");
+      if (entry.has("start_hour")) {
+        se.start_hour = entry.number_in("start_hour", 0, 1e6);
+        se.start_generation = -1;
+      } else {
+        se.start_generation = entry.integer("start_generation", 0, 100000000);
+      }
+      entry.finish();
+      if (i == 0 && !(se.start_generation == 0 || se.start_hour == 0))
+        entry.fail(se.start_hour >= 0 ? "start_hour" : "start_generation", "expected 0 for the first density");
+      if (i > 0) {
+        const ScheduleEntry& prev = e.schedule.back();
+        const bool hours = se.start_hour >= 0;
+        if (hours != (prev.start_hour >= 0) && i > 1)
+          entry.fail(hours ? "start_hour" : "start_generation",
+                     "expected the same kind of start (generation or hour) as the entry before");
+        if (hours ? se.start_hour <= std::max(prev.start_hour, 0.0)
+                  : se.start_generation <= std::max(prev.start_generation, 0LL))
+          entry.fail(hours ? "start_hour" : "start_generation", "expected a later start than the entry before");
+      }
+      e.schedule.push_back(se);
+    }
+  }
+  sim.steps = o.integer("steps", 1, 100000000, sim.steps);
+  sim.dt = o.number_in("dt", 1e-5, 1.0, sim.dt);
+  sim.substeps = static_cast<int>(o.integer("substeps", 1, 1000, sim.substeps));
+  sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
+  sim.muscles.strength = o.number_in("muscle_strength", 0.0, 10.0, sim.muscles.strength);
+  if (o.has("divergence")) {
+    json::Object d = o.object("divergence");
+    DivergenceLimits& l = sim.limits;
+    l.max_extent_ratio = d.number_in("max_extent_ratio", 1.0, 1e6, l.max_extent_ratio);
+    l.max_depth_ratio = d.number_in("max_depth_ratio", 0.0, 1e6, l.max_depth_ratio);
+    l.min_volume_ratio = d.number_in("min_volume_ratio", 0.0, 1.0, l.min_volume_ratio);
+    l.max_inverted_fraction = d.number_in("max_inverted_fraction", 0.0, 1.0, l.max_inverted_fraction);
+    l.min_com_height_ratio = d.number_in("min_com_height_ratio", 0.0, 1.0, l.min_com_height_ratio);
+    l.max_speed = d.number_in("max_speed", 0.0, 1e9, l.max_speed);
+    d.finish();
+  }
+  o.finish();
+  return out;
+}
+
+ExperimentSettings read_experiment(const std::string& path) { return parse_experiment(read_file(path), path); }
+
+std::string format_experiment(const ExperimentSettings& s, const std::string& extra_json) {
+  const EvolutionSettings& e = s.evolution;
+  json::Json o = json::Json::object();
+  o["mode"] = to_string(e.mode);
+  o["seed"] = e.seed;
+  o["population"] = e.ga.population;
+  o["generations"] = e.generations;
+  o["hours"] = e.hours;
+  o["generations_per_phase"] = e.generations_per_phase;
+  o["first_phase"] = to_string(e.first_phase);
+  o["cull_fraction"] = e.ga.cull_fraction;
+  o["mutation_scale"] = e.ga.mutation_scale;
+  o["initial_properties"] = {{"shear_modulus", e.initial_properties.shear_modulus},
+                             {"poisson_ratio", e.initial_properties.poisson_ratio},
+                             {"damping", e.initial_properties.damping},
+                             {"friction", e.initial_properties.friction}};
+  json::Json schedule = json::Json::array();
+  for (const ScheduleEntry& se : e.schedule) {
+    json::Json entry = json::Json::object();
+    entry["density"] = se.density;
+    if (se.start_hour >= 0)
+      entry["start_hour"] = se.start_hour;
+    else
+      entry["start_generation"] = se.start_generation;
+    schedule.push_back(entry);
+  }
+  o["schedule"] = schedule;
+  o["steps"] = s.sim.steps;
+  o["dt"] = s.sim.dt;
+  o["substeps"] = s.sim.substeps;
+  o["axis_lock"] = s.sim.axis_lock;
+  o["muscle_strength"] = s.sim.muscles.strength;
+  const DivergenceLimits& l = s.sim.limits;
+  o["divergence"] = {{"max_extent_ratio", l.max_extent_ratio},         {"max_depth_ratio", l.max_depth_ratio},
+                     {"min_volume_ratio", l.min_volume_ratio},         {"max_inverted_fraction", l.max_inverted_fraction},
+                     {"min_com_height_ratio", l.min_com_height_ratio}, {"max_speed", l.max_speed}};
+  if (!extra_json.empty()) {
+    const json::Json extra = json::parse(extra_json, "experiment extra fields");
+    for (const auto& [k, v] : extra.items()) o[k] = v;
+  }
+  return json::dump(o);
+}
+
+}  // namespace softgait::evolve

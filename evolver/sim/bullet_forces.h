@@ -1,0 +1,102 @@
+#pragma once
+// Internal (Bullet-facing) forces of the evolver's simulation. Not a public header: it includes
+// Bullet. Every force acts on exactly one soft body whose node i is the model's vertex i.
+#include <BulletSoftBody/btDeformableLagrangianForce.h>
+
+#include <array>
+#include <vector>
+
+#include "softgait/evolve/soft_body_model.h"
+
+namespace softgait::evolve::detail {
+
+// Force type ids outside Bullet's enum: the world merges forces that report the same type.
+inline constexpr int kNeoHookeanForceType = 100;
+inline constexpr int kMuscleForceType = 101;
+inline constexpr int kAxisLockForceType = 102;
+
+/// Stable Neo-Hookean elasticity (Smith et al. 2018, Bullet's energy) on the model's rest data,
+/// plus a viscous damping stress 2 mu_d sym(L) + lambda_d tr(L) I of the velocity gradient L taken
+/// in the current frame: it vanishes for any rigid motion, so it creates no net force or torque.
+/// The damping matrix is assembled once per Bullet step (reinitialize) as 3x3 blocks on the model's
+/// node adjacency; elasticity is explicit (the deformable world's explicit scheme).
+class NeoHookeanForce : public btDeformableLagrangianForce {
+ public:
+  /// mu, lambda: Pa (Bullet's stable-Neo-Hookean parameters); damping: s (mu_d = damping mu, ...).
+  NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping);
+
+  void addScaledForces(btScalar scale, TVStack& force) override;
+  void addScaledExplicitForce(btScalar scale, TVStack& force) override;
+  void addScaledDampingForce(btScalar scale, TVStack& force) override;
+  void addScaledDampingForceDifferential(btScalar scale, const TVStack& dv, TVStack& df) override;
+  void buildDampingForceDifferentialDiagonal(btScalar scale, TVStack& diagA) override;
+  void addScaledElasticForceDifferential(btScalar scale, const TVStack& dx, TVStack& df) override;
+  void reinitialize(bool nodeUpdated) override;
+  btDeformableLagrangianForceType getForceType() override {
+    return static_cast<btDeformableLagrangianForceType>(kNeoHookeanForceType);
+  }
+  double totalElasticEnergy(btScalar dt) override;
+
+  /// Damping matrix C (damping force = -C v) as #adjacency x 9 row-major blocks (model adjacency).
+  const std::vector<std::array<double, 9>>& damping_blocks() const { return m_damp; }
+  /// Assemble C at the nodes' current positions m_x.
+  void assemble_damping();
+
+ private:
+  void add_elastic(double scale, TVStack& force) const;
+  const SoftBodyModel& m_model;
+  double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
+  std::vector<std::array<double, 9>> m_damp;
+};
+
+/// Muscles: while active, a muscle pulls its two ends together with equal and opposite forces of
+/// magnitude `force` along the line between the ends' weighted centroids, each end's force spread
+/// over its nodes by weight. Net force and torque are zero by construction. Explicit.
+class MuscleForce : public btDeformableLagrangianForce {
+ public:
+  MuscleForce(const SoftBodyModel& model, double force);
+  /// One flag per muscle: which muscles pull during the next step.
+  void set_active(const std::vector<char>& active) { m_active = active; }
+
+  void addScaledForces(btScalar scale, TVStack& force) override { add(scale, force); }
+  void addScaledExplicitForce(btScalar scale, TVStack& force) override { add(scale, force); }
+  // A muscle has no damping, so its damping terms are zero.
+  void addScaledDampingForce(btScalar, TVStack&) override {}
+  void addScaledDampingForceDifferential(btScalar, const TVStack&, TVStack&) override {}
+  void buildDampingForceDifferentialDiagonal(btScalar, TVStack&) override {}
+  // Only the implicit scheme asks for position differentials; the simulation runs explicit.
+  void addScaledElasticForceDifferential(btScalar, const TVStack&, TVStack&) override {}
+  btDeformableLagrangianForceType getForceType() override {
+    return static_cast<btDeformableLagrangianForceType>(kMuscleForceType);
+  }
+
+ private:
+  void add(double scale, TVStack& force) const;
+  const SoftBodyModel& m_model;
+  double m_force;
+  std::vector<char> m_active;
+};
+
+/// The thesis's axis lock: a mass-proportional spring-damper that pulls the centre of mass back to
+/// z = z0, and a mass-proportional damper on the yaw rate (rotation about +y through the COM).
+class AxisLockForce : public btDeformableLagrangianForce {
+ public:
+  AxisLockForce(const SoftBodyModel& model, double z0, double rate);
+  void addScaledForces(btScalar scale, TVStack& force) override { add(scale, force); }
+  void addScaledExplicitForce(btScalar scale, TVStack& force) override { add(scale, force); }
+  // Applied explicitly from the step's velocities; nothing enters the implicit damping solve.
+  void addScaledDampingForce(btScalar, TVStack&) override {}
+  void addScaledDampingForceDifferential(btScalar, const TVStack&, TVStack&) override {}
+  void buildDampingForceDifferentialDiagonal(btScalar, TVStack&) override {}
+  void addScaledElasticForceDifferential(btScalar, const TVStack&, TVStack&) override {}
+  btDeformableLagrangianForceType getForceType() override {
+    return static_cast<btDeformableLagrangianForceType>(kAxisLockForceType);
+  }
+
+ private:
+  void add(double scale, TVStack& force) const;
+  const SoftBodyModel& m_model;
+  double m_z0, m_rate;
+};
+
+}  // namespace softgait::evolve::detail

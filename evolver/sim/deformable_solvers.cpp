@@ -1,0 +1,242 @@
+#include "deformable_solvers.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+namespace softgait::evolve::detail {
+namespace {
+
+// Deflating every iteration's direction (DEF1) as well as the start and end makes no measurable
+// difference to iteration counts here (rigid modes are not the slow ones of M + dt C) and costs
+// 12 vector passes per iteration: off.
+constexpr bool kDeflateEachIteration = false;
+// A 3x3 block-Jacobi preconditioner saves 2-3% of the iterations over the scalar one (measured at
+// 261 and 712 nodes) and costs 3x more per application: off.
+constexpr bool kBlockJacobi = false;
+
+double dot(const NodeVectors& a, const NodeVectors& b) {
+  double s = 0;
+  for (int i = 0; i < a.size(); ++i) s += a[i].dot(b[i]);
+  return s;
+}
+
+}  // namespace
+
+TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
+                         int max_iterations)
+    : m_model(model), m_elastic(elastic), m_tolerance(tolerance), m_max_iterations(max_iterations) {}
+
+void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
+  const auto& off = m_model.adjacency_offsets();
+  const auto& adj = m_model.adjacency();
+  const auto& blocks = m_elastic.damping_blocks();
+  const auto& mass = m_model.node_masses();
+  const double dt = m_solve_dt;
+  const int n = m_model.vertex_count();
+  for (int i = 0; i < n; ++i) {
+    double sx = 0, sy = 0, sz = 0;
+    for (int k = off[i]; k < off[i + 1]; ++k) {
+      const auto& b = blocks[k];
+      const btVector3& v = x[adj[k]];
+      sx += b[0] * v.getX() + b[1] * v.getY() + b[2] * v.getZ();
+      sy += b[3] * v.getX() + b[4] * v.getY() + b[5] * v.getZ();
+      sz += b[6] * v.getX() + b[7] * v.getY() + b[8] * v.getZ();
+    }
+    const btVector3& xi = x[i];
+    y[i].setValue(mass[i] * xi.getX() + dt * sx, mass[i] * xi.getY() + dt * sy, mass[i] * xi.getZ() + dt * sz);
+  }
+  m_objective->project(y);
+}
+
+void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
+  // The explicit scheme with projection (the only one the simulation configures): the rhs is the
+  // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
+  m_solve_dt = solverdt;
+  m_objective->computeResidual(solverdt, m_residual);
+  m_objective->applyDynamicFriction(m_residual);
+  const int it = deflated_cg(m_dv, m_residual);
+  ++m_stats.solves;
+  m_stats.iterations += it;
+  if (!m_converged) ++m_stats.capped;
+  updateVelocity();
+}
+
+int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
+  const int n = m_model.vertex_count();
+  const auto& mass = m_model.node_masses();
+  for (NodeVectors* v : {&m_r, &m_z, &m_p, &m_w, &m_delta, &m_removed}) v->resize(n, btVector3(0, 0, 0));
+
+  // Jacobi preconditioner of M + dt C.
+  m_inv_diag.resize(n);
+  m_inv_block.resize(n);
+  {
+    const auto& off = m_model.adjacency_offsets();
+    const auto& adj = m_model.adjacency();
+    const auto& blocks = m_elastic.damping_blocks();
+    for (int i = 0; i < n; ++i) {
+      double tr = 0;
+      for (int k = off[i]; k < off[i + 1]; ++k)
+        if (adj[k] == i) tr = blocks[k][0] + blocks[k][4] + blocks[k][8];
+      m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0);
+      if (kBlockJacobi) {
+        for (int k = off[i]; k < off[i + 1]; ++k)
+          if (adj[k] == i) {
+            const auto& c = blocks[k];
+            const double h = m_solve_dt, mi = mass[i];
+            const btMatrix3x3 a(mi + h * c[0], h * c[1], h * c[2], h * c[3], mi + h * c[4], h * c[5], h * c[6], h * c[7],
+                                mi + h * c[8]);
+            m_inv_block[i] = a.inverse();
+          }
+      }
+    }
+  }
+
+  // The stop rule's scale: max(|b|, |r0|), the start being the contact solve's dv (b ~ 0 for a
+  // resting body, so |b| alone could make the rule unreachable). No warm start from the previous
+  // solve: measured, it saves no iterations (the stiff modes that dominate dv flip sign between
+  // substeps).
+  NodeVectors b = b_in;
+  m_objective->project(b);
+  apply_system(x, m_w);
+  for (int i = 0; i < n; ++i) m_r[i] = b_in[i] - m_w[i];
+  m_objective->project(m_r);
+  const double scale = std::max(std::sqrt(dot(b, b)), std::sqrt(dot(m_r, m_r)));
+  m_converged = true;
+  if (!(scale > 0) || !std::isfinite(scale)) return 0;
+  const double stop = m_tolerance * scale;
+
+  // Rigid-body modes W (translations, rotations about the COM) at the positions the damping
+  // matrix was assembled at, projected like every other vector; AW = S A W; E = W^T A W.
+  const btSoftBody* psb = m_softBodies[0];
+  btVector3 com(0, 0, 0);
+  for (int i = 0; i < n; ++i) com += mass[i] * psb->m_nodes[i].m_x;
+  com /= m_model.total_mass();
+  // C annihilates unprojected rigid modes (C W = 0: the damping is frame-independent), so
+  // A W_s = S (M W_s - dt C (W - W_s)), and W - W_s is non-zero only at contact nodes: a sparse
+  // product instead of six full mat-vecs (C is symmetric: C_ij = C_ji^T).
+  const auto& off = m_model.adjacency_offsets();
+  const auto& adj = m_model.adjacency();
+  const auto& blocks = m_elastic.damping_blocks();
+  for (int k = 0; k < 6; ++k) {
+    m_basis[k].resize(n, btVector3(0, 0, 0));
+    m_abasis[k].resize(n, btVector3(0, 0, 0));
+    NodeVectors& w = m_basis[k];
+    NodeVectors& aw = m_abasis[k];
+    for (int i = 0; i < n; ++i) {
+      btVector3 e(0, 0, 0);
+      e[k % 3] = 1.0;
+      w[i] = k < 3 ? e : e.cross(psb->m_nodes[i].m_x - com);
+      aw[i] = w[i];  // unprojected copy, for W - W_s below
+    }
+    m_objective->project(w);
+    for (int i = 0; i < n; ++i) {
+      const btVector3 d = aw[i] - w[i];
+      aw[i] = mass[i] * w[i];
+      m_removed[i] = d;
+    }
+    for (int j = 0; j < n; ++j) {
+      const btVector3& d = m_removed[j];
+      if (d.getX() == 0 && d.getY() == 0 && d.getZ() == 0) continue;
+      for (int q = off[j]; q < off[j + 1]; ++q) {
+        const auto& b = blocks[q];  // C_ji; row i of the product gets C_ji^T d
+        const int i = adj[q];
+        aw[i] -= m_solve_dt * btVector3(b[0] * d.getX() + b[3] * d.getY() + b[6] * d.getZ(),
+                                        b[1] * d.getX() + b[4] * d.getY() + b[7] * d.getZ(),
+                                        b[2] * d.getX() + b[5] * d.getY() + b[8] * d.getZ());
+      }
+    }
+    m_objective->project(aw);
+  }
+  Eigen::Matrix<double, 6, 6> e_mat;
+  for (int k = 0; k < 6; ++k)
+    for (int l = 0; l <= k; ++l) e_mat(k, l) = e_mat(l, k) = 0.5 * (dot(m_basis[k], m_abasis[l]) + dot(m_basis[l], m_abasis[k]));
+  // Pseudo-inverse: contacts can remove rigid modes entirely (their projected columns vanish).
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(e_mat);
+  Eigen::Matrix<double, 6, 6> e_pinv = Eigen::Matrix<double, 6, 6>::Zero();
+  const double emax = eig.eigenvalues().cwiseAbs().maxCoeff();
+  for (int k = 0; k < 6; ++k) {
+    const double lambda = eig.eigenvalues()(k);
+    if (lambda > 1e-12 * emax) e_pinv += eig.eigenvectors().col(k) * eig.eigenvectors().col(k).transpose() / lambda;
+  }
+  // Deflation P y = y - AW E^+ W^T y keeps the iteration in the complement of the rigid modes.
+  auto deflate = [&](NodeVectors& y) {
+    Eigen::Matrix<double, 6, 1> wy;
+    for (int k = 0; k < 6; ++k) wy(k) = dot(m_basis[k], y);
+    const Eigen::Matrix<double, 6, 1> c = e_pinv * wy;
+    for (int k = 0; k < 6; ++k)
+      if (c(k) != 0)
+        for (int i = 0; i < n; ++i) y[i] -= c(k) * m_abasis[k][i];
+  };
+
+  // z = P r, P the Jacobi preconditioner; the block version's z is projected back into the
+  // free directions.
+  auto precondition = [&]() {
+    if (kBlockJacobi) {
+      for (int i = 0; i < n; ++i) m_z[i] = m_inv_block[i] * m_r[i];
+      m_objective->project(m_z);
+    } else {
+      for (int i = 0; i < n; ++i) m_z[i] = m_inv_diag[i] * m_r[i];
+    }
+  };
+
+  // Coarse correction: delta += W E^+ W^T r removes the residual's rigid-mode part (r -= AW c).
+  auto coarse = [&](NodeVectors& r, NodeVectors& delta) {
+    Eigen::Matrix<double, 6, 1> wr;
+    for (int k = 0; k < 6; ++k) wr(k) = dot(m_basis[k], r);
+    const Eigen::Matrix<double, 6, 1> c = e_pinv * wr;
+    for (int k = 0; k < 6; ++k)
+      if (c(k) != 0)
+        for (int i = 0; i < n; ++i) {
+          delta[i] += c(k) * m_basis[k][i];
+          r[i] -= c(k) * m_abasis[k][i];
+        }
+  };
+
+  for (int i = 0; i < n; ++i) m_delta[i].setZero();
+  coarse(m_r, m_delta);
+  int it = 0;
+  double rr = dot(m_r, m_r);
+  if (rr > stop * stop) {
+    m_converged = false;
+    precondition();
+    m_p = m_z;
+    double rz = dot(m_r, m_z);
+    while (it < m_max_iterations) {
+      ++it;
+      apply_system(m_p, m_w);
+      if (kDeflateEachIteration) deflate(m_w);
+      const double pw = dot(m_p, m_w);
+      if (!(pw > 0)) {  // no positive curvature left: round-off at convergence
+        m_converged = true;
+        break;
+      }
+      const double alpha = rz / pw;
+      rr = 0;
+      double rz_new = 0;
+      for (int i = 0; i < n; ++i) {
+        m_delta[i] += alpha * m_p[i];
+        m_r[i] -= alpha * m_w[i];
+        rr += m_r[i].length2();
+      }
+      precondition();
+      for (int i = 0; i < n; ++i) rz_new += m_r[i].dot(m_z[i]);
+      if (rr <= stop * stop) {
+        m_converged = true;
+        break;
+      }
+      const double beta = rz_new / rz;
+      rz = rz_new;
+      for (int i = 0; i < n; ++i) m_p[i] = m_z[i] + beta * m_p[i];
+    }
+  }
+  // Final coarse correction: whatever the iteration count, W^T (b - A x) = 0, so the solve's
+  // error carries no net force or torque.
+  coarse(m_r, m_delta);
+  for (int i = 0; i < n; ++i) {
+    x[i] += m_delta[i];
+  }
+  return it;
+}
+
+}  // namespace softgait::evolve::detail

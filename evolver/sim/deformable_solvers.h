@@ -1,0 +1,64 @@
+#pragma once
+// Internal: the deformable world's momentum solvers. Not a public header: it includes Bullet.
+#include <BulletSoftBody/btDeformableBodySolver.h>
+
+#include <array>
+#include <vector>
+
+#include "bullet_forces.h"
+#include "softgait/evolve/soft_body_model.h"
+
+namespace softgait::evolve::detail {
+
+using NodeVectors = btAlignedObjectArray<btVector3>;
+
+/// Solve statistics common to both solvers.
+struct SolveStats {
+  long solves = 0;
+  long capped = 0;      ///< solves that reached the iteration cap without converging
+  long iterations = 0;  ///< total CG iterations
+};
+
+/// Explicit-scheme, projection-contact solve of (M + dt C) dv = rhs with our own preconditioned CG:
+///  - C is NeoHookeanForce's assembled damping matrix (one fused block mat-vec per iteration),
+///  - Jacobi preconditioner 1 / (m_i + dt tr(C_ii) / 3),
+///  - deflation of the six rigid-body modes (translations and rotations about the COM): whatever
+///    the iteration count, the residual has no net force or torque, so an early stop cannot push
+///    or spin the body,
+///  - stop when |r| <= tol * max(|b|, |r0|) (Bullet's rule, relative to |b| alone, is unreachable
+///    when a body rests and b ~ 0).
+class TunedSolver : public btDeformableBodySolver {
+ public:
+  TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations);
+  void solveDeformableConstraints(btScalar solverdt) override;
+  const SolveStats& stats() const { return m_stats; }
+
+ private:
+  void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = contact projection
+  int deflated_cg(NodeVectors& x, const NodeVectors& b);
+
+  const SoftBodyModel& m_model;
+  const NeoHookeanForce& m_elastic;
+  double m_tolerance;
+  int m_max_iterations;
+  double m_solve_dt = 0;
+  bool m_converged = true;
+  SolveStats m_stats;
+  std::vector<double> m_inv_diag;
+  std::vector<btMatrix3x3> m_inv_block;
+  NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed;
+  std::array<NodeVectors, 6> m_basis, m_abasis;
+};
+
+/// Bullet's own solve (its CG, its stop rule and cap), counting iterations: the benchmark baseline.
+class ReferenceSolver : public btDeformableBodySolver {
+ public:
+  ReferenceSolver(double tolerance, int max_iterations);
+  void solveDeformableConstraints(btScalar solverdt) override;
+  const SolveStats& stats() const { return m_stats; }
+
+ private:
+  SolveStats m_stats;
+};
+
+}  // namespace softgait::evolve::detail

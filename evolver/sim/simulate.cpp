@@ -1,0 +1,339 @@
+// One evaluation in a fresh btDeformableMultiBodyDynamicsWorld. Everything Bullet-related lives in
+// this file, bullet_forces.* and deformable_solvers.*; nothing here is global or shared between
+// calls, so concurrent evaluations (one world per thread) are independent and bitwise repeatable.
+#include "softgait/evolve/simulate.h"
+
+// Bullet's headers instantiate btAlignedObjectArray copies that trip GCC 12's maybe-uninitialized.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <BulletCollision/BroadphaseCollision/btDbvtBroadphase.h>
+#include <BulletCollision/CollisionShapes/btBoxShape.h>
+#include <BulletDynamics/Dynamics/btRigidBody.h>
+#include <BulletSoftBody/btDeformableBodySolver.h>
+#include <BulletSoftBody/btDeformableGravityForce.h>
+#include <BulletSoftBody/btDeformableMultiBodyConstraintSolver.h>
+#include <BulletSoftBody/btDeformableMultiBodyDynamicsWorld.h>
+#include <BulletSoftBody/btDeformableNeoHookeanForce.h>
+#include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
+#pragma GCC diagnostic pop
+
+#include <cmath>
+#include <memory>
+#include <sstream>
+
+#include "bullet_forces.h"
+#include "deformable_solvers.h"
+#include "softgait/error.h"
+
+namespace softgait::evolve {
+
+bool muscle_active(const MuscleWave& wave, double t) {
+  const double x = (t - wave.phase) / wave.period;
+  return x - std::floor(x) < wave.duty;
+}
+
+namespace {
+
+void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const SoftBodyModel& model) {
+  auto fail = [](const std::string& what) { throw Error("simulation settings: " + what); };
+  auto positive = [&](double v, const char* name) {
+    if (!(v > 0) || !std::isfinite(v)) fail(std::string(name) + " must be a positive number");
+  };
+  positive(s.dt, "dt");
+  if (s.substeps < 1 || s.substeps > 1000) fail("substeps must be in 1..1000, got " + std::to_string(s.substeps));
+  if (s.steps < 0) fail("steps must be >= 0, got " + std::to_string(s.steps));
+  if (!(s.gravity_accel >= 0) || !std::isfinite(s.gravity_accel)) fail("gravity_accel must be a non-negative number");
+  positive(s.contact_margin, "contact_margin");
+  positive(s.sdf_voxel, "sdf_voxel");
+  if (!(s.axis_lock_rate >= 0) || !std::isfinite(s.axis_lock_rate)) fail("axis_lock_rate must be a non-negative number");
+  if (!is_finite(s.start_offset)) fail("start_offset must be finite");
+  if (!(s.muscles.strength >= 0) || !std::isfinite(s.muscles.strength)) fail("muscles.strength must be a non-negative number");
+  if (!(s.muscles.reference_area >= 0) || !std::isfinite(s.muscles.reference_area))
+    fail("muscles.reference_area must be a non-negative number");
+  positive(s.solver.tolerance, "solver.tolerance");
+  if (s.solver.max_iterations < 1) fail("solver.max_iterations must be >= 1");
+  if (s.limits.max_inverted_steps < 0) fail("limits.max_inverted_steps must be >= 0");
+  if (waves.size() != model.muscles().size())
+    fail("got " + std::to_string(waves.size()) + " muscle waves for a model with " +
+         std::to_string(model.muscles().size()) + " muscles");
+  for (size_t k = 0; k < waves.size(); ++k) {
+    const MuscleWave& w = waves[k];
+    const std::string name = "wave " + std::to_string(k) + " (muscle \"" + model.muscles()[k].name + "\"): ";
+    if (!(w.period > 0) || !std::isfinite(w.period)) fail(name + "period must be a positive number of s");
+    if (!(w.duty >= 0 && w.duty <= 1)) fail(name + "duty must be in [0, 1]");
+    if (!std::isfinite(w.phase)) fail(name + "phase must be finite");
+  }
+}
+
+// The Bullet objects of one evaluation, destroyed in reverse order of creation.
+struct World {
+  std::unique_ptr<btSoftBodyRigidBodyCollisionConfiguration> config;
+  std::unique_ptr<btCollisionDispatcher> dispatcher;
+  std::unique_ptr<btDbvtBroadphase> broadphase;
+  std::unique_ptr<btDeformableBodySolver> solver;
+  std::unique_ptr<btDeformableMultiBodyConstraintSolver> constraint_solver;
+  std::unique_ptr<btDeformableMultiBodyDynamicsWorld> world;
+  std::unique_ptr<btBoxShape> ground_shape;
+  std::unique_ptr<btRigidBody> ground;
+  std::unique_ptr<btSoftBody> body;
+  std::vector<std::unique_ptr<btDeformableLagrangianForce>> forces;
+
+  ~World() {
+    if (world) {
+      if (body) world->removeSoftBody(body.get());
+      if (ground) world->removeRigidBody(ground.get());
+    }
+    world.reset();
+  }
+};
+
+struct Checks {
+  double rest_diagonal, rest_height, com_height_ref;
+};
+
+// Empty when the state is acceptable, else why not.
+// `inverted_steps` counts the consecutive steps so far with more than max_inverted_fraction of the
+// tets inverted (updated here).
+std::string check_state(const SoftBodyModel& model, const btSoftBody& body, const SimSettings& s, const Checks& c,
+                        Vec3 com, long& inverted_steps) {
+  const int n = model.vertex_count();
+  const DivergenceLimits& lim = s.limits;
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  double vmax2 = 0;
+  for (int i = 0; i < n; ++i) {
+    const btVector3& x = body.m_nodes[i].m_x;
+    const btVector3& v = body.m_nodes[i].m_v;
+    if (!std::isfinite(x.getX()) || !std::isfinite(x.getY()) || !std::isfinite(x.getZ()) || !std::isfinite(v.getX()) ||
+        !std::isfinite(v.getY()) || !std::isfinite(v.getZ()))
+      return "non-finite position or velocity at node " + std::to_string(i);
+    for (int d = 0; d < 3; ++d) {
+      lo[d] = std::min(lo[d], double(x[d]));
+      hi[d] = std::max(hi[d], double(x[d]));
+    }
+    vmax2 = std::max(vmax2, double(v.length2()));
+  }
+  std::ostringstream why;
+  if (std::sqrt(vmax2) > lim.max_speed) {
+    why << "node speed " << std::sqrt(vmax2) << " m/s above " << lim.max_speed;
+    return why.str();
+  }
+  const double diag = norm(hi - lo);
+  if (diag > lim.max_extent_ratio * c.rest_diagonal) {
+    why << "extent " << diag << " m above " << lim.max_extent_ratio << " x rest " << c.rest_diagonal;
+    return why.str();
+  }
+  if (s.ground && lo.y < -lim.max_depth_ratio * c.rest_height) {
+    why << "node " << -lo.y << " m below the ground";
+    return why.str();
+  }
+  double volume = 0;
+  long inverted = 0;
+  for (const auto& t : model.tets()) {
+    const btVector3& a = body.m_nodes[t[0]].m_x;
+    const double v6 = (body.m_nodes[t[1]].m_x - a).dot((body.m_nodes[t[2]].m_x - a).cross(body.m_nodes[t[3]].m_x - a));
+    volume += v6 / 6.0;
+    if (!(v6 > 0)) ++inverted;
+  }
+  if (volume < lim.min_volume_ratio * model.rest_volume()) {
+    why << "volume " << volume << " m^3 below " << lim.min_volume_ratio << " x rest " << model.rest_volume();
+    return why.str();
+  }
+  inverted_steps = inverted > lim.max_inverted_fraction * model.tet_count() ? inverted_steps + 1 : 0;
+  if (inverted > lim.max_transient_inverted_fraction * model.tet_count() || inverted_steps > lim.max_inverted_steps) {
+    why << inverted << " of " << model.tet_count() << " tets inverted";
+    if (inverted_steps > lim.max_inverted_steps) why << " (more than " << lim.max_inverted_fraction << " for " << inverted_steps << " steps)";
+    return why.str();
+  }
+  if (s.ground && com.y < lim.min_com_height_ratio * c.com_height_ref) {
+    why << "centre of mass at height " << com.y << " m, below " << lim.min_com_height_ratio << " x rest "
+        << c.com_height_ref;
+    return why.str();
+  }
+  return {};
+}
+
+Vec3 centre_of_mass(const SoftBodyModel& model, const btSoftBody& body) {
+  const auto& m = model.node_masses();
+  double x = 0, y = 0, z = 0;
+  for (int i = 0; i < model.vertex_count(); ++i) {
+    const btVector3& p = body.m_nodes[i].m_x;
+    x += m[i] * p.getX();
+    y += m[i] * p.getY();
+    z += m[i] * p.getZ();
+  }
+  return Vec3{x, y, z} / model.total_mass();
+}
+
+}  // namespace
+
+SimResult simulate(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                   const SimSettings& s, const StepCallback& on_step) {
+  validate(material);
+  validate(s, waves, model);
+  const bool tuned = s.solver.kind == SolverKind::Tuned;
+  const int n = model.vertex_count();
+  const double h = s.dt / s.substeps;
+
+  // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them
+  // (Smith et al. 2018: mu' = 4/3 mu, lambda' = lambda + 5/6 mu).
+  const double mu = material.shear_modulus;
+  const double lambda = lame_lambda(material);
+  const double nh_mu = 4.0 / 3.0 * mu;
+  const double nh_lambda = lambda + 5.0 / 6.0 * mu;
+
+  World w;
+  w.config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
+  w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
+  w.broadphase = std::make_unique<btDbvtBroadphase>();
+  std::unique_ptr<detail::NeoHookeanForce> own_elastic;
+  if (tuned) {
+    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping);
+    w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations);
+  } else {
+    w.solver = std::make_unique<detail::ReferenceSolver>(s.solver.tolerance, s.solver.max_iterations);
+  }
+  w.constraint_solver = std::make_unique<btDeformableMultiBodyConstraintSolver>();
+  w.constraint_solver->setDeformableSolver(w.solver.get());
+  w.world = std::make_unique<btDeformableMultiBodyDynamicsWorld>(w.dispatcher.get(), w.broadphase.get(),
+                                                                 w.constraint_solver.get(), w.config.get(), w.solver.get());
+  btDeformableMultiBodyDynamicsWorld& world = *w.world;
+  const btVector3 gravity(0, s.gravity ? -s.gravity_accel : 0.0, 0);
+  world.setGravity(gravity);
+  world.getWorldInfo().m_gravity = gravity;
+  world.getWorldInfo().m_sparsesdf.setDefaultVoxelsz(s.sdf_voxel);
+  world.getWorldInfo().m_sparsesdf.Reset();
+  world.setImplicit(false);
+  world.setLineSearch(false);
+  world.setUseProjection(true);
+
+  if (s.ground) {
+    const double half = 50.0;
+    w.ground_shape = std::make_unique<btBoxShape>(btVector3(half, 1.0, half));
+    btTransform t;
+    t.setIdentity();
+    t.setOrigin(btVector3(0, -1.0, 0));  // top face at y = 0
+    btRigidBody::btRigidBodyConstructionInfo info(0.0, nullptr, w.ground_shape.get());
+    info.m_startWorldTransform = t;
+    info.m_friction = 1.0;  // the contact's coefficient is the soft body's kDF times this
+    w.ground = std::make_unique<btRigidBody>(info);
+    world.addRigidBody(w.ground.get());
+  }
+
+  {
+    btAlignedObjectArray<btVector3> x;
+    btAlignedObjectArray<btScalar> m;
+    x.resize(n, btVector3(0, 0, 0));
+    m.resize(n, 0.0);
+    for (int i = 0; i < n; ++i) {
+      const Vec3 p = model.rest_positions()[i] + s.start_offset;
+      x[i] = btVector3(p.x, p.y, p.z);
+      m[i] = model.node_masses()[i];
+    }
+    w.body = std::make_unique<btSoftBody>(&world.getWorldInfo(), n, &x[0], &m[0]);
+  }
+  btSoftBody& body = *w.body;
+  // Links are never used by the forces, but Bullet builds its node tree from them (bottom-up over
+  // link neighbours; without any it never terminates). One link per unique tet edge.
+  {
+    const auto& off = model.adjacency_offsets();
+    const auto& adj = model.adjacency();
+    for (int i = 0; i < n; ++i)
+      for (int k = off[i]; k < off[i + 1]; ++k)
+        if (adj[k] > i) body.appendLink(i, adj[k], nullptr, false);
+  }
+  if (!tuned) {
+    // Bullet's Neo-Hookean reads its rest data and deformation scratch from the soft body's tets.
+    for (const auto& t : model.tets()) body.appendTetra(t[0], t[1], t[2], t[3]);
+    body.initializeDmInverse();
+    btSoftBody::TetraScratch rest;
+    rest.m_F.setIdentity();
+    rest.m_trace = 3;
+    rest.m_J = 1;
+    rest.m_cofF.setIdentity();
+    rest.m_corotation.setIdentity();
+    body.m_tetraScratches.resize(body.m_tetras.size(), rest);
+    body.m_tetraScratchesTn.resize(body.m_tetras.size(), rest);
+  }
+  body.getCollisionShape()->setMargin(s.contact_margin);
+  body.m_cfg.collisions = btSoftBody::fCollision::SDF_RD | btSoftBody::fCollision::SDF_RDN;  // nodes vs rigid only
+  body.m_cfg.kDF = material.friction;
+  body.m_cfg.drag = 0;
+  body.setActivationState(DISABLE_DEACTIVATION);
+  body.setSelfCollision(false);
+  world.addSoftBody(w.body.get());
+
+  if (s.gravity) {
+    w.forces.push_back(std::make_unique<btDeformableGravityForce>(gravity));
+    world.addForce(&body, w.forces.back().get());
+  }
+  if (tuned) {
+    world.addForce(&body, own_elastic.get());
+    w.forces.push_back(std::move(own_elastic));
+  } else {
+    w.forces.push_back(std::make_unique<btDeformableNeoHookeanForce>(nh_mu, nh_lambda, material.damping));
+    world.addForce(&body, w.forces.back().get());
+  }
+  const double muscle_force = s.muscles.strength * youngs_modulus(material) * s.muscles.reference_area;
+  auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_force);
+  detail::MuscleForce* muscles = muscle_owner.get();
+  w.forces.push_back(std::move(muscle_owner));
+  world.addForce(&body, muscles);
+  if (s.axis_lock) {
+    w.forces.push_back(std::make_unique<detail::AxisLockForce>(model, model.rest_com().z + s.start_offset.z, s.axis_lock_rate));
+    world.addForce(&body, w.forces.back().get());
+  }
+
+  const Checks checks{model.rest_box().diagonal(), model.rest_box().size().y,
+                      model.rest_com().y - model.rest_box().lo.y};
+  SimResult result;
+  result.com_start = centre_of_mass(model, body);
+  Vec3 com = result.com_start;
+  std::vector<char> active(waves.size(), 0);
+  std::vector<Vec3> positions;
+  long inverted_steps = 0;
+  for (long step = 0; step < s.steps; ++step) {
+    for (int sub = 0; sub < s.substeps; ++sub) {
+      const double t = double(step * s.substeps + sub) * h;
+      for (size_t k = 0; k < waves.size(); ++k) active[k] = muscle_active(waves[k], t) ? 1 : 0;
+      muscles->set_active(active);
+      world.stepSimulation(h, 0);
+    }
+    const Vec3 prev = com;
+    com = centre_of_mass(model, body);
+    result.steps_done = step + 1;
+    const std::string why = check_state(model, body, s, checks, com, inverted_steps);
+    if (!why.empty()) {
+      result.status = SimStatus::Diverged;
+      result.diverged_reason = "step " + std::to_string(step + 1) + ": " + why;
+      break;
+    }
+    result.path_length += std::hypot(com.x - prev.x, com.z - prev.z);
+    if (on_step) {
+      positions.resize(n);
+      for (int i = 0; i < n; ++i) {
+        const btVector3& p = body.m_nodes[i].m_x;
+        positions[i] = {p.getX(), p.getY(), p.getZ()};
+      }
+      on_step(step + 1, positions);
+    }
+  }
+
+  result.com_end = com;
+  result.final_positions.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const btVector3& p = body.m_nodes[i].m_x;
+    result.final_positions[i] = {p.getX(), p.getY(), p.getZ()};
+  }
+  const detail::SolveStats stats = tuned ? static_cast<detail::TunedSolver&>(*w.solver).stats()
+                                         : static_cast<detail::ReferenceSolver&>(*w.solver).stats();
+  result.solves = stats.solves;
+  result.cap_fraction = stats.solves ? double(stats.capped) / double(stats.solves) : 0.0;
+  result.mean_iterations = stats.solves ? double(stats.iterations) / double(stats.solves) : 0.0;
+  const double dx = result.com_end.x - result.com_start.x, dz = result.com_end.z - result.com_start.z;
+  result.distance = std::hypot(dx, dz);
+  result.heading = std::atan2(dz, dx);
+  result.fitness = result.status == SimStatus::Ok ? result.distance : kDivergedFitness;
+  return result;
+}
+
+}  // namespace softgait::evolve

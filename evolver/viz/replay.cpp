@@ -1,0 +1,394 @@
+#include "softgait/evolve/replay.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <system_error>
+
+#include "process.h"
+#include "softgait/error.h"
+#include "softgait/render/renderer.h"
+
+namespace softgait::evolve {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+render::View parse_view(const std::string& view) {
+  if (view == "side") return render::View::Side;
+  if (view == "top") return render::View::Top;
+  if (view == "front") return render::View::Front;
+  if (view == "iso") return render::View::Iso;
+  throw Error("replay: unknown view \"" + view + "\", expected side, top, front or iso");
+}
+
+void check_inputs(const SoftBodyModel& model, const std::vector<Muscle>& muscles, const std::vector<MuscleWave>& waves,
+                  const SimSettings& settings, const SurfaceMesh& surface, const std::vector<int>& surface_to_tet,
+                  const ReplayOptions& o) {
+  if (o.out_dir.empty()) throw Error("replay: out_dir is empty");
+  if (!(o.fps > 0) || !std::isfinite(o.fps) || o.fps * settings.dt > 1.0 + 1e-9)
+    throw Error("replay: fps must be in (0, 1 / dt] = (0, " + std::to_string(1.0 / settings.dt) + "], got " +
+                std::to_string(o.fps));
+  if (o.width < 16 || o.width > 4096 || o.height < 16 || o.height > 4096)
+    throw Error("replay: frame size " + std::to_string(o.width) + " x " + std::to_string(o.height) +
+                " outside [16, 4096]");
+  if (o.supersample < 1 || o.supersample > 4) throw Error("replay: supersample must be in 1..4");
+  if (o.filmstrip_frames < 0 || o.filmstrip_frames > 24) throw Error("replay: filmstrip_frames must be in 0..24");
+  if (o.filmstrip_frames > 0 && (o.filmstrip_width < 16 || o.filmstrip_width > 2048))
+    throw Error("replay: filmstrip_width must be in [16, 2048]");
+  parse_view(o.view);
+  if (muscles.size() != model.muscles().size())
+    throw Error("replay: " + std::to_string(muscles.size()) + " muscles given, the model has " +
+                std::to_string(model.muscles().size()));
+  if (waves.size() != muscles.size())
+    throw Error("replay: " + std::to_string(waves.size()) + " muscle waves for " + std::to_string(muscles.size()) +
+                " muscles");
+  const int nv = model.vertex_count();
+  for (const Muscle& m : muscles)
+    for (int v : m.vertices)
+      if (v < 0 || v >= nv)
+        throw Error("replay: muscle \"" + m.name + "\": vertex " + std::to_string(v) + " out of range (model has " +
+                    std::to_string(nv) + " vertices)");
+  if (surface_to_tet.size() != surface.vertices.size())
+    throw Error("replay: surface_to_tet has " + std::to_string(surface_to_tet.size()) + " entries, the surface " +
+                std::to_string(surface.vertices.size()) + " vertices");
+  for (int v : surface_to_tet)
+    if (v < 0 || v >= nv)
+      throw Error("replay: surface_to_tet entry " + std::to_string(v) + " out of range (model has " +
+                  std::to_string(nv) + " vertices)");
+  const int ns = static_cast<int>(surface.vertices.size());
+  for (const auto& f : surface.faces)
+    for (int v : f)
+      if (v < 0 || v >= ns) throw Error("replay: surface face index " + std::to_string(v) + " out of range");
+}
+
+Vec3 centre_of_mass(const SoftBodyModel& model, const std::vector<Vec3>& x) {
+  Vec3 c{};
+  const auto& m = model.node_masses();
+  for (size_t i = 0; i < x.size(); ++i) c += x[i] * m[i];
+  return c / model.total_mass();
+}
+
+void grow(Box3& box, bool& empty, Vec3 p) {
+  if (empty) {
+    box = {p, p};
+    empty = false;
+    return;
+  }
+  for (int i = 0; i < 3; ++i) {
+    box.lo[i] = std::min(box.lo[i], p[i]);
+    box.hi[i] = std::max(box.hi[i], p[i]);
+  }
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(Vec3 a, Vec3 b) { return same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z); }
+
+bool same_result(const SimResult& a, const SimResult& b) {
+  if (a.status != b.status || a.diverged_reason != b.diverged_reason || a.steps_done != b.steps_done ||
+      a.solves != b.solves || a.final_positions.size() != b.final_positions.size())
+    return false;
+  for (size_t i = 0; i < a.final_positions.size(); ++i)
+    if (!same_bits(a.final_positions[i], b.final_positions[i])) return false;
+  return same_bits(a.fitness, b.fitness) && same_bits(a.distance, b.distance) && same_bits(a.heading, b.heading) &&
+         same_bits(a.path_length, b.path_length) && same_bits(a.com_start, b.com_start) &&
+         same_bits(a.com_end, b.com_end) && same_bits(a.cap_fraction, b.cap_fraction) &&
+         same_bits(a.mean_iterations, b.mean_iterations);
+}
+
+std::string seconds_label(double t) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "t = %.2f s", t);
+  return buf;
+}
+
+std::string frame_name(size_t k) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "frame_%05zu.png", k);
+  return buf;
+}
+
+// Removes frame_*.png left by an earlier, longer replay (ffmpeg would read them as more frames).
+void remove_stale_frames(const std::string& dir) {
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() == 15 && name.compare(0, 6, "frame_") == 0 && name.compare(11, 4, ".png") == 0)
+      fs::remove(it->path(), ec);
+  }
+}
+
+// Fills a rectangle (clipped) with an opaque colour.
+void fill_rect(render::Image& im, int x0, int y0, int w, int h, render::Colour c) {
+  const uint8_t rgb[3] = {static_cast<uint8_t>(std::lround(c.r * 255)), static_cast<uint8_t>(std::lround(c.g * 255)),
+                          static_cast<uint8_t>(std::lround(c.b * 255))};
+  for (int y = std::max(0, y0); y < std::min(im.height, y0 + h); ++y)
+    for (int x = std::max(0, x0); x < std::min(im.width, x0 + w); ++x) {
+      uint8_t* p = im.pixel(x, y);
+      p[0] = rgb[0], p[1] = rgb[1], p[2] = rgb[2], p[3] = 255;
+    }
+}
+
+// A frame: a header band (time, title, muscle colour key) above the rendered scene, so text never
+// covers the robot.
+struct Header {
+  int scale = 2;   // font scale of the title and key; the time is one step larger
+  int height = 0;  // pixels
+};
+
+Header make_header(int frame_height) {
+  Header h;
+  h.scale = std::max(2, frame_height / 270);
+  int th = 0;
+  render::text_size("t", h.scale + 1, nullptr, &th);
+  h.height = th + 6 * h.scale;
+  return h;
+}
+
+render::Image compose_frame(const render::Image& scene, const Header& h, const std::string& time,
+                            const std::string& title) {
+  const render::Colour ink{0.1f, 0.1f, 0.12f, 1.0f}, grey{0.35f, 0.35f, 0.38f, 1.0f};
+  render::Image im = render::make_image(scene.width, scene.height + h.height, render::palette::kBackground);
+  for (int y = 0; y < scene.height; ++y)
+    std::memcpy(im.pixel(0, h.height + y), scene.pixel(0, y), static_cast<size_t>(scene.width) * 4);
+  fill_rect(im, 0, h.height - 1, im.width, 1, render::palette::kGrid);
+  const int pad = 4 * h.scale;
+  int time_w = 0, time_h = 0, small_h = 0;
+  render::text_size(time, h.scale + 1, &time_w, &time_h);
+  render::text_size("t", h.scale, nullptr, &small_h);
+  const int top = (h.height - time_h) / 2, small_top = (h.height - small_h) / 2;
+  render::draw_text(im, pad, top, time, ink, h.scale + 1);
+  // The key, right-aligned: "[red] firing   [yellow] relaxed".
+  const struct {
+    const char* label;
+    render::Colour colour;
+  } keys[2] = {{"firing", render::palette::kMuscleActive}, {"relaxed", render::palette::kMuscle}};
+  const int swatch_w = 8 * h.scale, swatch_h = 2 * h.scale, gap = 2 * h.scale;
+  int x = im.width - pad;
+  for (int k = 1; k >= 0; --k) {
+    int w = 0;
+    render::text_size(keys[k].label, h.scale, &w, nullptr);
+    x -= w;
+    render::draw_text(im, x, small_top, keys[k].label, grey, h.scale);
+    x -= gap + swatch_w;
+    fill_rect(im, x, (h.height - swatch_h) / 2, swatch_w, swatch_h, keys[k].colour);
+    x -= 5 * gap;
+  }
+  // The title between the time and the key (cut off rather than overlapping the key).
+  if (!title.empty()) {
+    const int tx = pad + time_w + 6 * pad;
+    std::string t = title;
+    int w = 0;
+    render::text_size(t, h.scale, &w, nullptr);
+    while (!t.empty() && tx + w > x) {
+      t.pop_back();
+      render::text_size(t + "...", h.scale, &w, nullptr);
+    }
+    if (t.size() < title.size() && !t.empty()) t += "...";
+    if (!t.empty()) render::draw_text(im, tx, small_top, t, grey, h.scale);
+  }
+  return im;
+}
+
+std::string format_fps(double fps) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.9g", fps);
+  return buf;
+}
+
+// Which H.264 encoder this ffmpeg has; falls back to MPEG-4 part 2 (always built in).
+std::string pick_encoder() {
+  const detail::ProcessResult r = detail::run_process({"ffmpeg", "-hide_banner", "-loglevel", "error", "-encoders"});
+  if (!r.ok()) throw Error("ffmpeg -encoders failed (exit " + std::to_string(r.exit_code) + "): " + detail::last_line(r.err));
+  return r.out.find(" libx264 ") != std::string::npos ? "libx264" : "mpeg4";
+}
+
+void encode_mp4(const std::string& frames_dir, size_t frame_count, double fps, const std::string& encoder,
+                const std::string& mp4_path) {
+  const std::string tmp = mp4_path + ".tmp-" + std::to_string(::getpid());
+  std::vector<std::string> argv = {"ffmpeg", "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
+                                   "-framerate", format_fps(fps), "-start_number", "0",
+                                   "-i", frames_dir + "/frame_%05d.png", "-frames:v", std::to_string(frame_count),
+                                   // yuv420p needs even sides.
+                                   "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", encoder};
+  if (encoder == "libx264") {
+    for (const char* a : {"-preset", "medium", "-crf", "18"}) argv.push_back(a);
+  } else {
+    for (const char* a : {"-q:v", "3"}) argv.push_back(a);
+  }
+  for (const char* a : {"-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4"}) argv.push_back(a);
+  argv.push_back(tmp);
+  detail::ProcessResult r;
+  try {
+    r = detail::run_process(argv);
+  } catch (const Error& e) {
+    throw Error(mp4_path, 0, std::string("cannot encode the video: ") + e.what() + " (install ffmpeg)");
+  }
+  std::error_code ec;
+  if (!r.ok()) {
+    fs::remove(tmp, ec);
+    const std::string how = r.signal ? "killed by signal " + std::to_string(r.signal) : "exit " + std::to_string(r.exit_code);
+    throw Error(mp4_path, 0, "ffmpeg failed (" + how + "): " + detail::last_line(r.err));
+  }
+  fs::rename(tmp, mp4_path, ec);
+  if (ec) {
+    std::error_code ignore;
+    fs::remove(tmp, ignore);
+    throw Error(mp4_path, 0, "cannot rename the encoded video into place: " + ec.message());
+  }
+}
+
+}  // namespace
+
+std::vector<long> replay_frame_steps(const SimSettings& settings, double fps) {
+  if (!(fps > 0) || !(settings.dt > 0)) throw Error("replay_frame_steps: fps and dt must be positive");
+  std::vector<long> steps;
+  const double steps_per_frame = 1.0 / (fps * settings.dt);
+  for (long k = 0;; ++k) {
+    const long s = std::lround(static_cast<double>(k) * steps_per_frame);
+    if (s > settings.steps) break;
+    if (steps.empty() || s != steps.back()) steps.push_back(s);
+  }
+  return steps;
+}
+
+ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscles, const Material& material,
+                    const std::vector<MuscleWave>& waves, const SimSettings& settings,
+                    const SurfaceMesh& rest_surface, const std::vector<int>& surface_to_tet,
+                    const ReplayOptions& options) {
+  check_inputs(model, muscles, waves, settings, rest_surface, surface_to_tet, options);
+  std::vector<long> wanted = replay_frame_steps(settings, options.fps);
+  if (wanted.size() > 99999) throw Error("replay: more than 99999 frames; lower fps or steps");
+
+  // Pass 1: where does the body go? Every node of every shown frame goes into the camera's box.
+  std::vector<Vec3> start = model.rest_positions();
+  for (Vec3& p : start) p += settings.start_offset;
+  Box3 framing{};
+  bool empty = true;
+  for (const Vec3& p : start) grow(framing, empty, p);
+  size_t next = 1;
+  const SimResult first = simulate(model, material, waves, settings, [&](long step, const std::vector<Vec3>& x) {
+    if (next < wanted.size() && step == wanted[next]) {
+      for (const Vec3& p : x) grow(framing, empty, p);
+      ++next;
+    }
+  });
+
+  // A diverged run stops early: show (and spread the filmstrip over) the steps it did.
+  while (wanted.size() > 1 && wanted.back() > first.steps_done) wanted.pop_back();
+
+  // Pass 2: render.
+  ReplayResult result;
+  result.framing = framing;
+  detail::make_dirs(options.out_dir);
+  const bool keep_frames = options.frames || options.mp4;
+  std::unique_ptr<detail::TempDir> scratch;  // frames only the encoder needs
+  std::string frames_dir;
+  if (options.frames) {
+    frames_dir = result.frames_dir = options.out_dir + "/frames";
+    detail::make_dirs(frames_dir);
+    remove_stale_frames(frames_dir);
+  } else if (options.mp4) {
+    scratch = std::make_unique<detail::TempDir>("softgait-replay");
+    frames_dir = scratch->path();
+  }
+  std::string encoder;
+  if (options.mp4) encoder = pick_encoder();  // before the long part: a missing ffmpeg fails fast
+
+  render::Renderer renderer;
+  render::Camera camera;
+  camera.view = parse_view(options.view);
+  camera.framing = framing;
+  camera.width = options.width;
+  const Header header = make_header(options.height);
+  camera.height = options.height - header.height;
+  camera.supersample = options.supersample;
+  camera.margin = 0.05;
+
+  // Filmstrip panels: evenly spaced over the frames that will exist (all of them if the run completes).
+  std::vector<size_t> strip_frames;
+  if (options.filmstrip_frames > 0) {
+    const size_t n = std::min<size_t>(static_cast<size_t>(options.filmstrip_frames), wanted.size());
+    for (size_t i = 0; i < n; ++i)
+      strip_frames.push_back(n == 1 ? 0 : (i * (wanted.size() - 1) + (n - 1) / 2) / (n - 1));
+  }
+  render::Camera strip_camera = camera;
+  strip_camera.width = options.filmstrip_width;
+  strip_camera.height = std::max(16, static_cast<int>(std::lround(double(options.filmstrip_width) * options.height / options.width)));
+  std::vector<render::Image> strip_panels;
+  std::vector<std::string> strip_labels;
+
+  const double ground_y = 0.0;  // simulate() puts the ground's top face at y = 0
+  std::vector<Vec3> trail{centre_of_mass(model, start)};
+  if (settings.ground) trail.back().y = ground_y + 0.002;
+  SurfaceMesh surface = rest_surface;
+
+  auto render_frame = [&](size_t k, long step, const std::vector<Vec3>& x) {
+    for (size_t i = 0; i < surface.vertices.size(); ++i) surface.vertices[i] = x[static_cast<size_t>(surface_to_tet[i])];
+    render::Scene scene;
+    scene.add_mesh(surface, render::palette::kBody);
+    if (settings.ground) scene.ground = render::Ground{};
+    if (trail.size() > 1) {
+      scene.add_polyline(trail, render::palette::kTrail, 3.0f);
+      for (render::Line& l : scene.lines) l.hidden_opacity = 0.55f;  // the trail runs under the body
+    }
+    // The activation that drove the step just finished (its last substep), or t = 0 at the start.
+    const double t_act = step == 0 ? 0.0 : (double(step) * settings.substeps - 1.0) * settings.dt / settings.substeps;
+    for (size_t m = 0; m < muscles.size(); ++m) {
+      const Vec3 a = x[static_cast<size_t>(muscles[m].vertices[0])], b = x[static_cast<size_t>(muscles[m].vertices[1])];
+      const bool firing = muscle_active(waves[m], t_act);
+      scene.add_line(a, b, firing ? render::palette::kMuscleActive : render::palette::kMuscle, 5.0f);
+      scene.add_marker(a, render::palette::kMarker, 7.0f);
+      scene.add_marker(b, render::palette::kMarker, 7.0f);
+    }
+    const double t = double(step) * settings.dt;
+    if (keep_frames)
+      render::write_png(frames_dir + "/" + frame_name(k),
+                        compose_frame(renderer.render(scene, camera), header, seconds_label(t), options.title));
+    if (std::find(strip_frames.begin(), strip_frames.end(), k) != strip_frames.end()) {
+      strip_panels.push_back(renderer.render(scene, strip_camera));
+      strip_labels.push_back(seconds_label(t));
+    }
+    result.frame_steps.push_back(step);
+  };
+
+  render_frame(0, 0, start);
+  next = 1;
+  result.sim = simulate(model, material, waves, settings, [&](long step, const std::vector<Vec3>& x) {
+    if (settings.ground || step > 0) {
+      Vec3 c = centre_of_mass(model, x);
+      if (settings.ground) c.y = ground_y + 0.002;  // the trail is drawn on the floor
+      trail.push_back(c);
+    }
+    if (next < wanted.size() && step == wanted[next]) {
+      render_frame(next, step, x);
+      ++next;
+    }
+  });
+  if (!same_result(first, result.sim))
+    throw Error("replay: the rendering pass's simulation differs from the first pass: simulate() is not "
+                "deterministic for these inputs");
+
+  if (!strip_panels.empty()) {
+    result.filmstrip_path = options.out_dir + "/filmstrip.png";
+    render::SheetStyle style;
+    style.gap = 12;
+    style.label_scale = 3;
+    render::write_png(result.filmstrip_path,
+                      render::contact_sheet(strip_panels, strip_labels, static_cast<int>(strip_panels.size()), style));
+  }
+  if (options.mp4) {
+    result.encoder = encoder;
+    result.mp4_path = options.out_dir + "/replay.mp4";
+    encode_mp4(frames_dir, result.frame_steps.size(), options.fps, encoder, result.mp4_path);
+  }
+  return result;
+}
+
+}  // namespace softgait::evolve

@@ -1,0 +1,131 @@
+#pragma once
+// Helpers shared by the simulation tests: muscle lengths, best-fit rotations, result hashes, and the
+// shipped robot (the bundle the CTest fixture builds, its models, a hand-written gait).
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "softgait/bundle.h"
+#include "softgait/error.h"
+#include "softgait/evolve/simulate.h"
+
+namespace softgait::evolve::test {
+
+/// Distance between muscle k's two weighted end centroids in `positions`.
+inline double muscle_length(const SoftBodyModel& model, int k, const std::vector<Vec3>& positions) {
+  Vec3 c[2];
+  for (int e = 0; e < 2; ++e) {
+    const MuscleEnd& end = model.muscles()[k].ends[e];
+    for (size_t j = 0; j < end.nodes.size(); ++j) c[e] += positions[end.nodes[j]] * end.weights[j];
+  }
+  return norm(c[1] - c[0]);
+}
+
+/// Angle (degrees) of the mass-weighted best-fit rotation taking the rest shape to `positions`.
+inline double rotation_angle_deg(const SoftBodyModel& model, const std::vector<Vec3>& positions) {
+  const auto& rest = model.rest_positions();
+  const auto& m = model.node_masses();
+  Vec3 c0{}, c1{};
+  for (int i = 0; i < model.vertex_count(); ++i) {
+    c0 += rest[i] * m[i];
+    c1 += positions[i] * m[i];
+  }
+  c0 = c0 / model.total_mass();
+  c1 = c1 / model.total_mass();
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < model.vertex_count(); ++i) {
+    const Vec3 a = rest[i] - c0, b = positions[i] - c1;
+    h += m[i] * Eigen::Vector3d(b.x, b.y, b.z) * Eigen::Vector3d(a.x, a.y, a.z).transpose();
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d r = svd.matrixU() * d * svd.matrixV().transpose();
+  const double c = std::max(-1.0, std::min(1.0, (r.trace() - 1.0) / 2.0));
+  return std::acos(c) * 180.0 / M_PI;
+}
+
+/// FNV-1a over the bytes of every double a result holds (positions, COMs, scalars).
+inline std::uint64_t result_hash(const SimResult& r) {
+  std::uint64_t h = 1469598103934665603ULL;
+  auto add = [&](double v) {
+    unsigned char b[sizeof v];
+    std::memcpy(b, &v, sizeof v);
+    for (unsigned char c : b) h = (h ^ c) * 1099511628211ULL;
+  };
+  for (const Vec3& p : r.final_positions) {
+    add(p.x);
+    add(p.y);
+    add(p.z);
+  }
+  for (double v : {r.fitness, r.distance, r.heading, r.path_length, r.com_end.x, r.com_end.y, r.com_end.z,
+                   r.cap_fraction, r.mean_iterations, double(r.steps_done), double(r.solves)})
+    add(v);
+  return h;
+}
+
+/// Settings of the voxel test quadruped's checks: its legs (0.25 m cubes, 0.0625 m^2, two muscles
+/// each) are 2.8x as thick as the shipped robot's, so its tests keep the muscle force they were
+/// written for, A_ref 0.04 m^2 (200 N at E 50 kPa), instead of the default sized for the shipped robot.
+inline SimSettings voxel_settings() {
+  SimSettings s;
+  s.muscles.reference_area = 0.04;
+  return s;
+}
+
+/// The bundle at $SOFTGAIT_QUADRUPED_BUNDLE (set by CTest, built by the make_quadruped_bundle
+/// fixture); read once.
+inline const Bundle& quadruped_bundle() {
+  static const std::unique_ptr<Bundle> bundle = [] {
+    const char* dir = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+    if (!dir) throw Error("SOFTGAIT_QUADRUPED_BUNDLE is not set (run the test through ctest)");
+    return std::make_unique<Bundle>(read_bundle(dir));
+  }();
+  return *bundle;
+}
+
+/// The simulation model of one of the bundle's densities, built on first use.
+inline const SoftBodyModel& quadruped_model(const std::string& density) {
+  static std::map<std::string, std::unique_ptr<SoftBodyModel>> models;
+  auto& m = models[density];
+  if (!m) {
+    const Density& d = quadruped_bundle().density(density);
+    m = std::make_unique<SoftBodyModel>(d.tet, d.muscles);
+  }
+  return *m;
+}
+
+/// Index of the muscle called `name`; throws Error if there is none.
+inline int muscle_index(const SoftBodyModel& model, const std::string& name) {
+  for (size_t k = 0; k < model.muscles().size(); ++k)
+    if (model.muscles()[k].name == name) return static_cast<int>(k);
+  throw Error("no muscle \"" + name + "\"");
+}
+
+/// A travelling wave over the shipped robot's legs (names as in assets/quadruped/quadruped.spec.json:
+/// {fl,bl}_{front,back,out}_{l,r}, back_*, belly_*): the legs fire in the order hind right, hind
+/// left, front right, front left, a quarter period apart; each leg's "back" muscle half a period
+/// after its "front" one; duty 0.5. The "out", back and belly muscles stay off.
+inline std::vector<MuscleWave> quadruped_leg_wave(const SoftBodyModel& model, double period) {
+  std::vector<MuscleWave> waves(model.muscles().size(), MuscleWave{period, 0.0, 0.0});
+  const struct {
+    const char* leg;
+    double phase;
+  } legs[] = {{"bl_", 0.0}, {"bl_", 0.25}, {"fl_", 0.5}, {"fl_", 0.75}};
+  const char sides[] = {'r', 'l', 'r', 'l'};
+  for (int g = 0; g < 4; ++g)
+    for (int half = 0; half < 2; ++half) {
+      const std::string name = std::string(legs[g].leg) + (half == 0 ? "front_" : "back_") + sides[g];
+      const double phase = legs[g].phase + 0.5 * half;
+      waves[muscle_index(model, name)] = {period, 0.5, period * (phase - std::floor(phase))};
+    }
+  return waves;
+}
+
+}  // namespace softgait::evolve::test

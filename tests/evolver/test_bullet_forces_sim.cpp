@@ -1,0 +1,205 @@
+// The simulation's Bullet forces (evolver/sim/bullet_forces.h, internal): derivatives against finite
+// differences, agreement with Bullet's own Neo-Hookean, and the conservation properties that the
+// momentum checks rely on.
+#include <gtest/gtest.h>
+
+#include <BulletSoftBody/btDeformableNeoHookeanForce.h>
+#include <BulletSoftBody/btSoftBody.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+
+#include "bullet_forces.h"
+#include "softgait/evolve/voxel_robot.h"
+
+using namespace softgait;
+using namespace softgait::evolve;
+using namespace softgait::evolve::detail;
+using TV = btAlignedObjectArray<btVector3>;
+
+namespace {
+
+// A soft body holding the model's nodes at a deformed, rotated and translated configuration.
+struct Fixture {
+  VoxelRobot robot = voxel_quadruped(1);
+  SoftBodyModel model{robot.mesh, robot.muscles};
+  btSoftBodyWorldInfo info;
+  std::unique_ptr<btSoftBody> body;
+  int n = model.vertex_count();
+
+  Fixture() {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> jitter(-0.02, 0.02);
+    const btQuaternion q(btVector3(1, 2, 3).normalized(), 0.7);
+    const btMatrix3x3 r(q);
+    btAlignedObjectArray<btVector3> x;
+    btAlignedObjectArray<btScalar> m;
+    x.resize(n, btVector3(0, 0, 0));
+    m.resize(n, 0.0);
+    for (int i = 0; i < n; ++i) {
+      const Vec3 p = model.rest_positions()[i];
+      x[i] = r * btVector3(p.x * 1.1 + jitter(rng), p.y * 0.9 + jitter(rng), p.z + jitter(rng)) + btVector3(0.3, 1.0, -0.2);
+      m[i] = model.node_masses()[i];
+    }
+    body = std::make_unique<btSoftBody>(&info, n, &x[0], &m[0]);
+    for (int i = 0; i < n; ++i) body->m_nodes[i].index = i;
+  }
+  TV zeros() const {
+    TV v;
+    v.resize(n, btVector3(0, 0, 0));
+    return v;
+  }
+};
+
+double max_abs(const TV& a) {
+  double m = 0;
+  for (int i = 0; i < a.size(); ++i)
+    for (int d = 0; d < 3; ++d) m = std::max(m, std::abs(double(a[i][d])));
+  return m;
+}
+
+}  // namespace
+
+TEST(NeoHookeanForce, ElasticForceIsMinusTheEnergyGradient) {
+  Fixture f;
+  NeoHookeanForce nh(f.model, 2e4, 8e4, 0.01);
+  nh.addSoftBody(f.body.get());
+  TV force = f.zeros();
+  nh.addScaledExplicitForce(1.0, force);
+  const double h = 1e-6;
+  double worst = 0;
+  for (int i = 0; i < f.n; i += 5)
+    for (int d = 0; d < 3; ++d) {
+      btVector3& x = f.body->m_nodes[i].m_x;
+      const double x0 = x[d];
+      x[d] = x0 + h;
+      const double ep = nh.totalElasticEnergy(0);
+      x[d] = x0 - h;
+      const double em = nh.totalElasticEnergy(0);
+      x[d] = x0;
+      worst = std::max(worst, std::abs(-(ep - em) / (2 * h) - force[i][d]));
+    }
+  EXPECT_LT(worst, 1e-5 * max_abs(force));
+}
+
+TEST(NeoHookeanForce, ElasticDifferentialMatchesFiniteDifferences) {
+  Fixture f;
+  NeoHookeanForce nh(f.model, 2e4, 8e4, 0.01);
+  nh.addSoftBody(f.body.get());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  TV dx = f.zeros();
+  for (int i = 0; i < f.n; ++i) dx[i] = btVector3(u(rng), u(rng), u(rng));
+  TV df = f.zeros();
+  nh.addScaledElasticForceDifferential(1.0, dx, df);
+  const double h = 1e-6;
+  TV fp = f.zeros(), fm = f.zeros();
+  for (int i = 0; i < f.n; ++i) f.body->m_nodes[i].m_x += h * dx[i];
+  nh.addScaledExplicitForce(1.0, fp);
+  for (int i = 0; i < f.n; ++i) f.body->m_nodes[i].m_x -= 2 * h * dx[i];
+  nh.addScaledExplicitForce(1.0, fm);
+  TV err = f.zeros();
+  for (int i = 0; i < f.n; ++i) err[i] = (fp[i] - fm[i]) / (2 * h) - df[i];
+  EXPECT_LT(max_abs(err), 1e-5 * max_abs(df));
+}
+
+TEST(NeoHookeanForce, ElasticForceEqualsBulletsNeoHookean) {
+  Fixture f;
+  NeoHookeanForce ours(f.model, 2e4, 8e4, 0.0);
+  ours.addSoftBody(f.body.get());
+  // Bullet's force reads rest data from tets built on the rest shape, then the deformed shape.
+  btSoftBodyWorldInfo info;
+  btAlignedObjectArray<btVector3> x;
+  btAlignedObjectArray<btScalar> m;
+  x.resize(f.n, btVector3(0, 0, 0));
+  m.resize(f.n, 1.0);
+  for (int i = 0; i < f.n; ++i) {
+    const Vec3 p = f.model.rest_positions()[i];
+    x[i] = btVector3(p.x, p.y, p.z);
+  }
+  btSoftBody rest(&info, f.n, &x[0], &m[0]);
+  for (const auto& t : f.model.tets()) rest.appendTetra(t[0], t[1], t[2], t[3]);
+  rest.initializeDmInverse();
+  btSoftBody::TetraScratch s0;
+  s0.m_F.setIdentity();
+  s0.m_cofF.setIdentity();
+  s0.m_corotation.setIdentity();
+  s0.m_trace = 3;
+  s0.m_J = 1;
+  rest.m_tetraScratches.resize(rest.m_tetras.size(), s0);
+  rest.m_tetraScratchesTn.resize(rest.m_tetras.size(), s0);
+  for (int i = 0; i < f.n; ++i) {
+    rest.m_nodes[i].index = i;
+    rest.m_nodes[i].m_q = f.body->m_nodes[i].m_x;
+  }
+  rest.updateDeformation();
+  btDeformableNeoHookeanForce theirs(2e4, 8e4, 0.0);
+  theirs.addSoftBody(&rest);
+  TV a = f.zeros(), b = f.zeros();
+  ours.addScaledExplicitForce(1.0, a);
+  theirs.addScaledElasticForce(1.0, b);
+  TV err = f.zeros();
+  for (int i = 0; i < f.n; ++i) err[i] = a[i] - b[i];
+  EXPECT_LT(max_abs(err), 1e-9 * max_abs(a));
+}
+
+TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
+  Fixture f;
+  NeoHookeanForce nh(f.model, 2e4, 8e4, 0.02);
+  nh.addSoftBody(f.body.get());
+  nh.assemble_damping();
+  // Rigid velocity field: translation plus rotation about an arbitrary point.
+  const btVector3 u(0.3, -1.2, 0.5), w(0.7, 0.2, -1.1), c(1.0, 2.0, 3.0);
+  TV v = f.zeros(), df = f.zeros();
+  for (int i = 0; i < f.n; ++i) v[i] = u + w.cross(f.body->m_nodes[i].m_x - c);
+  nh.addScaledDampingForceDifferential(1.0, v, df);
+  // Scale: the damping force of a deformation-rate field of the same size.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> r(-1, 1);
+  TV dv = f.zeros(), ddf = f.zeros();
+  for (int i = 0; i < f.n; ++i) dv[i] = btVector3(r(rng), r(rng), r(rng));
+  nh.addScaledDampingForceDifferential(1.0, dv, ddf);
+  EXPECT_LT(max_abs(df), 1e-10 * max_abs(ddf));
+  double vcv = 0;
+  for (int i = 0; i < f.n; ++i) vcv -= dv[i].dot(ddf[i]);  // force = -C v, so v.C.v = -v.f
+  EXPECT_GT(vcv, 0);
+  const auto& off = f.model.adjacency_offsets();
+  const auto& adj = f.model.adjacency();
+  const auto& blocks = nh.damping_blocks();
+  for (int i = 0; i < f.n; ++i)
+    for (int k = off[i]; k < off[i + 1]; ++k) {
+      const int j = adj[k];
+      int kt = off[j];
+      while (adj[kt] != i) ++kt;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][3 * a + b], blocks[kt][3 * b + a], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
+    }
+}
+
+TEST(MuscleForce, EqualAndOppositeWithNoTorque) {
+  Fixture f;
+  MuscleForce muscles(f.model, 150.0);
+  muscles.addSoftBody(f.body.get());
+  std::vector<char> active(f.model.muscles().size(), 1);
+  active[2] = 0;
+  muscles.set_active(active);
+  TV force = f.zeros();
+  muscles.addScaledExplicitForce(1.0, force);
+  btVector3 net(0, 0, 0), torque(0, 0, 0);
+  for (int i = 0; i < f.n; ++i) {
+    net += force[i];
+    torque += f.body->m_nodes[i].m_x.cross(force[i]);
+  }
+  EXPECT_LT(net.length(), 1e-10);
+  EXPECT_LT(torque.length(), 1e-9);
+  EXPECT_GT(max_abs(force), 1.0);
+  // Each end's force sums to the muscle force.
+  const MuscleEnd& end = f.model.muscles()[0].ends[0];
+  muscles.set_active(std::vector<char>{1, 0, 0, 0, 0, 0, 0, 0});
+  TV one = f.zeros();
+  muscles.addScaledExplicitForce(1.0, one);
+  btVector3 sum(0, 0, 0);
+  for (int i : end.nodes) sum += one[i];
+  EXPECT_NEAR(sum.length(), 150.0, 1e-9);
+}

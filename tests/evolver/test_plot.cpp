@@ -1,0 +1,187 @@
+// Tests of evolver/viz/plot.cpp: reading run folders tolerantly, and the gnuplot fitness figure.
+#include <gtest/gtest.h>
+
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "softgait/error.h"
+#include "softgait/evolve/plot.h"
+#include "softgait/file_io.h"
+#include "viz_test_util.h"
+
+using namespace softgait;
+using namespace softgait::evolve;
+using namespace softgait::evolve::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+class PlotTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    m_dir = fs::temp_directory_path().string() + "/softgait-test-plot-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    fs::remove_all(m_dir);
+    fs::create_directories(m_dir);
+  }
+  void TearDown() override { fs::remove_all(m_dir); }
+  std::string path(const std::string& name) const { return m_dir + "/" + name; }
+
+  template <class F>
+  std::string error_of(F&& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return e.what();
+    }
+    ADD_FAILURE() << "expected an Error";
+    return {};
+  }
+
+  std::string m_dir;
+};
+
+}  // namespace
+
+TEST_F(PlotTest, ReadsTheRunModulesLogAndEvents) {
+  write_fixture_run(path("a"), 30, 10, 15, true);
+  const RunData run = read_run(path("a"));
+  EXPECT_EQ(run.name, "a");
+  ASSERT_EQ(run.log.size(), 30u);
+  EXPECT_EQ(run.log[12].generation, 12);
+  EXPECT_EQ(run.log[12].phase, "joint");
+  EXPECT_EQ(run.log[12].density, "low");
+  EXPECT_DOUBLE_EQ(run.log[12].best, 0.5 + 0.08 * 12);
+  EXPECT_EQ(run.log[12].evaluations, 260);
+  EXPECT_DOUBLE_EQ(run.log[12].wall_seconds, 780.0);
+  EXPECT_EQ(run.events.size(), 4u);
+  ASSERT_EQ(run.mesh_switches.size(), 1u);
+  const SwitchEvent& m = run.mesh_switches[0];
+  EXPECT_EQ(m.generation, 15);
+  EXPECT_EQ(m.from, "low");
+  EXPECT_EQ(m.to, "medium");
+  EXPECT_DOUBLE_EQ(m.transfer_ratio, 0.5);  // the event's own numbers win over the log's
+  EXPECT_DOUBLE_EQ(m.best_before, 1.6);
+  EXPECT_DOUBLE_EQ(m.rank_correlation, 0.75);
+  EXPECT_FALSE(m.from_log);
+  ASSERT_EQ(run.phase_switches.size(), 1u);
+  EXPECT_EQ(run.phase_switches[0].generation, 10);
+  EXPECT_EQ(run.phase_switches[0].to, "joint");
+}
+
+TEST_F(PlotTest, SwitchesComeFromTheLogWithoutEvents) {
+  write_fixture_run(path("b"), 30, 10, 15, false);
+  const RunData run = read_run(path("b"));
+  ASSERT_EQ(run.mesh_switches.size(), 1u);
+  EXPECT_TRUE(run.mesh_switches[0].from_log);
+  EXPECT_EQ(run.mesh_switches[0].generation, 15);
+  EXPECT_DOUBLE_EQ(run.mesh_switches[0].transfer_ratio, 0.4 / (0.5 + 0.08 * 14));
+  ASSERT_EQ(run.phase_switches.size(), 1u);
+  EXPECT_EQ(run.phase_switches[0].generation, 10);
+}
+
+TEST_F(PlotTest, LogColumnsAreFoundByName) {
+  write_text(path("log.csv"),
+             "Wall Seconds, Best,generation,extra,Mean\n"
+             "1.5,0.25,0,x,0.125\n"
+             "3.0,-1e9,1,y,-5e8\n"
+             "4.5,0.5,2,z,0.25\n"
+             "6.0,0.7,3");  // cut short by a writer still writing: skipped
+  const std::vector<LogRow> rows = read_run_log(path("log.csv"));
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[2].generation, 2);
+  EXPECT_DOUBLE_EQ(rows[2].best, 0.5);
+  EXPECT_DOUBLE_EQ(rows[2].wall_seconds, 4.5);
+  EXPECT_TRUE(std::isnan(rows[1].best));  // a diverged generation is kept off the axes
+  EXPECT_TRUE(rows[0].phase.empty());
+}
+
+TEST_F(PlotTest, MalformedLogsNameFileAndLine) {
+  write_text(path("log.csv"), "generation,best,mean\n0,1,0.5\n1,abc,0.5\n");
+  EXPECT_EQ(error_of([&] { read_run_log(path("log.csv")); }),
+            "log.csv:3: column \"best\": expected a number, got \"abc\"");
+  write_text(path("log.csv"), "generation,best,mean\n0,1,0.5\n1,2\n2,3,1\n");
+  EXPECT_EQ(error_of([&] { read_run_log(path("log.csv")); }),
+            "log.csv:3: expected 3 fields (as in the header), got 2");
+  write_text(path("log.csv"), "gen_count,best,mean\n");
+  EXPECT_NE(error_of([&] { read_run_log(path("log.csv")); }).find("no \"generation\" column"), std::string::npos);
+  write_text(path("events.jsonl"), "{\"event\":\"start\"}\n{\"event\": oops}\n{}\n");
+  EXPECT_EQ(error_of([&] { read_run_events(path("events.jsonl")); }).rfind("events.jsonl:2: not valid JSON", 0), 0u);
+  EXPECT_NE(error_of([&] { read_run(path("missing")); }).find("missing: run folder not found"), std::string::npos);
+  fs::create_directories(path("empty"));
+  EXPECT_NE(error_of([&] { read_run(path("empty")); }).find("empty/log.csv: not found"), std::string::npos);
+  PlotOptions o;
+  o.out_png = path("x.png");
+  EXPECT_NE(error_of([&] { plot_runs({path("empty")}, o); }).find("log.csv"), std::string::npos);
+}
+
+TEST_F(PlotTest, FigureShowsRunsAndMarksSwitches) {
+  write_fixture_run(path("coev"), 30, 10, 15, true);
+  write_fixture_run(path("baseline"), 30, 1000, -1, true, 0.7);
+  PlotOptions o;
+  o.out_png = path("fitness.png");
+  o.width = 1200;
+  o.height = 450;
+  o.title = "co-evolution vs baseline";
+  o.work_dir = path("work");
+  plot_runs({path("coev"), path("baseline")}, o);
+  const Png p = read_png(o.out_png);
+  EXPECT_EQ(p.width, 1200);
+  EXPECT_EQ(p.height, 450);
+  EXPECT_GT(non_white_fraction(p), 0.01);
+  EXPECT_GT(count_rgb(p, 0x0072B2), 300);  // first run's colour
+  EXPECT_GT(count_rgb(p, 0xD55E00), 300);  // second run's colour
+
+  // The mesh switch at generation 15 (= 16 minutes = 0.2667 h) is a line in both panels.
+  const std::string script = read_file(path("work/plot.gp"));
+  EXPECT_NE(script.find("set arrow 1 from first 15, graph 0 to first 15, graph 1"), std::string::npos) << script;
+  EXPECT_NE(script.find("set arrow 1 from first 0.2666666667, graph 0 to first 0.2666666667, graph 1"),
+            std::string::npos)
+      << script;
+  EXPECT_NE(script.find("set label 1 'medium' at first 15"), std::string::npos);
+  EXPECT_NE(script.find("set arrow 2 from first 10, graph 0"), std::string::npos);  // the phase switch
+  EXPECT_NE(script.find("title 'coev best'"), std::string::npos);
+  EXPECT_NE(script.find("title 'baseline mean'"), std::string::npos);
+  EXPECT_EQ(script.find("set arrow 3"), std::string::npos);  // the baseline has no switches
+
+  // Without the switches the picture differs (the markers are really drawn).
+  write_fixture_run(path("flat"), 30, 1000, -1, false);
+  PlotOptions o2 = o;
+  o2.out_png = path("flat.png");
+  o2.work_dir.clear();
+  plot_runs({path("flat"), path("baseline")}, o2);
+  const Png q = read_png(o2.out_png);
+  ASSERT_EQ(q.rgb.size(), p.rgb.size());
+  long differing = 0;
+  for (size_t i = 0; i < p.rgb.size(); ++i) differing += p.rgb[i] != q.rgb[i];
+  EXPECT_GT(differing, 1000);
+  for (const auto& e : fs::directory_iterator(m_dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+}
+
+TEST_F(PlotTest, SinglePanelAndMissingGnuplot) {
+  write_fixture_run(path("a"), 12, 5, 8, true);
+  PlotOptions o;
+  o.out_png = path("gen.png");
+  o.by_hours = false;
+  o.width = 640;
+  o.height = 400;
+  plot_runs({path("a")}, o);
+  const Png p = read_png(o.out_png);
+  EXPECT_EQ(p.width, 640);
+  EXPECT_EQ(p.height, 400);
+
+  const std::string saved = std::getenv("PATH") ? std::getenv("PATH") : "";
+  setenv("PATH", m_dir.c_str(), 1);
+  o.out_png = path("none.png");
+  const std::string what = error_of([&] { plot_runs({path("a")}, o); });
+  setenv("PATH", saved.c_str(), 1);
+  EXPECT_NE(what.find("gnuplot not found"), std::string::npos) << what;
+  EXPECT_FALSE(fs::exists(o.out_png));
+}

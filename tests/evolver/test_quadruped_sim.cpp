@@ -1,0 +1,114 @@
+// The evolver's simulation on the shipped robot's CGAL meshes (assets/quadruped, built into a bundle
+// by the make_quadruped_bundle CTest fixture): low, medlow and med density, default material.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "sim_test_util.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/rng.h"
+#include "softgait/evolve/simulate.h"
+
+using namespace softgait;
+using namespace softgait::evolve;
+using namespace softgait::evolve::test;
+
+namespace {
+
+std::vector<MuscleWave> muscles_off(const SoftBodyModel& m) { return std::vector<MuscleWave>(m.muscles().size(), {1.0, 0.0, 0.0}); }
+
+}  // namespace
+
+// With muscles off the robot settles and stays where it is: no creep, no collapse.
+TEST(QuadrupedSim, NoCreepAtRest) {
+  const SoftBodyModel& model = quadruped_model("low");
+  SimSettings s;
+  s.steps = 2000;
+  const SimResult r = simulate(model, Material{}, muscles_off(model), s);
+  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+  EXPECT_LT(r.distance, 0.01);
+  EXPECT_LT(r.cap_fraction, 0.01);
+  EXPECT_NEAR(r.com_end.y / r.com_start.y, 1.0, 0.1);
+}
+
+// Random gaits (the evolver's first generation) with the default material mostly run without
+// diverging, and they move the robot.
+TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
+  const SoftBodyModel& model = quadruped_model("low");
+  SimSettings s;
+  s.steps = 1500;
+  int ok = 0;
+  double moved = 0;
+  const int kSeeds = 6;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
+    const Gait gait = random_gait(rng, model.muscles().size());
+    const SimResult r = simulate(model, Material{}, gait, s);
+    RecordProperty("seed_" + std::to_string(seed), r.status == SimStatus::Ok ? std::to_string(r.distance) : r.diverged_reason);
+    if (r.status != SimStatus::Ok) continue;
+    ++ok;
+    moved += r.distance;
+    EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y) << "seed " << seed;  // standing, not lying flat
+    EXPECT_LT(r.cap_fraction, 0.01) << "seed " << seed;
+  }
+  EXPECT_GE(ok, kSeeds - 1);
+  EXPECT_GT(moved / std::max(ok, 1), 0.1);  // the muscles do move the robot
+}
+
+// The same material and muscles at three mesh densities: same settled height, same contraction,
+// and a contraction of a few percent. Two leg muscles on different legs fire from t = 1.5 s.
+TEST(QuadrupedSim, DensityInvariance) {
+  const char* kNames[2] = {"fl_back_l", "bl_front_r"};
+  std::vector<double> heights;
+  std::vector<double> contractions[2];
+  for (const char* density : {"low", "medlow", "med"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    const int ks[2] = {muscle_index(model, kNames[0]), muscle_index(model, kNames[1])};
+    std::vector<MuscleWave> waves = muscles_off(model);
+    for (int k : ks) waves[k] = {1000.0, 0.5, 1.5};
+    SimSettings s;
+    s.steps = 180;
+    double height = 0, before[2] = {0, 0};
+    const SimResult r = simulate(model, Material{}, waves, s, [&](long step, const std::vector<Vec3>& x) {
+      if (step == 90) {
+        double y = 0;
+        for (int i = 0; i < model.vertex_count(); ++i) y += model.node_masses()[i] * x[i].y;
+        height = y / model.total_mass();
+        for (int j = 0; j < 2; ++j) before[j] = muscle_length(model, ks[j], x);
+      }
+    });
+    ASSERT_EQ(r.status, SimStatus::Ok) << density << ": " << r.diverged_reason;
+    heights.push_back(height);
+    for (int j = 0; j < 2; ++j)
+      contractions[j].push_back((before[j] - muscle_length(model, ks[j], r.final_positions)) / before[j]);
+  }
+  auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3.0; };
+  for (int i = 0; i < 3; ++i) {
+    RecordProperty("height_" + std::to_string(i), std::to_string(heights[i]));
+    EXPECT_NEAR(heights[i] / mean(heights), 1.0, 0.10) << "density " << i;
+    for (int j = 0; j < 2; ++j) {
+      RecordProperty(std::string("contraction_") + kNames[j] + "_" + std::to_string(i), std::to_string(contractions[j][i]));
+      EXPECT_NEAR(contractions[j][i] / mean(contractions[j]), 1.0, 0.15) << "muscle " << kNames[j] << " density " << i;
+    }
+  }
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_GT(mean(contractions[j]), 0.01) << kNames[j];  // the muscle visibly contracts ...
+    EXPECT_LT(mean(contractions[j]), 0.15) << kNames[j];  // ... by a few percent, not a crush
+  }
+}
+
+// A hand-written gait walks at least one body length in 8000 steps on the coarse mesh.
+TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
+  const SoftBodyModel& model = quadruped_model("low");
+  SimSettings s;
+  s.steps = 8000;
+  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, 0.5), s);
+  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+  RecordProperty("distance_m", std::to_string(r.distance));
+  EXPECT_GE(r.distance, model.rest_box().size().x);
+  EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y);
+  EXPECT_LT(r.cap_fraction, 0.01);
+  EXPECT_EQ(r.steps_done, 8000);
+}

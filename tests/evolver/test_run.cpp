@@ -1,0 +1,329 @@
+// Run folder: determinism of log.csv/best.json, resume after a stop, after a lost checkpoint and
+// after SIGKILL of a real softgait-evolve process; config and genome errors; the CLI's one-line
+// errors and eval of a run's best.json.
+#include "softgait/evolve/run.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "softgait/bundle.h"
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/json_reader.h"
+#include "softgait/evolve/voxel_robot.h"
+
+using namespace softgait;
+using namespace softgait::evolve;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("softgait-evo-test-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  std::string operator/(const std::string& name) const { return (path / name).string(); }
+};
+
+// A bundle of the voxel quadruped: "low" (46 vertices) and "medlow" (207 vertices).
+std::string write_voxel_bundle(const TempDir& t) {
+  Manifest m;
+  m.model_name = "voxel.obj";
+  m.source_hash = content_hash("voxel quadruped");
+  m.symmetry = {{0, 0, 1}, 0};
+  std::vector<Density> densities;
+  for (auto [name, div] : {std::pair{"low", 1}, std::pair{"medlow", 2}}) {
+    VoxelRobot r = voxel_quadruped(div);
+    Density d;
+    d.name = name;
+    d.tet = r.mesh;
+    d.surface = boundary_surface(r.mesh);
+    d.muscles = r.muscles;
+    densities.push_back(d);
+  }
+  const std::string dir = t / "voxel.bundle";
+  write_bundle(dir, m, densities);
+  return dir;
+}
+
+std::string write_config(const TempDir& t, const std::string& body, const std::string& name = "exp.json") {
+  const std::string path = t / name;
+  std::ofstream(path) << body;
+  return path;
+}
+
+const char* kConfig = R"({
+  "mode": "coevolution", "population": 4, "generations": 6, "generations_per_phase": 2,
+  "cull_fraction": 0.5, "steps": 20,
+  "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
+})";
+
+std::string text(const std::string& path) { return read_file(path); }
+
+// log.csv without the wall-time column.
+std::string log_without_time(const std::string& run) {
+  std::istringstream in(text(run + "/log.csv"));
+  std::string line, out;
+  while (std::getline(in, line)) out += line.substr(0, line.rfind(',')) + "\n";
+  return out;
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+RunOptions options(const std::string& bundle, const std::string& config, const std::string& out, int threads = 1) {
+  RunOptions o;
+  o.bundle = bundle;
+  o.config = config;
+  o.out = out;
+  o.threads = threads;
+  return o;
+}
+
+// Run the CLI; returns the exit status and the combined output.
+std::pair<int, std::string> cli(const std::string& args) {
+  const std::string cmd = std::string(SOFTGAIT_EVOLVE_EXE) + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[512];
+  while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+}  // namespace
+
+TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  start_run(options(bundle, config, t / "a", 1));
+  start_run(options(bundle, config, t / "b", 2));
+  EXPECT_EQ(log_without_time(t / "a"), log_without_time(t / "b"));
+  EXPECT_EQ(text(t / "a/best.json"), text(t / "b/best.json"));
+  EXPECT_EQ(text(t / "a/events.jsonl"), text(t / "b/events.jsonl"));
+  // 6 rows and a header; the switch to medlow happened at generation 5 and was logged.
+  const std::string log = log_without_time(t / "a");
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 7);
+  EXPECT_NE(log.find("\n5,gait,medlow,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\n4,gait,low,"), std::string::npos) << log;
+  EXPECT_NE(log.find("\n3,properties,low,"), std::string::npos) << log;
+  EXPECT_NE(text(t / "a/events.jsonl").find(R"("generation":5,"event":"mesh","from":"low","to":"medlow")"),
+            std::string::npos);
+  // Another seed, another run.
+  RunOptions other = options(bundle, config, t / "c");
+  other.seed = 99;
+  start_run(other);
+  EXPECT_NE(log_without_time(t / "a"), log_without_time(t / "c"));
+  // The folder records seed, bundle hash and version.
+  const json::Json c = json::read(t / "c/config.json");
+  EXPECT_EQ(c["seed"], 99);
+  EXPECT_EQ(c["bundle_hash"], bundle_hash(read_bundle(bundle).manifest));
+  EXPECT_EQ(c["version"], SOFTGAIT_VERSION);
+}
+
+TEST(Run, ResumeGivesTheUninterruptedRun) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  start_run(options(bundle, config, t / "whole"));
+
+  RunOptions part = options(bundle, config, t / "part");
+  part.stop_after = 2;
+  RunSummary s = start_run(part);
+  EXPECT_EQ(s.next_generation, 2);
+  EXPECT_FALSE(s.finished);
+  s = resume_run(t / "part", 2, {}, 3);  // 2 threads now: must not matter
+  EXPECT_EQ(s.next_generation, 5);
+  // Lose the newest checkpoint (a kill between the logs and the checkpoint): resume falls back
+  // to checkpoint.prev.json and cuts log.csv and events.jsonl back to generation 4 (so the mesh
+  // switch at 5 is run again after the fall-back).
+  fs::remove(t / "part/checkpoint.json");
+  s = resume_run(t / "part", 1);
+  EXPECT_TRUE(s.finished);
+  EXPECT_EQ(s.next_generation, 6);
+  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(t / "part"));
+  EXPECT_EQ(text(t / "whole/best.json"), text(t / "part/best.json"));
+  EXPECT_EQ(text(t / "whole/events.jsonl"), text(t / "part/events.jsonl"));
+  // A finished run resumes to nothing.
+  EXPECT_EQ(resume_run(t / "part", 1).generations_run, 0);
+}
+
+TEST(Run, SigkilledProcessResumesToTheUninterruptedRun) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t);
+  const std::string config = write_config(t, R"({
+    "population": 4, "generations": 6, "generations_per_phase": 3, "steps": 40,
+    "schedule": [ {"density": "low", "start_generation": 0} ] })");
+  const std::string run = t / "killed";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::freopen("/dev/null", "w", stderr);
+    ::execl(SOFTGAIT_EVOLVE_EXE, SOFTGAIT_EVOLVE_EXE, "run", bundle.c_str(), "--config", config.c_str(), "-o",
+            run.c_str(), "--threads", "1", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // Kill it once two generations are logged.
+  long rows = 0;
+  for (int i = 0; i < 60000 && rows < 3; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    std::error_code ec;
+    if (!fs::exists(run + "/log.csv", ec)) continue;
+    const std::string log = read_file(run + "/log.csv");
+    rows = std::count(log.begin(), log.end(), '\n');
+  }
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the child finished before it was killed";
+  const json::Json cp = json::read(run + "/checkpoint.json");
+  EXPECT_LT(cp["generation"].get<long long>(), 6);
+  EXPECT_GE(cp["generation"].get<long long>(), 1);  // the kill may land between the logs and the checkpoint
+  // Resume in a fresh process, as a user would.
+  const auto [code, out] = cli("resume " + run + " --threads 2");
+  EXPECT_EQ(code, 0) << out;
+  start_run(options(bundle, config, t / "whole"));
+  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
+  EXPECT_EQ(text(t / "whole/best.json"), text(run + "/best.json"));
+}
+
+TEST(Run, ExistingFolderIsAnError) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  fs::create_directories(t / "used");
+  std::ofstream(t / "used/x") << "x";
+  EXPECT_NE(error_of([&] { start_run(options(bundle, config, t / "used")); }).find("not empty"), std::string::npos);
+  fs::create_directories(t / "empty");
+  RunOptions o = options(bundle, config, t / "empty");
+  o.generations = 1;
+  EXPECT_EQ(start_run(o).next_generation, 1);  // an empty folder is fine
+}
+
+TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
+  TempDir t;
+  auto err = [&](const std::string& body) {
+    const std::string path = write_config(t, body);
+    return error_of([&] { read_experiment(path); });
+  };
+  const std::string f = t / "exp.json";
+  EXPECT_EQ(err(R"({"populaton": 40})"), f + ": populaton: unknown key");
+  EXPECT_EQ(err(R"({"population": 1})"), f + ": population: expected an integer in [2, 100000], found 1");
+  EXPECT_EQ(err(R"({"mode": "solo"})"),
+            f + ": mode: is \"solo\", expected \"coevolution\", \"joint\", \"gait-only\" or \"properties-only\"");
+  EXPECT_EQ(err(R"({"schedule": [{"density": "low", "start_generation": 0}, {"density": "med", "start_generation": 0}]})"),
+            f + ": schedule[1].start_generation: expected a later start than the entry before");
+  EXPECT_EQ(err(R"({"schedule": [{"density": "low", "start_generation": 0, "when": 2}]})"),
+            f + ": schedule[0].when: unknown key");
+  EXPECT_EQ(err(R"({"initial_properties": {"friction": 9}})").rfind(f + ": initial_properties.friction: expected a number in", 0), 0u);
+  EXPECT_EQ(err(R"({"steps": 10.5})"), f + ": steps: expected an integer");
+  // The shipped config is valid and holds the thesis's parameters.
+  const ExperimentSettings shipped = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/experiment.json");
+  EXPECT_EQ(shipped.evolution.ga.population, 40);
+  EXPECT_EQ(shipped.evolution.generations_per_phase, 10);
+  EXPECT_EQ(shipped.evolution.ga.cull_fraction, 0.5);
+  EXPECT_EQ(shipped.sim.steps, 8000);
+  // Formatting round-trips.
+  const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
+  EXPECT_EQ(format_experiment(back), format_experiment(shipped));
+  // Flags override the config.
+  RunOptions o;
+  o.config = write_config(t, kConfig);
+  o.seed = 5;
+  o.steps = 12;
+  o.generations = 3;
+  const ExperimentSettings r = resolve_settings(o);
+  EXPECT_EQ(r.evolution.seed, 5u);
+  EXPECT_EQ(r.sim.steps, 12);
+  EXPECT_EQ(r.evolution.generations, 3);
+  EXPECT_EQ(r.evolution.ga.population, 4);
+}
+
+TEST(Run, EvalOfBestReproducesItsFitnessAndGenomeErrorsNameTheElement) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t);
+  const std::string config = write_config(t, R"({"population": 4, "generations": 3, "steps": 30,
+    "schedule": [{"density": "low", "start_generation": 0}]})");
+  start_run(options(bundle, config, t / "r"));
+  const json::Json best = json::read(t / "r/best.json");
+  EvalOptions e;
+  e.bundle = bundle;
+  e.genome = t / "r/best.json";
+  e.config = t / "r/config.json";
+  const EvalReport report = evaluate_genome(e);
+  EXPECT_EQ(report.fitness, best["fitness"].get<double>());
+  EXPECT_EQ(report.density, "low");
+  EXPECT_EQ(report.steps, 30);
+  e.config.clear();
+  e.steps = 30;
+  // A genome with a muscle removed, or a renamed muscle, or a value out of bounds.
+  json::Json g = best;
+  g["gait"].erase(g["gait"].size() - 1);
+  std::ofstream(t / "short.json") << g.dump();
+  e.genome = t / "short.json";
+  EXPECT_EQ(error_of([&] { evaluate_genome(e); }),
+            t / "short.json" + ": gait: has 7 muscle waves, expected 8 (one per muscle of the bundle)");
+  g = best;
+  g["gait"][2]["muscle"] = "tail";
+  std::ofstream(t / "renamed.json") << g.dump();
+  e.genome = t / "renamed.json";
+  EXPECT_EQ(error_of([&] { evaluate_genome(e); }), t / "renamed.json" + ": gait[2].muscle: is \"tail\", expected \"" +
+                                                       best["gait"][2]["muscle"].get<std::string>() +
+                                                       "\" (the bundle's muscle 2)");
+  g = best;
+  g["properties"]["damping"] = 5.0;
+  std::ofstream(t / "stiff.json") << g.dump();
+  e.genome = t / "stiff.json";
+  EXPECT_EQ(error_of([&] { evaluate_genome(e); }).rfind(t / "stiff.json" + ": properties.damping: 5 is out of bounds", 0), 0u);
+}
+
+TEST(Run, CommandLineErrorsAreOneLine) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t);
+  const std::string bad = write_config(t, R"({"populaton": 40})", "bad.json");
+  auto one_line = [](const std::string& s) { return std::count(s.begin(), s.end(), '\n') == 1; };
+  auto [code, out] = cli("run " + bundle + " --config " + bad + " -o " + (t / "x"));
+  EXPECT_NE(code, 0);
+  EXPECT_EQ(out, "softgait-evolve: " + bad + ": populaton: unknown key\n");
+  std::tie(code, out) = cli("run " + bundle + " --bogus");
+  EXPECT_NE(code, 0);
+  EXPECT_TRUE(one_line(out)) << out;
+  EXPECT_EQ(out.rfind("softgait-evolve: ", 0), 0u) << out;
+  std::tie(code, out) = cli("eval " + (t / "missing.bundle"));
+  EXPECT_NE(code, 0);
+  EXPECT_TRUE(one_line(out)) << out;
+  EXPECT_NE(out.find("missing.bundle"), std::string::npos) << out;
+  std::tie(code, out) = cli("eval " + bundle + " --muscles maybe");
+  EXPECT_NE(code, 0);
+  EXPECT_TRUE(one_line(out)) << out;
+  // --print-config: the resolved settings as JSON, flags applied.
+  std::tie(code, out) = cli("run " + bundle + " --seed 12 --steps 77 --print-config");
+  EXPECT_EQ(code, 0) << out;
+  const json::Json c = json::parse(out, "stdout");
+  EXPECT_EQ(c["seed"], 12);
+  EXPECT_EQ(c["steps"], 77);
+  // eval --json on a random genome.
+  std::tie(code, out) = cli("eval " + bundle + " --seed 3 --steps 20 --json");
+  EXPECT_EQ(code, 0) << out;
+  const json::Json r = json::parse(out, "stdout");
+  EXPECT_TRUE(r["status"] == "ok" || r["status"] == "diverged");
+  EXPECT_EQ(r["steps"], 20);
+}

@@ -1,0 +1,154 @@
+// Import: good models weld to closed outward surfaces; every bad one fails with a one-line Error
+// naming the file and the problem.
+#include "softgait/author/import.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+#include <string>
+
+#include "softgait/error.h"
+
+namespace softgait::author {
+namespace {
+
+const std::string kModels = std::string(SOFTGAIT_TEST_DATA) + "/models/";
+
+double enclosed_volume(const SurfaceMesh& m) {
+  double v6 = 0;
+  for (const auto& t : m.faces) v6 += dot(m.vertices[t[0]], cross(m.vertices[t[1]], m.vertices[t[2]]));
+  return v6 / 6;
+}
+
+// Closed and consistently oriented: every directed edge once, its reverse once.
+bool closed_oriented(const SurfaceMesh& m) {
+  std::set<std::pair<int, int>> directed;
+  for (const auto& t : m.faces)
+    for (int i = 0; i < 3; ++i)
+      if (!directed.insert({t[i], t[(i + 1) % 3]}).second) return false;
+  for (const auto& [a, b] : directed)
+    if (!directed.count({b, a})) return false;
+  return true;
+}
+
+void expect_unit_cube(const SurfaceMesh& m) {
+  EXPECT_EQ(m.vertices.size(), 8u);
+  EXPECT_EQ(m.faces.size(), 12u);
+  EXPECT_TRUE(closed_oriented(m));
+  EXPECT_NEAR(enclosed_volume(m), 1.0, 1e-12);
+  EXPECT_NO_THROW(check_surface(m, "cube"));
+}
+
+TEST(Import, CubeInEveryFormat) {
+  for (const char* file : {"cube.obj", "cube_quads.obj", "cube.off", "cube.stl", "cube.ply"}) {
+    SCOPED_TRACE(file);
+    expect_unit_cube(import_model(kModels + file));
+  }
+}
+
+TEST(Import, DuplicatedSeamVerticesOfGroupsWeld) {
+  // 6 o/g groups of 4 private corners each: 24 corners that must weld to 8 shared vertices.
+  expect_unit_cube(import_model(kModels + "cube_groups.obj"));
+}
+
+TEST(Import, InwardSurfaceIsFlipped) {
+  const SurfaceMesh m = import_model(kModels + "cube_inward.obj");
+  expect_unit_cube(m);
+}
+
+TEST(Import, SameFileGivesSameMesh) {
+  const SurfaceMesh a = import_model(kModels + "cube_groups.obj");
+  const SurfaceMesh b = import_model(kModels + "cube_groups.obj");
+  EXPECT_EQ(a.faces, b.faces);
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  for (std::size_t i = 0; i < a.vertices.size(); ++i) EXPECT_EQ(a.vertices[i], b.vertices[i]);
+}
+
+// `file` (under models/bad/ unless it is a path) must fail with a message naming it and saying `what`.
+void expect_rejected(const std::string& file, const std::string& what, const ImportLimits& limits = {}) {
+  SCOPED_TRACE(file);
+  const std::string path = file.find('/') == std::string::npos ? kModels + "bad/" + file : file;
+  try {
+    import_model(path, limits);
+    ADD_FAILURE() << "no error for " << path;
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(std::filesystem::path(path).filename().string()), std::string::npos) << message;
+    EXPECT_NE(message.find(what), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+  }
+}
+
+TEST(Import, OpenSurface) { expect_rejected("open.obj", "not closed: 4 boundary edge(s)"); }
+TEST(Import, SelfIntersecting) { expect_rejected("self_intersecting.obj", "intersects itself"); }
+TEST(Import, EmptyFile) { expect_rejected("empty.obj", "empty"); }
+TEST(Import, PointsAndLinesOnly) { expect_rejected("lines.obj", "expected triangle"); }
+TEST(Import, NanCoordinate) { expect_rejected("nan.obj", "coordinate nan"); }
+TEST(Import, HugeIndex) { expect_rejected("huge_index.obj", "index"); }
+TEST(Import, WrappedOffCount) { expect_rejected("wrapped_count.off", "1073741832 vertices"); }
+TEST(Import, OffCountBeyond32Bits) { expect_rejected("overflow_count.off", "vertex count '5000000000'"); }
+TEST(Import, OffCountBeyondFile) { expect_rejected("truncated.off", "only 20 lines follow"); }
+TEST(Import, OffIndexOutOfRange) { expect_rejected("off_index.off", "off_index.off:22: vertex index '8' out of range"); }
+TEST(Import, PlyCountAboveLimit) { expect_rejected("huge_count.ply", "huge_count.ply:3: PLY element vertex count '900000000'"); }
+TEST(Import, PlyCountBeyondFile) { expect_rejected("truncated.ply", "body holds at most"); }
+TEST(Import, BinaryStlCountBeyondFile) { expect_rejected("truncated.stl", "announces 3000000 triangles"); }
+TEST(Import, PinchedVertex) { expect_rejected("pinched.obj", "not manifold at vertex"); }
+TEST(Import, EdgeInFourFaces) { expect_rejected("crowded_edge.obj", "in more than two faces"); }
+TEST(Import, TwoParts) { expect_rejected("two_parts.obj", "2 separate parts"); }
+TEST(Import, InconsistentOrientation) { expect_rejected("flipped_face.obj", "not consistently oriented"); }
+TEST(Import, ZeroAreaTriangle) { expect_rejected("zero_area.obj", "zero area"); }
+TEST(Import, NoVolume) { expect_rejected("flat.obj", "encloses no volume"); }
+TEST(Import, MissingFile) { expect_rejected(kModels + "bad/no_such_model.obj", "no_such_model.obj"); }
+
+TEST(Import, Directory) {
+  const auto dir = std::filesystem::temp_directory_path() / "softgait_import_dir_test.obj";
+  std::filesystem::create_directories(dir);
+  expect_rejected(dir.string(), "softgait_import_dir_test.obj");
+  std::filesystem::remove(dir);
+}
+
+TEST(Import, UnknownExtension) { expect_rejected(kModels + "cube.obj.unknown_format", "unsupported file type"); }
+
+TEST(Import, Limits) {
+  ImportLimits small;
+  small.max_file_bytes = 100;
+  try {
+    import_model(kModels + "cube.stl", small);
+    ADD_FAILURE() << "size cap ignored";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cube.stl"), std::string::npos) << e.what();
+  }
+  ImportLimits few;
+  few.max_vertices = 20;  // cube_groups has 24 corners before welding
+  expect_rejected(kModels + "cube_groups.obj", "more than 20 vertices", few);
+  ImportLimits tiny;
+  tiny.max_abs_coordinate = 0.5;
+  expect_rejected(kModels + "cube.obj", "has coordinate 1", tiny);
+}
+
+TEST(CheckSurface, IndexOutOfRange) {
+  SurfaceMesh m = import_model(kModels + "cube.obj");
+  m.faces[3][1] = 8;
+  EXPECT_THROW(check_surface(m, "mesh"), Error);
+  m.faces[3][1] = -1;
+  EXPECT_THROW(check_surface(m, "mesh"), Error);
+}
+
+TEST(CheckSurface, SelfIntersectionIsOptional) {
+  // The self-intersecting fixture passes every other check.
+  SurfaceMesh m;
+  const Vec3 v[9] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}, {0.5, 0.5, -0.5}};
+  m.vertices.assign(v, v + 9);
+  m.faces = {{0, 3, 2}, {0, 2, 1}, {0, 1, 5}, {0, 5, 4}, {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {0, 4, 7}, {0, 7, 3},
+             {4, 5, 8}, {5, 6, 8}, {6, 7, 8}, {7, 4, 8}};
+  EXPECT_NO_THROW(check_surface(m, "spike", {}, false));
+  EXPECT_TRUE(surface_self_intersects(m));
+  EXPECT_THROW(check_surface(m, "spike"), Error);
+  m.vertices[8] = {0.5, 0.5, 1.5};  // the spike outward instead: valid
+  EXPECT_FALSE(surface_self_intersects(m));
+  EXPECT_NO_THROW(check_surface(m, "spike"));
+}
+
+}  // namespace
+}  // namespace softgait::author

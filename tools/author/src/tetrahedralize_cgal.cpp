@@ -1,0 +1,611 @@
+// The one translation unit that includes CGAL (it dominates compile time; built with -g0):
+// Mesh_3 tetrahedralization, the cell-size search, and the self-intersection test used by import.
+#include "softgait/author/tetrahedralize.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Mesh_complex_3_in_triangulation_3.h>
+#include <CGAL/Mesh_criteria_3.h>
+#include <CGAL/Mesh_triangulation_3.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Polyhedral_mesh_domain_with_features_3.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Mesh_3/Slivers_exuder.h>
+#include <CGAL/make_mesh_3.h>
+#include <CGAL/Mesh_3/Sliver_perturber.h>
+#include <CGAL/Mesh_3/sliver_criteria.h>
+
+#include "softgait/author/import.h"
+#include "softgait/error.h"
+
+namespace softgait::author {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using CgalSurface = CGAL::Surface_mesh<Point>;
+using Domain = CGAL::Polyhedral_mesh_domain_with_features_3<Kernel, CgalSurface>;
+using Triangulation = CGAL::Mesh_triangulation_3<Domain, CGAL::Default, CGAL::Sequential_tag>::type;
+using Complex = CGAL::Mesh_complex_3_in_triangulation_3<Triangulation, Domain::Corner_index, Domain::Curve_index>;
+using Criteria = CGAL::Mesh_criteria_3<Triangulation>;
+using VertexHandle = Triangulation::Vertex_handle;
+
+const char* const kWhere = "tetrahedralize";
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kMoreInitialPoints = 60;
+
+// CGAL's halfedge surface of ours; throws if the faces do not form an oriented 2-manifold.
+CgalSurface to_cgal(const SurfaceMesh& surface) {
+  CgalSurface out;
+  out.reserve(static_cast<CgalSurface::size_type>(surface.vertices.size()),
+              static_cast<CgalSurface::size_type>(3 * surface.faces.size() / 2),
+              static_cast<CgalSurface::size_type>(surface.faces.size()));
+  std::vector<CgalSurface::Vertex_index> ids;
+  ids.reserve(surface.vertices.size());
+  for (const Vec3& p : surface.vertices) ids.push_back(out.add_vertex(Point(p.x, p.y, p.z)));
+  const auto n = static_cast<long long>(ids.size());
+  for (std::size_t f = 0; f < surface.faces.size(); ++f) {
+    const auto& t = surface.faces[f];
+    for (int i : t)
+      if (i < 0 || i >= n)
+        throw Error(kWhere, 0, "face " + std::to_string(f) + " has vertex index " + std::to_string(i) +
+                                   " out of range (" + std::to_string(n) + " vertices)");
+    if (out.add_face(ids[t[0]], ids[t[1]], ids[t[2]]) == CgalSurface::null_face())
+      throw Error(kWhere, 0, "face " + std::to_string(f) +
+                                 " cannot be added: the surface is not an oriented 2-manifold");
+  }
+  return out;
+}
+
+// Cheap guard in front of CGAL's mesher, which crashes on open surfaces.
+void require_closed(const SurfaceMesh& surface) {
+  std::map<std::pair<int, int>, int> directed;
+  const auto n = static_cast<long long>(surface.vertices.size());
+  for (const auto& t : surface.faces)
+    for (int i = 0; i < 3; ++i) {
+      const int a = t[i], b = t[(i + 1) % 3];
+      if (a < 0 || a >= n || b < 0 || b >= n)
+        throw Error(kWhere, 0, "vertex index out of range (expected a surface checked by check_surface)");
+      if (++directed[{a, b}] > 1)
+        throw Error(kWhere, 0, "edge (" + std::to_string(a) + ", " + std::to_string(b) +
+                                   ") is used twice in the same direction (expected a closed, oriented surface)");
+    }
+  if (surface.faces.empty()) throw Error(kWhere, 0, "surface has no faces (expected a closed surface)");
+  for (const auto& [edge, count] : directed)
+    if (directed.count({edge.second, edge.first}) == 0)
+      throw Error(kWhere, 0, "surface is not closed: edge (" + std::to_string(edge.first) + ", " +
+                                 std::to_string(edge.second) + ") has one face (expected a closed surface)");
+}
+
+// Canonical tet mesh of the complex's cells: vertices in lexicographic position order, each tet
+// positively oriented and rotated (by an even permutation) to start at its smallest index, tets
+// sorted. Independent of CGAL's container order, so equal meshes give equal bytes.
+TetMesh extract(const Complex& c3t3) {
+  std::map<VertexHandle, int> index;
+  std::vector<std::array<VertexHandle, 4>> cells;
+  for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c) {
+    std::array<VertexHandle, 4> cell;
+    for (int i = 0; i < 4; ++i) {
+      cell[i] = c->vertex(i);
+      index.emplace(cell[i], 0);
+    }
+    cells.push_back(cell);
+  }
+  std::vector<std::pair<Vec3, VertexHandle>> points;
+  points.reserve(index.size());
+  for (const auto& [v, unused] : index) {
+    const Point& p = v->point().point();
+    points.push_back({Vec3{p.x(), p.y(), p.z()}, v});
+  }
+  std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) {
+    return std::tie(a.first.x, a.first.y, a.first.z) < std::tie(b.first.x, b.first.y, b.first.z);
+  });
+  TetMesh mesh;
+  mesh.vertices.reserve(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    index[points[i].second] = static_cast<int>(i);
+    mesh.vertices.push_back(points[i].first);
+  }
+  mesh.tets.reserve(cells.size());
+  for (const auto& cell : cells) {
+    std::array<int, 4> t{index[cell[0]], index[cell[1]], index[cell[2]], index[cell[3]]};
+    const auto& v = mesh.vertices;
+    if (tet_volume6(v[t[0]], v[t[1]], v[t[2]], v[t[3]]) < 0) std::swap(t[2], t[3]);
+    // Bring the smallest index first with an even permutation, then rotate the other three.
+    const int k = static_cast<int>(std::min_element(t.begin(), t.end()) - t.begin());
+    if (k == 1) t = {t[1], t[0], t[3], t[2]};
+    if (k == 2) t = {t[2], t[3], t[0], t[1]};
+    if (k == 3) t = {t[3], t[2], t[1], t[0]};
+    while (t[1] > t[2] || t[1] > t[3]) t = {t[0], t[2], t[3], t[1]};
+    mesh.tets.push_back(t);
+  }
+  std::sort(mesh.tets.begin(), mesh.tets.end());
+  return mesh;
+}
+
+// Smallest interior dihedral angle of tet (a, b, c, d), in degrees.
+double tet_min_dihedral_deg(const std::array<Vec3, 4>& p) {
+  static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}, {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+  double smallest = 180;
+  for (const auto& e : kEdges) {
+    const Vec3 axis = p[e[1]] - p[e[0]];
+    const double len2 = dot(axis, axis);
+    if (len2 <= 0) return 0;
+    Vec3 u = p[e[2]] - p[e[0]], v = p[e[3]] - p[e[0]];
+    u -= axis * (dot(u, axis) / len2);
+    v -= axis * (dot(v, axis) / len2);
+    const double nu = norm(u), nv = norm(v);
+    if (nu <= 0 || nv <= 0) return 0;
+    smallest = std::min(smallest, std::acos(std::clamp(dot(u, v) / (nu * nv), -1.0, 1.0)) * (180.0 / kPi));
+  }
+  return smallest;
+}
+
+// Remove boundary slivers: a tet below `min_angle` with exactly two faces on the boundary is
+// peeled off when that is an edge flip of the boundary surface (the edge between its two inner
+// faces is not a boundary edge yet), which keeps the boundary closed and manifold. Mesh_3 leaves
+// such flat tets on planar patches (all four vertices on the patch) that perturb and exude cannot
+// fix, since surface vertices must stay on the surface. Returns the number of tets removed.
+int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
+  int removed_total = 0;
+  for (int pass = 0; pass < 16; ++pass) {
+    using Face = std::array<int, 3>;
+    std::vector<std::pair<Face, int>> faces;
+    faces.reserve(4 * mesh.tets.size());
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t)
+      for (int skip = 0; skip < 4; ++skip) {
+        Face f{};
+        for (int i = 0, k = 0; i < 4; ++i)
+          if (i != skip) f[k++] = mesh.tets[t][i];
+        std::sort(f.begin(), f.end());
+        faces.push_back({f, static_cast<int>(t)});
+      }
+    std::sort(faces.begin(), faces.end());
+    std::set<Face> boundary;
+    std::set<std::pair<int, int>> boundary_edges;
+    for (std::size_t i = 0; i < faces.size();) {
+      std::size_t j = i;
+      while (j < faces.size() && faces[j].first == faces[i].first) ++j;
+      if (j - i == 1) {
+        const Face& f = faces[i].first;
+        boundary.insert(f);
+        boundary_edges.insert({f[0], f[1]});
+        boundary_edges.insert({f[0], f[2]});
+        boundary_edges.insert({f[1], f[2]});
+      }
+      i = j;
+    }
+    std::vector<char> remove(mesh.tets.size(), 0), touched(mesh.vertices.size(), 0);
+    int removed = 0;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+      const auto& tet = mesh.tets[t];
+      if (touched[tet[0]] || touched[tet[1]] || touched[tet[2]] || touched[tet[3]]) continue;
+      const std::array<Vec3, 4> p{mesh.vertices[tet[0]], mesh.vertices[tet[1]], mesh.vertices[tet[2]], mesh.vertices[tet[3]]};
+      if (tet_min_dihedral_deg(p) >= min_angle) continue;
+      std::vector<int> on_boundary;  // the vertex each boundary face omits
+      for (int skip = 0; skip < 4; ++skip) {
+        Face f{};
+        for (int i = 0, k = 0; i < 4; ++i)
+          if (i != skip) f[k++] = tet[i];
+        std::sort(f.begin(), f.end());
+        if (boundary.count(f)) on_boundary.push_back(tet[skip]);
+      }
+      if (on_boundary.size() != 2) continue;
+      // The two boundary faces omit p and q; the inner faces share edge (p, q).
+      const auto pq = std::minmax(on_boundary[0], on_boundary[1]);
+      if (boundary_edges.count({pq.first, pq.second})) continue;
+      remove[t] = 1;
+      ++removed;
+      for (int v : tet) touched[v] = 1;
+    }
+    if (removed == 0) break;
+    std::size_t out = 0;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t)
+      if (!remove[t]) mesh.tets[out++] = mesh.tets[t];
+    mesh.tets.resize(out);
+    removed_total += removed;
+  }
+  return removed_total;
+}
+
+int count_vertices(const Complex& c3t3) {
+  std::set<VertexHandle> used;
+  for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c)
+    for (int i = 0; i < 4; ++i) used.insert(c->vertex(i));
+  return static_cast<int>(used.size());
+}
+
+// Perturber visitor that stops the perturbation after a number of vertex moves.
+struct PerturbBudget {
+  struct Spent {};
+  std::size_t* moves;
+  std::size_t budget;
+  void bound_reached(double) {}
+  void end_of_perturbation_iteration(std::size_t) {
+    if (++*moves >= budget) throw Spent{};
+  }
+};
+
+// Exuder visitor that stops the exudation after a number of cell visits.
+struct ExudeBudget {
+  struct Spent {};
+  std::size_t* pumps;
+  std::size_t budget;
+  void after_cell_pumped(std::size_t) {
+    if (++*pumps >= budget) throw Spent{};
+  }
+};
+
+// The domain of one surface (AABB tree and detected features), built once and meshed at any size.
+class Mesher {
+ public:
+  Mesher(const SurfaceMesh& surface, const MeshQuality& quality)
+      : m_quality(quality), m_domain(to_cgal(surface)) {
+    if (quality.protect_features) m_domain.detect_features(quality.feature_angle_deg);
+    const Box3 box = bounding_box(surface.vertices);
+    m_diagonal = box.diagonal();
+    m_volume = volume(surface);
+  }
+
+  double diagonal() const { return m_diagonal; }
+  double enclosed_volume() const { return m_volume; }
+
+  // Delaunay refinement only (no perturb / exude); deterministic for a given size and seed.
+  void refine(double cell_size, Complex& c3t3) {
+    if (!(cell_size > 0) || !std::isfinite(cell_size))
+      throw Error(kWhere, 0, "cell size " + std::to_string(cell_size) + " (expected a positive length)");
+    namespace p = CGAL::parameters;
+    const Criteria criteria(p::edge_size = cell_size, p::facet_angle = m_quality.facet_angle_deg,
+                            p::facet_size = cell_size,
+                            p::facet_distance = m_quality.facet_distance_ratio * cell_size,
+                            p::cell_radius_edge_ratio = m_quality.cell_radius_edge_ratio,
+                            p::cell_size = cell_size);
+    CGAL::Random rng(m_quality.seed);
+    CGAL::get_default_random() = CGAL::Random(m_quality.seed);
+    m_domain.set_random_generator(&rng);
+    try {
+      // CGAL's 20 initial surface points can miss thin parts at coarse sizes (a torus's tube) and
+      // give an empty complex; then retry with more (each initial point stays a vertex, so more
+      // by default would raise the fewest vertices reachable).
+      for (const int initial_points : {-1, kMoreInitialPoints}) {
+        const auto options = p::mesh_3_options(p::number_of_initial_points = initial_points);
+        rng = CGAL::Random(m_quality.seed);
+        c3t3 = m_quality.protect_features
+                   ? CGAL::make_mesh_3<Complex>(m_domain, criteria, p::features(), p::no_perturb(), p::no_exude(), options)
+                   : CGAL::make_mesh_3<Complex>(m_domain, criteria, p::no_features(), p::no_perturb(), p::no_exude(), options);
+        if (c3t3.number_of_cells_in_complex() > 0) break;
+      }
+    } catch (...) {
+      m_domain.set_random_generator(nullptr);
+      throw;
+    }
+    m_domain.set_random_generator(nullptr);
+  }
+
+  // Sliver removal: perturbation then exudation towards the sliver bound. Instead of a time limit
+  // (machine-dependent) the perturbation gets a budget of moves per vertex: on coarse meshes of
+  // curved models it otherwise keeps trying for tens of seconds.
+  void optimize(Complex& c3t3) {
+    namespace p = CGAL::parameters;
+    CGAL::get_default_random() = CGAL::Random(m_quality.seed);
+    if (m_quality.perturb_moves_per_vertex > 0) {
+      using Criterion = CGAL::Mesh_3::Min_dihedral_angle_criterion<Triangulation>;
+      using Perturber = CGAL::Mesh_3::Sliver_perturber<Complex, Domain, Criterion, PerturbBudget>;
+      const Criterion criterion(m_quality.sliver_bound_deg, c3t3.triangulation());
+      Perturber perturber(c3t3, m_domain, criterion);
+      // CGAL's default perturbations (perturb_mesh_3's default_perturbation_vector), owned by the
+      // perturber. Leaving out the costly last one (Li_random) was tried: more slivers, more retries.
+      perturber.add_perturbation(new CGAL::Mesh_3::Sq_radius_perturbation<Complex, Domain, Criterion>(40, 0.05));
+      perturber.add_perturbation(new CGAL::Mesh_3::Volume_perturbation<Complex, Domain, Criterion>(40, 0.05));
+      perturber.add_perturbation(new CGAL::Mesh_3::Dihedral_angle_perturbation<Complex, Domain, Criterion>(40, 0.05));
+      perturber.add_perturbation(new CGAL::Mesh_3::Li_random_perturbation<Complex, Domain, Criterion>(100, 0.15));
+      perturber.set_time_limit(0);
+      std::size_t moves = 0;
+      const std::size_t budget = static_cast<std::size_t>(m_quality.perturb_moves_per_vertex) *
+                                 std::max<std::size_t>(1, c3t3.triangulation().number_of_vertices());
+      try {
+        perturber(PerturbBudget{&moves, budget});
+      } catch (const PerturbBudget::Spent&) {
+        // Thrown between two moves: the triangulation is valid; drop the perturber's cached sliver values.
+        for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c) c->reset_cache_validity();
+      }
+    }
+    if (m_quality.exude_pumps_per_vertex > 0) {
+      using Criterion = CGAL::Mesh_3::Min_dihedral_angle_criterion<Triangulation>;
+      using Exuder = CGAL::Mesh_3::Slivers_exuder<Complex, Criterion, ExudeBudget>;
+      const Criterion criterion(m_quality.sliver_bound_deg, c3t3.triangulation());
+      Exuder exuder(c3t3, criterion);
+      exuder.set_time_limit(0);
+      std::size_t pumps = 0;
+      const std::size_t budget = static_cast<std::size_t>(m_quality.exude_pumps_per_vertex) *
+                                 std::max<std::size_t>(1, c3t3.triangulation().number_of_vertices());
+      try {
+        exuder(ExudeBudget{&pumps, budget});
+      } catch (const ExudeBudget::Spent&) {
+        // Thrown between two pumps: the weighted triangulation and the complex are consistent.
+      }
+    }
+  }
+
+  // The canonical mesh of the complex, boundary slivers peeled; `angle` gets its smallest
+  // dihedral angle (checked by the callers).
+  TetMesh finish(const Complex& c3t3, double* angle) const {
+    TetMesh mesh = extract(c3t3);
+    if (mesh.tets.empty()) throw Error(kWhere, 0, "the mesher produced no tetrahedra (expected a surface bounding a volume)");
+    if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg);
+    *angle = min_dihedral_angle_deg(mesh);
+    return mesh;
+  }
+
+  void require_quality(double angle) const {
+    if (m_quality.optimize && angle < m_quality.min_dihedral_deg)
+      throw Error(kWhere, 0, "minimum dihedral angle " + std::to_string(angle) + " degrees (expected at least " +
+                                 std::to_string(m_quality.min_dihedral_deg) + "; try a slightly different size)");
+  }
+
+  const MeshQuality& quality() const { return m_quality; }
+
+ private:
+  MeshQuality m_quality;
+  Domain m_domain;
+  double m_diagonal = 0, m_volume = 0;
+};
+
+struct Sample {
+  double size;
+  int vertices;
+};
+
+double deviation(int vertices, int target) { return std::abs(static_cast<double>(vertices) / target - 1.0); }
+
+// Next cell size to try for `target` from the samples so far (all of the same surface and
+// quality): interpolation in log-log between the tightest bracketing pair, else extrapolation
+// with the local exponent of the nearest two samples. Returns 0 when the search is exhausted.
+double next_size(const std::vector<Sample>& samples, int target, double first_guess, double* exponent) {
+  if (samples.empty()) return first_guess;
+  const double lt = std::log(static_cast<double>(target));
+  const Sample* fine = nullptr;    // too many vertices: size too small
+  const Sample* coarse = nullptr;  // too few vertices: size too large
+  for (const Sample& s : samples) {
+    if (s.vertices > target && (!fine || s.size > fine->size)) fine = &s;
+    if (s.vertices < target && (!coarse || s.size < coarse->size)) coarse = &s;
+  }
+  if (fine && coarse && fine->size < coarse->size) {
+    const double la = std::log(fine->size), lb = std::log(coarse->size);
+    if (lb - la < 1e-4) return 0;  // a jump in the count: nothing closer to find
+    if (coarse->vertices < 4) return std::exp((la + lb) / 2);  // an empty mesh: bisect
+    const double na = std::log(static_cast<double>(fine->vertices)), nb = std::log(static_cast<double>(coarse->vertices));
+    double u = (na - lt) / (na - nb);
+    u = std::clamp(u, 0.15, 0.85);  // safeguarded regula falsi: always shrink the bracket
+    *exponent = (na - nb) / (lb - la);
+    return std::exp(la + u * (lb - la));
+  }
+  // Not bracketed (or the count is not monotone in size): extrapolate from the nearest samples
+  // that are meshes at all (a size too coarse to resolve the model gives an empty complex).
+  std::vector<Sample> near;
+  for (const Sample& s : samples)
+    if (s.vertices >= 4) near.push_back(s);
+  if (near.empty()) {
+    const double smallest = std::min_element(samples.begin(), samples.end(), [](const Sample& a, const Sample& b) {
+                              return a.size < b.size;
+                            })->size;
+    return smallest / 4;
+  }
+  std::sort(near.begin(), near.end(), [&](const Sample& a, const Sample& b) {
+    return std::abs(std::log(static_cast<double>(a.vertices)) - lt) <
+           std::abs(std::log(static_cast<double>(b.vertices)) - lt);
+  });
+  double fitted = 0;
+  if (near.size() >= 2 && near[0].size != near[1].size)
+    fitted = std::log(static_cast<double>(near[0].vertices) / near[1].vertices) / std::log(near[1].size / near[0].size);
+  const bool fit_ok = fitted > 0.3 && fitted < 4.0;
+  const bool guess_tried = std::any_of(samples.begin(), samples.end(), [&](const Sample& s) { return s.size == first_guess; });
+  const bool guess_allowed = (!fine || first_guess > fine->size) && (!coarse || first_guess < coarse->size);
+  if (!fit_ok && !guess_tried && guess_allowed) return first_guess;  // nothing to extrapolate from yet
+  // Near the floor set by protected features the count is flat in size: small p, big steps.
+  const double p = fit_ok ? fitted : (near.size() >= 2 && fitted <= 0.3 && fitted >= 0 ? 1.0 : 3.0);
+  *exponent = p;
+  double factor = std::pow(static_cast<double>(near[0].vertices) / target, 1.0 / p);
+  factor = std::clamp(factor, 0.25, 4.0);
+  double size = near[0].size * factor;
+  // Never step outside the bracket side we already know to be wrong.
+  if (fine && size <= fine->size) size = fine->size * 1.3;
+  if (coarse && size >= coarse->size) size = coarse->size / 1.3;
+  return size;
+}
+
+// One search for a target on one mesher, sharing `samples` (of that mesher) between densities.
+TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, std::vector<Sample>& samples,
+                  int& runs, double& exponent, double& size_found) {
+  // First guess: ~1 vertex per cell_size^3 of volume (Mesh_3 with radius-edge ratio 3).
+  const double guess = options.initial_cell_size > 0
+                           ? options.initial_cell_size
+                           : std::min(mesher.diagonal() / 2, std::cbrt(mesher.enclosed_volume() / target));
+  Complex best;
+  Sample best_sample{0, 0};
+  for (const Sample& s : samples)
+    if (best_sample.vertices == 0 || deviation(s.vertices, target) < deviation(best_sample.vertices, target))
+      best_sample = s;
+  bool have_best_complex = false;
+  while (runs < options.max_runs) {
+    double size;
+    if (best_sample.vertices != 0 && deviation(best_sample.vertices, target) <= options.aim) {
+      if (have_best_complex) break;
+      size = best_sample.size;  // found by an earlier search: rebuild its complex
+    } else {
+      size = next_size(samples, target, guess, &exponent);
+      if (size <= 0) break;
+      size = std::min(size, 2 * mesher.diagonal());
+      if (std::any_of(samples.begin(), samples.end(), [&](const Sample& s) { return s.size == size; })) break;
+    }
+    Complex c3t3;
+    mesher.refine(size, c3t3);
+    ++runs;
+    const Sample s{size, count_vertices(c3t3)};
+    if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
+      samples.push_back(s);
+    if (!have_best_complex || deviation(s.vertices, target) <= deviation(best_sample.vertices, target)) {
+      best_sample = s;
+      best.swap(c3t3);
+      have_best_complex = true;
+    }
+  }
+  if (!have_best_complex || deviation(best_sample.vertices, target) > options.tolerance)
+    throw Error(kWhere, 0, "no cell size gives " + std::to_string(target) + " vertices within " +
+                               std::to_string(static_cast<int>(std::lround(options.tolerance * 100))) +
+                               "% (closest: " + std::to_string(best_sample.vertices) + " vertices at cell size " +
+                               std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs)");
+  if (mesher.quality().optimize) mesher.optimize(best);
+  double angle = 0;
+  TetMesh mesh = mesher.finish(best, &angle);
+  size_found = best_sample.size;
+  // Exude cannot remove every interior sliver; the mesh of a size a percent away will differ
+  // there, so try a few nearby sizes (deterministically) before giving up.
+  static constexpr double kNudges[] = {1.01, 0.99, 1.02, 0.98, 1.035, 0.965};
+  for (double nudge : kNudges) {
+    if (!mesher.quality().optimize || angle >= mesher.quality().min_dihedral_deg) break;
+    const double size = best_sample.size * nudge;
+    Complex c3t3;
+    mesher.refine(size, c3t3);
+    ++runs;
+    if (deviation(count_vertices(c3t3), target) > options.tolerance) continue;
+    mesher.optimize(c3t3);
+    double nudged_angle = 0;
+    TetMesh nudged = mesher.finish(c3t3, &nudged_angle);
+    if (nudged_angle > angle) {
+      angle = nudged_angle;
+      mesh = std::move(nudged);
+      size_found = size;
+    }
+  }
+  mesher.require_quality(angle);
+  return mesh;
+}
+
+// The meshers of one surface (with and, made when first needed, without feature protection) and
+// everything learnt about them, shared by the searches for several densities.
+class Searcher {
+ public:
+  Searcher(const SurfaceMesh& surface, const MeshQuality& quality)
+      : m_surface(surface), m_quality(quality), m_first(surface, quality) {}
+
+  TetMesh run(int target, const TargetOptions& options, TargetReport* report) {
+    const auto start = std::chrono::steady_clock::now();
+    if (target < 4) throw Error(kWhere, 0, "target of " + std::to_string(target) + " vertices (expected at least 4)");
+    int runs = 0;
+    Mesher* mesher = &m_first;
+    std::vector<Sample>* samples = &m_first_samples;
+    if (m_quality.protect_features) {
+      // The fewest vertices the protected features allow: the count at the coarsest size.
+      if (m_floor < 0) {
+        Complex c3t3;
+        m_first.refine(m_first.diagonal(), c3t3);
+        ++runs;
+        m_floor = count_vertices(c3t3);
+        m_first_samples.push_back({m_first.diagonal(), m_floor});
+      }
+      if (m_floor > target * (1 + options.tolerance)) {
+        if (!m_plain) {
+          MeshQuality plain = m_quality;
+          plain.protect_features = false;
+          m_plain = std::make_unique<Mesher>(m_surface, plain);
+        }
+        mesher = m_plain.get();
+        samples = &m_plain_samples;
+      }
+    }
+    double exponent = 3, size = 0;
+    TetMesh mesh = search_on(*mesher, target, options, *samples, runs, exponent, size);
+    const int vertices = static_cast<int>(mesh.vertices.size());
+    if (deviation(vertices, target) > options.tolerance)
+      throw Error(kWhere, 0, "optimization changed the vertex count to " + std::to_string(vertices) +
+                                 " (target " + std::to_string(target) + ")");
+    if (report) {
+      report->target_vertices = target;
+      report->vertices = vertices;
+      report->cell_size = size;
+      report->cell_size_fraction = size / mesher->diagonal();
+      report->features_protected = mesher->quality().protect_features;
+      report->runs = runs;
+      report->exponent = exponent;
+      report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+    return mesh;
+  }
+
+ private:
+  const SurfaceMesh& m_surface;
+  MeshQuality m_quality;
+  Mesher m_first;
+  std::unique_ptr<Mesher> m_plain;
+  std::vector<Sample> m_first_samples, m_plain_samples;
+  int m_floor = -1;
+};
+
+}  // namespace
+
+std::vector<DensitySpec> default_densities() {
+  return {{"low", 100}, {"medlow", 300}, {"med", 1000}, {"high", 3000}, {"max", 10000}};
+}
+
+TetMesh tetrahedralize(const SurfaceMesh& surface, double cell_size, const MeshQuality& quality) {
+  require_closed(surface);
+  Mesher mesher(surface, quality);
+  Complex c3t3;
+  mesher.refine(cell_size, c3t3);
+  if (quality.optimize) mesher.optimize(c3t3);
+  double angle = 0;
+  TetMesh mesh = mesher.finish(c3t3, &angle);
+  mesher.require_quality(angle);
+  return mesh;
+}
+
+TetMesh tetrahedralize_to_target(const SurfaceMesh& surface, int target_vertices, const MeshQuality& quality,
+                                 const TargetOptions& options, TargetReport* report) {
+  require_closed(surface);
+  Searcher searcher(surface, quality);
+  return searcher.run(target_vertices, options, report);
+}
+
+std::vector<TetMesh> tetrahedralize_densities(const SurfaceMesh& surface, const std::vector<DensitySpec>& densities,
+                                              const MeshQuality& quality, const TargetOptions& options,
+                                              std::vector<TargetReport>* reports) {
+  require_closed(surface);
+  Searcher searcher(surface, quality);
+  std::vector<TetMesh> meshes;
+  if (reports) reports->clear();
+  for (const DensitySpec& d : densities) {
+    TargetReport report;
+    try {
+      meshes.push_back(searcher.run(d.target_vertices, options, &report));
+    } catch (const Error& e) {
+      throw Error(std::string("density ") + d.name + ": " + e.what());
+    }
+    if (reports) reports->push_back(report);
+  }
+  return meshes;
+}
+
+SurfaceMesh checked_boundary(const TetMesh& mesh, const std::string& name, std::vector<int>* surface_to_tet) {
+  SurfaceMesh surface = boundary_surface(mesh, surface_to_tet);
+  check_surface(surface, name + " (boundary of the tet mesh)", ImportLimits{}, false);
+  return surface;
+}
+
+bool surface_self_intersects(const SurfaceMesh& surface) {
+  const CgalSurface mesh = to_cgal(surface);
+  return CGAL::Polygon_mesh_processing::does_self_intersect(mesh);
+}
+
+}  // namespace softgait::author
