@@ -23,7 +23,7 @@ add_executable(softgait_bench_sim bench/bench_sim.cpp)
 target_link_libraries(softgait_bench_sim PRIVATE softgait::evolve softgait_warnings Eigen3::Eigen)
 
 # Viewing tools (issue #7): replays (renderer + ffmpeg), fitness plots (gnuplot), HTML reports.
-target_sources(softgait_evolve PRIVATE viz/process.cpp viz/replay.cpp viz/plot.cpp viz/report.cpp)
+target_sources(softgait_evolve PRIVATE viz/process.cpp viz/replay.cpp viz/replay_genome.cpp viz/plot.cpp viz/report.cpp)
 target_link_libraries(softgait_evolve PRIVATE softgait::render softgait::json)
 
 # Genome, GA, co-evolution (ga/), experiment config, evaluators and the run folder (run/).

@@ -1,11 +1,14 @@
 // softgait-evolve: evolve gaits and material properties of a soft robot bundle (run, resume),
-// or evaluate one genome (eval). Parses arguments, fills one options struct, calls the library.
+// evaluate one genome (eval), and show results (replay, plot, report). Parses arguments, fills one options struct, calls the library.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/evolve/plot.h"
+#include "softgait/evolve/replay.h"
+#include "softgait/evolve/report.h"
 #include "softgait/evolve/run.h"
 
 namespace {
@@ -64,6 +67,40 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--muscles", muscles, "on|off")->check(CLI::IsMember({"on", "off"}));
   eval_cmd->add_flag("--json", as_json, "print JSON");
 
+  ev::ReplayRequest replay;
+  CLI::App* replay_cmd = app.add_subcommand("replay", "simulate a genome again and render frames, an MP4 and a filmstrip");
+  replay_cmd->add_option("source", replay.source, "run folder (its best genome) or genome JSON")->required();
+  replay_cmd->add_option("bundle", replay.bundle, "bundle folder (default with a run folder: the run's bundle)");
+  replay_cmd->add_option("--density", replay.density, "density (default: the genome's, else the bundle's first)");
+  replay_cmd->add_option("--config", replay.config, "settings: experiment JSON or RUN/config.json (default: the run's)");
+  replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')")->check(CLI::PositiveNumber);
+  replay_cmd->add_option("-o,--out", replay.options.out_dir, "output folder (default with a run folder: RUN/replay)");
+  replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second")->check(CLI::Range(0.1, 60.0));
+  replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->check(CLI::Range(16, 4096));
+  replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->check(CLI::Range(16, 4096));
+  replay_cmd->add_option("--view", replay.options.view, "side, top, front or iso")
+      ->check(CLI::IsMember({"side", "top", "front", "iso"}));
+  bool no_mp4 = false;
+  replay_cmd->add_flag("--no-mp4", no_mp4, "frames and filmstrip only");
+
+  std::vector<std::string> plot_runs;
+  ev::PlotOptions plot;
+  CLI::App* plot_cmd = app.add_subcommand("plot", "plot best and mean fitness of one or more runs");
+  plot_cmd->add_option("runs", plot_runs, "run folders")->required();
+  plot_cmd->add_option("-o,--out", plot.out_png, "PNG file")->required();
+  plot_cmd->add_option("--label", plot.labels, "legend label per run (default: folder names)");
+  plot_cmd->add_option("--title", plot.title, "figure title");
+  plot_cmd->add_option("--width", plot.width, "width in pixels")->check(CLI::Range(200, 8192));
+  plot_cmd->add_option("--height", plot.height, "height in pixels")->check(CLI::Range(150, 8192));
+
+  std::string report_run, report_bundle, report_out;
+  ev::ReportOptions report;
+  CLI::App* report_cmd = app.add_subcommand("report", "write one self-contained HTML page about a run");
+  report_cmd->add_option("run", report_run, "run folder")->required();
+  report_cmd->add_option("--bundle", report_bundle, "bundle folder (default: the run's bundle)");
+  report_cmd->add_option("--replay", report.replay_dir, "replay folder (default: RUN/replay)");
+  report_cmd->add_option("-o,--out", report_out, "HTML file")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -101,6 +138,20 @@ int main(int argc, char** argv) {
       if (*eval_steps_opt) eval.steps = eval_steps;
       eval.muscles = muscles == "on";
       std::cout << ev::format_eval_report(ev::evaluate_genome(eval), as_json);
+    } else if (replay_cmd->parsed()) {
+      replay.options.mp4 = !no_mp4;
+      const ev::ReplayResult r = ev::replay_genome(replay);
+      std::printf("replay: %s, distance %.4g m, %zu frames\n", r.sim.status == ev::SimStatus::Ok ? "ok" : "diverged",
+                  r.sim.distance, r.frame_steps.size());
+      for (const std::string& f : {r.mp4_path, r.filmstrip_path, r.frames_dir})
+        if (!f.empty()) std::printf("wrote %s\n", f.c_str());
+    } else if (plot_cmd->parsed()) {
+      ev::plot_runs(plot_runs, plot);
+      std::printf("wrote %s\n", plot.out_png.c_str());
+    } else if (report_cmd->parsed()) {
+      if (report_bundle.empty()) report_bundle = ev::read_run_config(report_run + "/config.json").bundle;
+      ev::write_report(report_run, report_bundle, report_out, report);
+      std::printf("wrote %s\n", report_out.c_str());
     }
   } catch (const std::exception& e) {
     std::string what = e.what();

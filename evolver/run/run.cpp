@@ -273,11 +273,7 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
   return summary;
 }
 
-// Fields the run folder's config.json adds to the experiment keys.
-struct RunConfig {
-  ExperimentSettings settings;
-  std::string bundle, bundle_hash, version;
-};
+}  // namespace
 
 RunConfig read_run_config(const std::string& path) {
   const Json root = json::read(path);
@@ -294,8 +290,6 @@ RunConfig read_run_config(const std::string& path) {
   rc.settings = parse_experiment(experiment.dump(), path);
   return rc;
 }
-
-}  // namespace
 
 ExperimentSettings resolve_settings(const RunOptions& options) {
   ExperimentSettings s = options.config.empty() ? ExperimentSettings{} : read_experiment(options.config);
@@ -386,17 +380,18 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   return evolve_loop(files, rc.settings, problem, hash, state, *evaluator, progress, stop_after);
 }
 
+ExperimentSettings read_settings_file(const std::string& path) {
+  // A run folder's config.json carries bundle, hash and version besides the experiment keys.
+  const Json root = json::read(path);
+  if (root.is_object() && root.contains("bundle_hash")) return read_run_config(path).settings;
+  return parse_experiment(root.dump(), path);
+}
+
 EvalReport evaluate_genome(const EvalOptions& options) {
   const Bundle bundle = read_bundle(options.bundle);
   const std::string density = options.density.empty() ? bundle.manifest.densities.front().name : options.density;
   SimSettings sim;
-  if (!options.config.empty()) {
-    // A run folder's config.json carries bundle, hash and version besides the experiment keys.
-    Json root = json::read(options.config);
-    if (root.is_object())
-      for (const char* key : {"bundle", "bundle_hash", "version"}) root.erase(key);
-    sim = parse_experiment(root.dump(), options.config).sim;
-  }
+  if (!options.config.empty()) sim = read_settings_file(options.config).sim;
   if (options.steps) {
     if (*options.steps < 1) throw Error("--steps: expected a positive integer");
     sim.steps = *options.steps;

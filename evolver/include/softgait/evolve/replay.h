@@ -53,3 +53,21 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
 std::vector<long> replay_frame_steps(const SimSettings& settings, double fps);
 
 }  // namespace softgait::evolve
+
+namespace softgait::evolve {
+
+/// `softgait-evolve replay`: which genome, on which mesh, with which settings.
+struct ReplayRequest {
+  /// A run folder (its best.json, config.json and best density) or a genome file.
+  std::string source;
+  std::string bundle;   ///< bundle folder (empty with a run folder: the run's own bundle)
+  std::string density;  ///< empty: the genome's "density", else the bundle's first
+  std::string config;   ///< settings file (empty: the run's config.json, or the defaults)
+  long steps = 0;       ///< > 0 overrides the settings' steps
+  ReplayOptions options;  ///< out_dir empty with a run folder: RUN/replay
+};
+
+/// Resolve the request (genome checked against the density's muscles) and replay it.
+ReplayResult replay_genome(const ReplayRequest& request);
+
+}  // namespace softgait::evolve

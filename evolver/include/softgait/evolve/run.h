@@ -53,6 +53,17 @@ RunSummary start_run(const RunOptions& options);
 RunSummary resume_run(const std::string& run_dir, int threads = 0, const ProgressCallback& progress = {},
                       long long stop_after = -1);
 
+/// A run folder's config.json: the resolved experiment and the fields a run adds to it.
+struct RunConfig {
+  ExperimentSettings settings;
+  std::string bundle, bundle_hash, version;
+};
+/// Read a run's config.json; errors name the file and key.
+RunConfig read_run_config(const std::string& path);
+
+/// Settings from an experiment JSON or from a run's config.json.
+ExperimentSettings read_settings_file(const std::string& path);
+
 /// `softgait-evolve eval`.
 struct EvalOptions {
   std::string bundle;

@@ -1,0 +1,49 @@
+#include <filesystem>
+
+#include "softgait/bundle.h"
+#include "softgait/error.h"
+#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/replay.h"
+#include "softgait/evolve/run.h"
+#include "softgait/json_reader.h"
+
+namespace softgait::evolve {
+
+namespace fs = std::filesystem;
+
+ReplayResult replay_genome(const ReplayRequest& request) {
+  const bool is_run = fs::is_directory(request.source);
+  const std::string genome_path = is_run ? (fs::path(request.source) / "best.json").string() : request.source;
+  ReplayOptions options = request.options;
+  std::string bundle_dir = request.bundle, config = request.config;
+  if (is_run) {
+    const std::string run_config = (fs::path(request.source) / "config.json").string();
+    if (config.empty()) config = run_config;
+    if (bundle_dir.empty()) bundle_dir = read_run_config(run_config).bundle;
+    if (options.out_dir.empty()) options.out_dir = (fs::path(request.source) / "replay").string();
+  }
+  if (bundle_dir.empty()) throw Error("replay: a bundle folder is required with a genome file");
+  if (options.out_dir.empty()) throw Error("replay: -o: an output folder is required");
+  const ExperimentSettings settings = config.empty() ? ExperimentSettings{} : read_settings_file(config);
+  SimSettings sim = settings.sim;
+  if (request.steps > 0) sim.steps = request.steps;
+
+  std::string density = request.density;
+  if (density.empty()) {
+    const json::Json g = json::read(genome_path);
+    if (g.is_object() && g.contains("density") && g["density"].is_string()) density = g["density"].get<std::string>();
+  }
+  const Bundle bundle = read_bundle(bundle_dir);
+  if (density.empty()) density = bundle.manifest.densities.front().name;
+  const Density& d = bundle.density(density);
+  const Problem problem(bundle, {density}, sim);
+  const Genome genome = read_genome(genome_path, problem.muscle_names(density));
+  std::vector<int> surface_to_tet;
+  const SurfaceMesh surface = boundary_surface(d.tet, &surface_to_tet);
+  if (options.title.empty()) options.title = fs::path(request.source).filename().string() + " on " + density;
+  return replay(problem.model(density), d.muscles, genome.properties, genome.gait, problem.sim(), surface,
+                surface_to_tet, options);
+}
+
+}  // namespace softgait::evolve
