@@ -110,8 +110,8 @@ inline int muscle_index(const SoftBodyModel& model, const std::string& name) {
 
 /// A travelling wave over the shipped robot's legs (names as in assets/quadruped/quadruped.spec.json:
 /// {fl,bl}_{front,back,out}_{l,r}, back_*, belly_*): the legs fire in the order hind right, hind
-/// left, front right, front left, a quarter period apart; each leg's "back" muscle half a period
-/// after its "front" one; duty 0.5. The "out", back and belly muscles stay off.
+/// left, front right, front left, a quarter period apart; each leg's "front" and "out" muscles
+/// together, its "back" muscle half a period later; duty 0.5. The back and belly muscles stay off.
 inline std::vector<MuscleWave> quadruped_leg_wave(const SoftBodyModel& model, double period) {
   std::vector<MuscleWave> waves(model.muscles().size(), MuscleWave{period, 0.0, 0.0});
   const struct {
@@ -119,10 +119,14 @@ inline std::vector<MuscleWave> quadruped_leg_wave(const SoftBodyModel& model, do
     double phase;
   } legs[] = {{"bl_", 0.0}, {"bl_", 0.25}, {"fl_", 0.5}, {"fl_", 0.75}};
   const char sides[] = {'r', 'l', 'r', 'l'};
+  const struct {
+    const char* muscle;
+    double delay;  // periods after the leg's phase
+  } parts[] = {{"front_", 0.0}, {"out_", 0.0}, {"back_", 0.5}};
   for (int g = 0; g < 4; ++g)
-    for (int half = 0; half < 2; ++half) {
-      const std::string name = std::string(legs[g].leg) + (half == 0 ? "front_" : "back_") + sides[g];
-      const double phase = legs[g].phase + 0.5 * half;
+    for (const auto& part : parts) {
+      const std::string name = std::string(legs[g].leg) + part.muscle + sides[g];
+      const double phase = legs[g].phase + part.delay;
       waves[muscle_index(model, name)] = {period, 0.5, period * (phase - std::floor(phase))};
     }
   return waves;

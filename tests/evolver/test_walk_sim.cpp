@@ -4,19 +4,18 @@
 #include <cmath>
 #include <string>
 
-#include "sim_test_util.h"
 #include "softgait/evolve/simulate.h"
 #include "softgait/evolve/voxel_robot.h"
 
 using namespace softgait;
 using namespace softgait::evolve;
-using namespace softgait::evolve::test;
 
 // A hand-written gait walks at least one body length in 8000 steps with default properties.
 TEST(SimulateSlow, TravellingWaveWalksOneBodyLength) {
   const VoxelRobot robot = voxel_quadruped(1);
   const SoftBodyModel model(robot.mesh, robot.muscles);
-  SimSettings s = voxel_settings();
+  SimSettings s;
+  s.muscles.reference_area = 0.04;  // the voxel robot's thick legs: the force this test was written for
   s.steps = 8000;
   const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s);
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;

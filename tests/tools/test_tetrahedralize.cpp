@@ -124,7 +124,9 @@ TEST(Tetrahedralize, DeterministicAndReproducibleFromReportedSize) {
   EXPECT_EQ(a, b);
   EXPECT_EQ(first.cell_size, second.cell_size);
   // The search's result is exactly the mesh of the size it reports.
-  EXPECT_EQ(format_tet(tetrahedralize(surface, first.cell_size)), a);
+  MeshQuality reported;
+  reported.seed = first.seed;
+  EXPECT_EQ(format_tet(tetrahedralize(surface, first.cell_size, reported)), a);
 }
 
 TEST(Tetrahedralize, DensitiesShareTheSearch) {
@@ -136,7 +138,9 @@ TEST(Tetrahedralize, DensitiesShareTheSearch) {
   ASSERT_EQ(reports.size(), 3u);
   for (std::size_t i = 0; i < specs.size(); ++i) {
     EXPECT_NEAR(static_cast<double>(meshes[i].vertices.size()) / specs[i].target_vertices, 1.0, 0.2);
-    EXPECT_EQ(format_tet(meshes[i]), format_tet(tetrahedralize(surface, reports[i].cell_size)));
+    MeshQuality reported;
+    reported.seed = reports[i].seed;
+    EXPECT_EQ(format_tet(meshes[i]), format_tet(tetrahedralize(surface, reports[i].cell_size, reported)));
   }
   EXPECT_GT(reports[0].cell_size, reports[1].cell_size);
   EXPECT_GT(reports[1].cell_size, reports[2].cell_size);
@@ -178,6 +182,36 @@ TEST(Tetrahedralize, ShippedQuadruped) {
   // Protecting the thin legs' edges alone takes ~540 vertices: the coarse densities cannot keep them.
   EXPECT_FALSE(reports[0].features_protected);
   EXPECT_TRUE(reports[2].features_protected);
+}
+
+// An organic model (CGAL's elephant, 2775 vertices, a copy of its data set): on its curved thin
+// parts (legs, trunk, tusks, tail) perturb and exude leave slivers with all four vertices on the
+// surface, and coarse complexes can have a non-manifold boundary (an edge in four faces).
+TEST(Tetrahedralize, OrganicModel) {
+  const std::string path = std::string(SOFTGAIT_TEST_DATA) + "/models/elephant.off";
+  ASSERT_TRUE(std::filesystem::exists(path)) << path;
+  const SurfaceMesh surface = import_model(path);
+  const std::vector<DensitySpec> specs = {{"low", 100}, {"med", 1000}};
+  std::vector<TargetReport> reports;
+  const auto meshes = tetrahedralize_densities(surface, specs, {}, {}, &reports);
+  ASSERT_EQ(meshes.size(), specs.size());
+  const double volume_tolerance[] = {0.25, 0.05};  // at 100 vertices the legs and trunk are thin
+  for (std::size_t i = 0; i < meshes.size(); ++i) {
+    SCOPED_TRACE(specs[i].name);
+    expect_valid(meshes[i]);  // min dihedral >= 10 degrees, closed manifold boundary
+    EXPECT_NEAR(static_cast<double>(meshes[i].vertices.size()) / specs[i].target_vertices, 1.0, 0.2);
+    EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, volume_tolerance[i]);
+  }
+  // Same input, same bytes: the reported size and settings give the search's mesh again (retries
+  // with other seeds, ODT smoothing and sliver peeling included).
+  for (std::size_t i = 0; i < meshes.size(); ++i) {
+    MeshQuality reported;
+    reported.seed = reports[i].seed;
+    reported.protect_features = reports[i].features_protected;
+    reported.manifold = reports[i].manifold;
+    EXPECT_EQ(format_tet(tetrahedralize(surface, reports[i].cell_size, reported)), format_tet(meshes[i]))
+        << specs[i].name;
+  }
 }
 
 }  // namespace

@@ -23,6 +23,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/Mesh_3/Slivers_exuder.h>
 #include <CGAL/make_mesh_3.h>
+#include <CGAL/odt_optimize_mesh_3.h>
 #include <CGAL/Mesh_3/Sliver_perturber.h>
 #include <CGAL/Mesh_3/sliver_criteria.h>
 
@@ -44,6 +45,7 @@ using VertexHandle = Triangulation::Vertex_handle;
 const char* const kWhere = "tetrahedralize";
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMoreInitialPoints = 60;
+constexpr double kNotManifold = -1;  // the "angle" of a candidate whose boundary is not manifold
 
 // CGAL's halfedge surface of ours; throws if the faces do not form an oriented 2-manifold.
 CgalSurface to_cgal(const SurfaceMesh& surface) {
@@ -152,59 +154,145 @@ double tet_min_dihedral_deg(const std::array<Vec3, 4>& p) {
   return smallest;
 }
 
-// Remove boundary slivers: a tet below `min_angle` with exactly two faces on the boundary is
-// peeled off when that is an edge flip of the boundary surface (the edge between its two inner
-// faces is not a boundary edge yet), which keeps the boundary closed and manifold. Mesh_3 leaves
-// such flat tets on planar patches (all four vertices on the patch) that perturb and exude cannot
-// fix, since surface vertices must stay on the surface. Returns the number of tets removed.
+using Face = std::array<int, 3>;
+
+// Face of `tet` opposite its vertex `skip`, as sorted indices.
+Face face_without(const std::array<int, 4>& tet, int skip) {
+  Face f{};
+  for (int i = 0, k = 0; i < 4; ++i)
+    if (i != skip) f[k++] = tet[i];
+  std::sort(f.begin(), f.end());
+  return f;
+}
+
+// Whether the boundary faces `faces` (all containing vertex v) form one closed fan around v, i.e.
+// the boundary is a 2-manifold at v and at each edge from v. No faces: v is not on the boundary.
+bool single_fan(int v, const std::vector<Face>& faces) {
+  if (faces.empty()) return true;
+  std::map<int, std::vector<int>> link;
+  for (const Face& f : faces) {
+    int a = -1, b = -1;
+    for (int x : f)
+      if (x != v) (a < 0 ? a : b) = x;
+    link[a].push_back(b);
+    link[b].push_back(a);
+  }
+  for (const auto& [unused, next] : link)
+    if (next.size() != 2) return false;
+  const int start = link.begin()->first;
+  int prev = -1, cur = start;
+  std::size_t steps = 0;
+  do {
+    const auto& next = link[cur];
+    const int to = next[0] != prev ? next[0] : next[1];
+    prev = cur;
+    cur = to;
+    ++steps;
+  } while (cur != start && steps <= link.size());
+  return cur == start && steps == link.size();
+}
+
+// Boundary faces of `mesh` (faces of exactly one tet, sorted indices) and, per vertex, the
+// boundary faces containing it; false if some face is shared by more than two tets.
+bool boundary_faces(const TetMesh& mesh, std::vector<Face>& boundary, std::vector<std::vector<Face>>* per_vertex) {
+  std::vector<Face> faces;
+  faces.reserve(4 * mesh.tets.size());
+  for (const auto& tet : mesh.tets)
+    for (int skip = 0; skip < 4; ++skip) faces.push_back(face_without(tet, skip));
+  std::sort(faces.begin(), faces.end());
+  boundary.clear();
+  if (per_vertex) per_vertex->assign(mesh.vertices.size(), {});
+  bool ok = true;
+  for (std::size_t i = 0; i < faces.size();) {
+    std::size_t j = i;
+    while (j < faces.size() && faces[j] == faces[i]) ++j;
+    if (j - i > 2) ok = false;
+    if (j - i == 1) {
+      boundary.push_back(faces[i]);
+      if (per_vertex)
+        for (int v : faces[i]) (*per_vertex)[v].push_back(faces[i]);
+    }
+    i = j;
+  }
+  return ok;
+}
+
+// Whether the boundary of `mesh` is a closed 2-manifold (edge- and vertex-manifold) and every
+// vertex belongs to a tet. Mesh_3 can return complexes of coarse curved models whose boundary
+// has an edge in four faces: such a candidate must be rejected, not returned.
+bool boundary_is_manifold(const TetMesh& mesh) {
+  std::vector<Face> boundary;
+  std::vector<std::vector<Face>> per_vertex;
+  if (!boundary_faces(mesh, boundary, &per_vertex) || boundary.empty()) return false;
+  std::vector<char> used(mesh.vertices.size(), 0);
+  for (const auto& tet : mesh.tets)
+    for (int v : tet) used[v] = 1;
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (!used[v] || !single_fan(static_cast<int>(v), per_vertex[v])) return false;
+  // Connected (as check_surface requires): union-find over the boundary faces' vertices.
+  std::vector<int> parent(mesh.vertices.size());
+  for (std::size_t v = 0; v < parent.size(); ++v) parent[v] = static_cast<int>(v);
+  const auto root = [&](int v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (const Face& f : boundary) {
+    parent[root(f[1])] = root(f[0]);
+    parent[root(f[2])] = root(f[0]);
+  }
+  const int first = root(boundary.front()[0]);
+  for (const Face& f : boundary)
+    if (root(f[0]) != first) return false;
+  return true;
+}
+
+// Remove boundary slivers: a tet below `min_angle` with one to three faces on the boundary is
+// peeled off when the boundary stays a 2-manifold at each of its vertices (checked on the fan of
+// boundary faces around it; a vertex left in no tet is dropped). Only bad tets are removed, so the
+// smallest dihedral angle never decreases. Mesh_3 leaves such tets where all four vertices lie on
+// the surface (flat patches, tightly curved parts) and perturb and exude cannot fix them, since
+// surface vertices must stay on the surface. Returns the number of tets removed.
 int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
   int removed_total = 0;
-  for (int pass = 0; pass < 16; ++pass) {
-    using Face = std::array<int, 3>;
-    std::vector<std::pair<Face, int>> faces;
-    faces.reserve(4 * mesh.tets.size());
-    for (std::size_t t = 0; t < mesh.tets.size(); ++t)
-      for (int skip = 0; skip < 4; ++skip) {
-        Face f{};
-        for (int i = 0, k = 0; i < 4; ++i)
-          if (i != skip) f[k++] = mesh.tets[t][i];
-        std::sort(f.begin(), f.end());
-        faces.push_back({f, static_cast<int>(t)});
-      }
-    std::sort(faces.begin(), faces.end());
-    std::set<Face> boundary;
-    std::set<std::pair<int, int>> boundary_edges;
-    for (std::size_t i = 0; i < faces.size();) {
-      std::size_t j = i;
-      while (j < faces.size() && faces[j].first == faces[i].first) ++j;
-      if (j - i == 1) {
-        const Face& f = faces[i].first;
-        boundary.insert(f);
-        boundary_edges.insert({f[0], f[1]});
-        boundary_edges.insert({f[0], f[2]});
-        boundary_edges.insert({f[1], f[2]});
-      }
-      i = j;
-    }
+  for (int pass = 0; pass < 64; ++pass) {
+    std::vector<Face> boundary;
+    std::vector<std::vector<Face>> per_vertex;
+    if (!boundary_faces(mesh, boundary, &per_vertex)) break;
+    std::sort(boundary.begin(), boundary.end());
+    std::vector<int> tets_of(mesh.vertices.size(), 0);
+    for (const auto& tet : mesh.tets)
+      for (int v : tet) ++tets_of[v];
     std::vector<char> remove(mesh.tets.size(), 0), touched(mesh.vertices.size(), 0);
     int removed = 0;
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
       const auto& tet = mesh.tets[t];
+      // Tets sharing no vertex change disjoint fans, so each check sees the current boundary.
       if (touched[tet[0]] || touched[tet[1]] || touched[tet[2]] || touched[tet[3]]) continue;
       const std::array<Vec3, 4> p{mesh.vertices[tet[0]], mesh.vertices[tet[1]], mesh.vertices[tet[2]], mesh.vertices[tet[3]]};
       if (tet_min_dihedral_deg(p) >= min_angle) continue;
-      std::vector<int> on_boundary;  // the vertex each boundary face omits
+      std::array<Face, 4> faces;
+      std::array<bool, 4> on_boundary{};
+      int count = 0;
       for (int skip = 0; skip < 4; ++skip) {
-        Face f{};
-        for (int i = 0, k = 0; i < 4; ++i)
-          if (i != skip) f[k++] = tet[i];
-        std::sort(f.begin(), f.end());
-        if (boundary.count(f)) on_boundary.push_back(tet[skip]);
+        faces[skip] = face_without(tet, skip);
+        on_boundary[skip] = std::binary_search(boundary.begin(), boundary.end(), faces[skip]);
+        count += on_boundary[skip];
       }
-      if (on_boundary.size() != 2) continue;
-      // The two boundary faces omit p and q; the inner faces share edge (p, q).
-      const auto pq = std::minmax(on_boundary[0], on_boundary[1]);
-      if (boundary_edges.count({pq.first, pq.second})) continue;
+      if (count == 0 || count == 4) continue;  // interior, or a lone tet
+      bool ok = true;
+      for (int v : tet) {
+        // The fan at v after the removal: its boundary faces flip between boundary and inner.
+        std::vector<Face> fan;
+        for (const Face& f : per_vertex[v])
+          if (std::find(faces.begin(), faces.end(), f) == faces.end()) fan.push_back(f);
+        for (int k = 0; k < 4; ++k)
+          if (!on_boundary[k] && std::find(faces[k].begin(), faces[k].end(), v) != faces[k].end()) fan.push_back(faces[k]);
+        if (tets_of[v] == 1 ? !fan.empty() : (fan.empty() || !single_fan(v, fan))) {
+          ok = false;
+          break;
+        }
+      }
+      if (!ok) continue;
       remove[t] = 1;
       ++removed;
       for (int v : tet) touched[v] = 1;
@@ -215,6 +303,21 @@ int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
       if (!remove[t]) mesh.tets[out++] = mesh.tets[t];
     mesh.tets.resize(out);
     removed_total += removed;
+  }
+  // Drop vertices left in no tet; the order of the others (lexicographic) is kept.
+  std::vector<int> renumber(mesh.vertices.size(), -1);
+  for (const auto& tet : mesh.tets)
+    for (int v : tet) renumber[v] = 0;
+  int next = 0;
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (renumber[v] == 0) {
+      mesh.vertices[next] = mesh.vertices[v];
+      renumber[v] = next++;
+    }
+  if (next != static_cast<int>(mesh.vertices.size())) {
+    mesh.vertices.resize(next);
+    for (auto& tet : mesh.tets)
+      for (int& v : tet) v = renumber[v];
   }
   return removed_total;
 }
@@ -281,9 +384,13 @@ class Mesher {
       for (const int initial_points : {-1, kMoreInitialPoints}) {
         const auto options = p::mesh_3_options(p::number_of_initial_points = initial_points);
         rng = CGAL::Random(m_quality.seed);
-        c3t3 = m_quality.protect_features
-                   ? CGAL::make_mesh_3<Complex>(m_domain, criteria, p::features(), p::no_perturb(), p::no_exude(), options)
-                   : CGAL::make_mesh_3<Complex>(m_domain, criteria, p::no_features(), p::no_perturb(), p::no_exude(), options);
+        const auto mesh = [&](const auto& features) {
+          return m_quality.manifold ? CGAL::make_mesh_3<Complex>(m_domain, criteria, features, p::no_perturb(),
+                                                                 p::no_exude(), options, p::manifold())
+                                    : CGAL::make_mesh_3<Complex>(m_domain, criteria, features, p::no_perturb(),
+                                                                 p::no_exude(), options);
+        };
+        c3t3 = m_quality.protect_features ? mesh(p::features()) : mesh(p::no_features());
         if (c3t3.number_of_cells_in_complex() > 0) break;
       }
     } catch (...) {
@@ -293,12 +400,17 @@ class Mesher {
     m_domain.set_random_generator(nullptr);
   }
 
-  // Sliver removal: perturbation then exudation towards the sliver bound. Instead of a time limit
-  // (machine-dependent) the perturbation gets a budget of moves per vertex: on coarse meshes of
-  // curved models it otherwise keeps trying for tens of seconds.
-  void optimize(Complex& c3t3) {
+  // Sliver removal: (with `smooth`) ODT smoothing, then perturbation and exudation towards the
+  // sliver bound. Instead of a time limit (machine-dependent) the perturbation gets a budget of
+  // moves per vertex: on coarse meshes of curved models it otherwise keeps trying for tens of seconds.
+  void optimize(Complex& c3t3, bool smooth) {
     namespace p = CGAL::parameters;
     CGAL::get_default_random() = CGAL::Random(m_quality.seed);
+    if (smooth && m_quality.odt_iterations > 0) {
+      CGAL::odt_optimize_mesh_3(c3t3, m_domain, p::time_limit = 0,
+                                p::max_iteration_number = static_cast<std::size_t>(m_quality.odt_iterations));
+      CGAL::get_default_random() = CGAL::Random(m_quality.seed);
+    }
     if (m_quality.perturb_moves_per_vertex > 0) {
       using Criterion = CGAL::Mesh_3::Min_dihedral_angle_criterion<Triangulation>;
       using Perturber = CGAL::Mesh_3::Sliver_perturber<Complex, Domain, Criterion, PerturbBudget>;
@@ -339,22 +451,27 @@ class Mesher {
   }
 
   // The canonical mesh of the complex, boundary slivers peeled; `angle` gets its smallest
-  // dihedral angle (checked by the callers).
+  // dihedral angle, or kNotManifold if its boundary is not a closed 2-manifold (checked by the callers).
   TetMesh finish(const Complex& c3t3, double* angle) const {
     TetMesh mesh = extract(c3t3);
     if (mesh.tets.empty()) throw Error(kWhere, 0, "the mesher produced no tetrahedra (expected a surface bounding a volume)");
     if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg);
-    *angle = min_dihedral_angle_deg(mesh);
+    *angle = boundary_is_manifold(mesh) ? min_dihedral_angle_deg(mesh) : kNotManifold;
     return mesh;
   }
 
   void require_quality(double angle) const {
+    if (angle == kNotManifold)
+      throw Error(kWhere, 0, "the boundary of the tet mesh is not a closed 2-manifold (expected one; try a slightly "
+                             "different size)");
     if (m_quality.optimize && angle < m_quality.min_dihedral_deg)
       throw Error(kWhere, 0, "minimum dihedral angle " + std::to_string(angle) + " degrees (expected at least " +
                                  std::to_string(m_quality.min_dihedral_deg) + "; try a slightly different size)");
   }
 
   const MeshQuality& quality() const { return m_quality; }
+  // The seed of CGAL's random generators for the next refine / optimize.
+  void set_seed(unsigned seed) { m_quality.seed = seed; }
 
  private:
   MeshQuality m_quality;
@@ -427,7 +544,7 @@ double next_size(const std::vector<Sample>& samples, int target, double first_gu
 
 // One search for a target on one mesher, sharing `samples` (of that mesher) between densities.
 TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, std::vector<Sample>& samples,
-                  int& runs, double& exponent, double& size_found) {
+                  int& runs, double& exponent, double& size_found, unsigned& seed_found) {
   // First guess: ~1 vertex per cell_size^3 of volume (Mesh_3 with radius-edge ratio 3).
   const double guess = options.initial_cell_size > 0
                            ? options.initial_cell_size
@@ -466,29 +583,50 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, std:
                                std::to_string(static_cast<int>(std::lround(options.tolerance * 100))) +
                                "% (closest: " + std::to_string(best_sample.vertices) + " vertices at cell size " +
                                std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs)");
-  if (mesher.quality().optimize) mesher.optimize(best);
+  if (mesher.quality().optimize) mesher.optimize(best, false);
   double angle = 0;
   TetMesh mesh = mesher.finish(best, &angle);
+  const unsigned base_seed = mesher.quality().seed;
   size_found = best_sample.size;
-  // Exude cannot remove every interior sliver; the mesh of a size a percent away will differ
-  // there, so try a few nearby sizes (deterministically) before giving up.
-  static constexpr double kNudges[] = {1.01, 0.99, 1.02, 0.98, 1.035, 0.965};
-  for (double nudge : kNudges) {
-    if (!mesher.quality().optimize || angle >= mesher.quality().min_dihedral_deg) break;
-    const double size = best_sample.size * nudge;
+  seed_found = base_seed;
+  // Perturb and exude cannot remove every sliver, and coarse complexes of curved models can have a
+  // non-manifold boundary. ODT smoothing removes most slivers of curved models, and the complex
+  // of a size a percent away or of another seed (other initial points) differs, so try
+  // (deterministically) ODT at the same size, then nearby sizes and other seeds, each without
+  // and with ODT, before giving up. Each ODT retry follows the plain one of its size and seed,
+  // so tetrahedralize(size, seed) repeats the same steps and gives the same mesh.
+  struct Retry {
+    double nudge;
+    bool smooth;
+    unsigned seed_offset;
+  };
+  static constexpr Retry kRetries[] = {
+      {1, true, 0},      {1.01, false, 0}, {1.01, true, 0},  {0.99, false, 0}, {0.99, true, 0},
+      {1, false, 1},     {1, true, 1},     {1, false, 2},    {1, true, 2},     {1.02, false, 3},
+      {1.02, true, 3},   {0.98, false, 4}, {0.98, true, 4},  {1, false, 5},    {1, true, 5},
+      {1.035, false, 6}, {1.035, true, 6}, {0.965, false, 7}, {0.965, true, 7}, {1, false, 8},
+      {1, true, 8},      {1, false, 9},    {1, true, 9}};
+  for (const Retry& retry : kRetries) {
+    const bool bad = angle == kNotManifold || (mesher.quality().optimize && angle < mesher.quality().min_dihedral_deg);
+    if (!bad) break;
+    if (retry.smooth && (!mesher.quality().optimize || mesher.quality().odt_iterations <= 0)) continue;
+    const double size = best_sample.size * retry.nudge;
+    mesher.set_seed(base_seed + retry.seed_offset);
     Complex c3t3;
     mesher.refine(size, c3t3);
     ++runs;
     if (deviation(count_vertices(c3t3), target) > options.tolerance) continue;
-    mesher.optimize(c3t3);
+    if (mesher.quality().optimize) mesher.optimize(c3t3, retry.smooth);
     double nudged_angle = 0;
     TetMesh nudged = mesher.finish(c3t3, &nudged_angle);
-    if (nudged_angle > angle) {
+    if (nudged_angle > angle && deviation(static_cast<int>(nudged.vertices.size()), target) <= options.tolerance) {
       angle = nudged_angle;
       mesh = std::move(nudged);
       size_found = size;
+      seed_found = base_seed + retry.seed_offset;
     }
   }
+  mesher.set_seed(base_seed);
   mesher.require_quality(angle);
   return mesh;
 }
@@ -526,7 +664,27 @@ class Searcher {
       }
     }
     double exponent = 3, size = 0;
-    TetMesh mesh = search_on(*mesher, target, options, *samples, runs, exponent, size);
+    unsigned seed = m_quality.seed;
+    TetMesh mesh;
+    try {
+      mesh = search_on(*mesher, target, options, *samples, runs, exponent, size, seed);
+    } catch (const Error&) {
+      if (m_quality.manifold) throw;
+      // Where thin parts are about one cell thick, every complex near the size can have a pinched
+      // boundary (or keep slivers): search again asking Mesh_3 for a manifold surface.
+      const bool plain = mesher == m_plain.get();
+      std::unique_ptr<Mesher>& fallback = plain ? m_plain_manifold : m_first_manifold;
+      if (!fallback) {
+        MeshQuality manifold = mesher->quality();
+        manifold.manifold = true;
+        fallback = std::make_unique<Mesher>(m_surface, manifold);
+      }
+      mesher = fallback.get();
+      int fallback_runs = 0;  // a search budget of its own
+      mesh = search_on(*mesher, target, options, plain ? m_plain_manifold_samples : m_first_manifold_samples,
+                       fallback_runs, exponent, size, seed);
+      runs += fallback_runs;
+    }
     const int vertices = static_cast<int>(mesh.vertices.size());
     if (deviation(vertices, target) > options.tolerance)
       throw Error(kWhere, 0, "optimization changed the vertex count to " + std::to_string(vertices) +
@@ -535,8 +693,10 @@ class Searcher {
       report->target_vertices = target;
       report->vertices = vertices;
       report->cell_size = size;
+      report->seed = seed;
       report->cell_size_fraction = size / mesher->diagonal();
       report->features_protected = mesher->quality().protect_features;
+      report->manifold = mesher->quality().manifold;
       report->runs = runs;
       report->exponent = exponent;
       report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -548,8 +708,8 @@ class Searcher {
   const SurfaceMesh& m_surface;
   MeshQuality m_quality;
   Mesher m_first;
-  std::unique_ptr<Mesher> m_plain;
-  std::vector<Sample> m_first_samples, m_plain_samples;
+  std::unique_ptr<Mesher> m_plain, m_first_manifold, m_plain_manifold;
+  std::vector<Sample> m_first_samples, m_plain_samples, m_first_manifold_samples, m_plain_manifold_samples;
   int m_floor = -1;
 };
 
@@ -564,9 +724,19 @@ TetMesh tetrahedralize(const SurfaceMesh& surface, double cell_size, const MeshQ
   Mesher mesher(surface, quality);
   Complex c3t3;
   mesher.refine(cell_size, c3t3);
-  if (quality.optimize) mesher.optimize(c3t3);
+  if (quality.optimize) mesher.optimize(c3t3, false);
   double angle = 0;
   TetMesh mesh = mesher.finish(c3t3, &angle);
+  if (quality.optimize && quality.odt_iterations > 0 && angle < quality.min_dihedral_deg) {
+    mesher.refine(cell_size, c3t3);  // retry with ODT smoothing (same size: same complex)
+    mesher.optimize(c3t3, true);
+    double smoothed_angle = 0;
+    TetMesh smoothed = mesher.finish(c3t3, &smoothed_angle);
+    if (smoothed_angle > angle) {
+      angle = smoothed_angle;
+      mesh = std::move(smoothed);
+    }
+  }
   mesher.require_quality(angle);
   return mesh;
 }

@@ -29,14 +29,20 @@ struct MeshQuality {
   int exude_pumps_per_vertex = 20;      ///< exudation budget, likewise; 0: no exudation
   double min_dihedral_deg = 10;         ///< tetrahedralize throws if the result is worse
   bool optimize = true;                 ///< run perturb + exude (off: raw refinement, for searches)
+  int odt_iterations = 30;              ///< ODT smoothing iterations before perturb + exude when a
+                                        ///< first optimization misses min_dihedral_deg (0: never)
   unsigned seed = 0;                    ///< seed of CGAL's random generators
+  bool manifold = false;                ///< Mesh_3's manifold option: refine until the boundary is
+                                        ///< manifold (more vertices where thin parts touch)
 };
 
 /// Tet mesh of the volume bounded by `surface` (closed, outward: see check_surface) with tets of
-/// circumradius <= cell_size and feature edges of length <= cell_size; flat boundary slivers
-/// (two faces on the boundary) are peeled off. Returns #V x 3 positions (only vertices of tets, in
+/// circumradius <= cell_size and feature edges of length <= cell_size; boundary slivers are peeled
+/// off where the boundary stays manifold, and if the result misses min_dihedral_deg it is redone
+/// with ODT smoothing. Returns #V x 3 positions (only vertices of tets, in
 /// lexicographic position order) and #T x 4 positively oriented tets (sorted). Throws Error if
-/// the surface is not closed, the complex is empty or the result misses min_dihedral_deg.
+/// the surface is not closed, the complex is empty, the result misses min_dihedral_deg or its
+/// boundary is not a closed 2-manifold.
 TetMesh tetrahedralize(const SurfaceMesh& surface, double cell_size, const MeshQuality& quality = {});
 
 /// Settings of the search for a cell size that gives a target vertex count.
@@ -51,8 +57,10 @@ struct TargetOptions {
 struct TargetReport {
   int target_vertices = 0;
   int vertices = 0;               ///< of the returned mesh
-  double cell_size = 0;           ///< tetrahedralize(surface, cell_size, quality with
-                                  ///< protect_features = features_protected) gives the same mesh
+  double cell_size = 0;           ///< tetrahedralize(surface, cell_size, quality with seed =
+                                  ///< seed, protect_features = features_protected) gives the same mesh
+  unsigned seed = 0;              ///< quality.seed, or another one a retry used (see below)
+  bool manifold = false;          ///< true where the search needed quality.manifold (reproduces likewise)
   double cell_size_fraction = 0;  ///< cell_size / bounding-box diagonal of the surface
   bool features_protected = true; ///< false where protecting the sharp edges alone needs too many vertices
   int runs = 0;                   ///< refinements run (probe of the feature floor, search steps and
@@ -63,9 +71,11 @@ struct TargetReport {
 
 /// Tet mesh whose vertex count is within options.tolerance of `target_vertices`: a secant /
 /// bisection search on log(cell_size) over raw refinements, then one optimization of the closest
-/// (if that misses min_dihedral_deg, sizes 1-3.5% away are tried).
+/// (if that misses min_dihedral_deg or has a non-manifold boundary, the same size with ODT
+/// smoothing, then sizes up to 3.5% away and other seeds, without and with it, are tried).
 /// Where the protected sharp edges alone need more vertices than the target allows (thin parts
-/// force small protecting balls), the search meshes without feature protection instead.
+/// force small protecting balls), the search meshes without feature protection instead; where no
+/// candidate passes, it searches again with quality.manifold.
 /// Throws Error if no size within tolerance is found.
 TetMesh tetrahedralize_to_target(const SurfaceMesh& surface, int target_vertices,
                                  const MeshQuality& quality = {}, const TargetOptions& options = {},
