@@ -4,3 +4,5 @@ softgait_add_test(test_tetrahedralize SOURCES test_tetrahedralize.cpp LIBS softg
 softgait_add_test(test_spec SOURCES test_spec.cpp LIBS softgait::author)
 softgait_add_test(test_muscles SOURCES test_muscles.cpp LIBS softgait::author)
 softgait_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS softgait::author softgait_stb)
+# All five densities of a third-party organic model and a rescaled, rotated copy (minutes).
+softgait_add_test(test_tetrahedralize_slow SOURCES test_tetrahedralize_slow.cpp LIBS softgait::author LABELS slow)

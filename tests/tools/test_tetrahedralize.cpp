@@ -185,22 +185,26 @@ TEST(Tetrahedralize, ShippedQuadruped) {
 }
 
 // An organic model (CGAL's elephant, 2775 vertices, a copy of its data set): on its curved thin
-// parts (legs, trunk, tusks, tail) perturb and exude leave slivers with all four vertices on the
-// surface, and coarse complexes can have a non-manifold boundary (an edge in four faces).
+// parts (legs, trunk, tusks, tail) coarse complexes can have a non-manifold boundary (an edge in
+// four faces), and its few "sharp" tessellation edges, if protected, keep slivers. All five
+// densities and a rescaled, rotated copy: test_tetrahedralize_slow.
 TEST(Tetrahedralize, OrganicModel) {
   const std::string path = std::string(SOFTGAIT_TEST_DATA) + "/models/elephant.off";
   ASSERT_TRUE(std::filesystem::exists(path)) << path;
   const SurfaceMesh surface = import_model(path);
-  const std::vector<DensitySpec> specs = {{"low", 100}, {"med", 1000}};
+  const std::vector<DensitySpec> specs = {{"low", 100}, {"medlow", 300}, {"med", 1000}};
   std::vector<TargetReport> reports;
   const auto meshes = tetrahedralize_densities(surface, specs, {}, {}, &reports);
   ASSERT_EQ(meshes.size(), specs.size());
-  const double volume_tolerance[] = {0.25, 0.05};  // at 100 vertices the legs and trunk are thin
+  const double volume_tolerance[] = {0.25, 0.15, 0.05};  // at 100 vertices the legs and trunk are thin
   for (std::size_t i = 0; i < meshes.size(); ++i) {
     SCOPED_TRACE(specs[i].name);
     expect_valid(meshes[i]);  // min dihedral >= 10 degrees, closed manifold boundary
     EXPECT_NEAR(static_cast<double>(meshes[i].vertices.size()) / specs[i].target_vertices, 1.0, 0.2);
     EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, volume_tolerance[i]);
+    if (i > 0) {
+      EXPECT_GT(meshes[i].vertices.size(), meshes[i - 1].vertices.size());
+    }
   }
   // Same input, same bytes: the reported size and settings give the search's mesh again (retries
   // with other seeds, ODT smoothing and sliver peeling included).

@@ -542,9 +542,43 @@ double next_size(const std::vector<Sample>& samples, int target, double first_gu
   return size;
 }
 
+// A retry of the optimization at a size `nudge` times the one found, with or without ODT
+// smoothing first, with CGAL's generators seeded `seed_offset` above the base seed (the seed
+// moves the initial surface points, which only a mesher without protected features uses).
+struct Retry {
+  double nudge;
+  bool smooth;
+  unsigned seed_offset;
+};
+
+// With protected features, the complexes of nearby sizes differ little: where the protecting balls
+// of an organic model's small "sharp" edges (tusk tips, toes) leave a sliver, every nearby size keeps
+// it (measured: CGAL's elephant at 3000 vertices, 2.4 degrees at 0.965..1.035 times the size and
+// seeds 0..9). So only ODT and one nudge, then the search moves on to the mesher without features.
+// The manifold mesher, the last resort, gets as few.
+const std::vector<Retry> kShortRetries = {{1, true, 0}, {1.01, false, 0}, {1.01, true, 0}};
+// Without features the seed matters (coarse complexes of thin parts are often pinched, and another
+// size or seed is not); each ODT retry follows the plain one of its size and seed.
+const std::vector<Retry> kPlainRetries = {
+    {1, true, 0},      {1.01, false, 0}, {1.01, true, 0},  {0.99, false, 0}, {0.99, true, 0},
+    {1, false, 1},     {1, true, 1},     {1, false, 2},    {1, true, 2},     {1.02, false, 3},
+    {1.02, true, 3},   {0.98, false, 4}, {0.98, true, 4},  {1, false, 5},    {1, true, 5},
+    {1.035, false, 6}, {1.035, true, 6}, {0.965, false, 7}, {0.965, true, 7}, {1, false, 8},
+    {1, true, 8},      {1, false, 9},    {1, true, 9}};
+// Retries of one search stop once the vertices of the optimized retries would exceed this: every
+// retry at coarse densities (cheap), four at 10000 vertices. Counted, not timed: deterministic.
+constexpr long long kRetryVertexBudget = 40000;
+
+// The message of an error of this file without its "tetrahedralize: " prefix.
+std::string reason(const Error& e) {
+  const std::string what = e.what(), prefix = std::string(kWhere) + ": ";
+  return what.compare(0, prefix.size(), prefix) == 0 ? what.substr(prefix.size()) : what;
+}
+
 // One search for a target on one mesher, sharing `samples` (of that mesher) between densities.
-TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, std::vector<Sample>& samples,
-                  int& runs, double& exponent, double& size_found, unsigned& seed_found) {
+TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, const std::vector<Retry>& retries,
+                  std::vector<Sample>& samples, int& runs, double& exponent, double& size_found,
+                  unsigned& seed_found) {
   // First guess: ~1 vertex per cell_size^3 of volume (Mesh_3 with radius-edge ratio 3).
   const double guess = options.initial_cell_size > 0
                            ? options.initial_cell_size
@@ -592,30 +626,22 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, std:
   // Perturb and exude cannot remove every sliver, and coarse complexes of curved models can have a
   // non-manifold boundary. ODT smoothing removes most slivers of curved models, and the complex
   // of a size a percent away or of another seed (other initial points) differs, so try
-  // (deterministically) ODT at the same size, then nearby sizes and other seeds, each without
-  // and with ODT, before giving up. Each ODT retry follows the plain one of its size and seed,
-  // so tetrahedralize(size, seed) repeats the same steps and gives the same mesh.
-  struct Retry {
-    double nudge;
-    bool smooth;
-    unsigned seed_offset;
-  };
-  static constexpr Retry kRetries[] = {
-      {1, true, 0},      {1.01, false, 0}, {1.01, true, 0},  {0.99, false, 0}, {0.99, true, 0},
-      {1, false, 1},     {1, true, 1},     {1, false, 2},    {1, true, 2},     {1.02, false, 3},
-      {1.02, true, 3},   {0.98, false, 4}, {0.98, true, 4},  {1, false, 5},    {1, true, 5},
-      {1.035, false, 6}, {1.035, true, 6}, {0.965, false, 7}, {0.965, true, 7}, {1, false, 8},
-      {1, true, 8},      {1, false, 9},    {1, true, 9}};
-  for (const Retry& retry : kRetries) {
+  // (deterministically) `retries` before giving up. Each ODT retry follows the plain one of its
+  // size and seed, so tetrahedralize(size, seed) repeats the same steps and gives the same mesh.
+  long long retried_vertices = 0;
+  for (const Retry& retry : retries) {
     const bool bad = angle == kNotManifold || (mesher.quality().optimize && angle < mesher.quality().min_dihedral_deg);
     if (!bad) break;
     if (retry.smooth && (!mesher.quality().optimize || mesher.quality().odt_iterations <= 0)) continue;
     const double size = best_sample.size * retry.nudge;
+    if (retried_vertices + best_sample.vertices > kRetryVertexBudget) break;
     mesher.set_seed(base_seed + retry.seed_offset);
     Complex c3t3;
     mesher.refine(size, c3t3);
     ++runs;
-    if (deviation(count_vertices(c3t3), target) > options.tolerance) continue;
+    const int count = count_vertices(c3t3);
+    if (deviation(count, target) > options.tolerance) continue;
+    retried_vertices += count;
     if (mesher.quality().optimize) mesher.optimize(c3t3, retry.smooth);
     double nudged_angle = 0;
     TetMesh nudged = mesher.finish(c3t3, &nudged_angle);
@@ -643,7 +669,6 @@ class Searcher {
     if (target < 4) throw Error(kWhere, 0, "target of " + std::to_string(target) + " vertices (expected at least 4)");
     int runs = 0;
     Mesher* mesher = &m_first;
-    std::vector<Sample>* samples = &m_first_samples;
     if (m_quality.protect_features) {
       // The fewest vertices the protected features allow: the count at the coarsest size.
       if (m_floor < 0) {
@@ -653,38 +678,52 @@ class Searcher {
         m_floor = count_vertices(c3t3);
         m_first_samples.push_back({m_first.diagonal(), m_floor});
       }
-      if (m_floor > target * (1 + options.tolerance)) {
-        if (!m_plain) {
-          MeshQuality plain = m_quality;
-          plain.protect_features = false;
-          m_plain = std::make_unique<Mesher>(m_surface, plain);
-        }
-        mesher = m_plain.get();
-        samples = &m_plain_samples;
-      }
+      if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }
     double exponent = 3, size = 0;
     unsigned seed = m_quality.seed;
     TetMesh mesh;
-    try {
-      mesh = search_on(*mesher, target, options, *samples, runs, exponent, size, seed);
-    } catch (const Error&) {
-      if (m_quality.manifold) throw;
-      // Where thin parts are about one cell thick, every complex near the size can have a pinched
-      // boundary (or keep slivers): search again asking Mesh_3 for a manifold surface.
-      const bool plain = mesher == m_plain.get();
-      std::unique_ptr<Mesher>& fallback = plain ? m_plain_manifold : m_first_manifold;
-      if (!fallback) {
-        MeshQuality manifold = mesher->quality();
-        manifold.manifold = true;
-        fallback = std::make_unique<Mesher>(m_surface, manifold);
+    // Meshers in order until one gives a mesh that passes: with protected features (if the target
+    // allows them), without them (an organic model's "sharp" edges are tessellation artefacts whose
+    // protecting balls keep slivers, and its volume needs no exact creases), then without them
+    // asking Mesh_3 for a manifold boundary (where thin parts are about one cell thick, every
+    // complex near the size can have a pinched boundary). A bounded number of refinements each.
+    std::string failures;
+    const auto attempt = [&](Mesher& m, std::vector<Sample>& s, const std::vector<Retry>& retries, const char* what) {
+      int attempt_runs = 0;  // a search budget of its own
+      try {
+        mesh = search_on(m, target, options, retries, s, attempt_runs, exponent, size, seed);
+        mesher = &m;
+        runs += attempt_runs;
+        return true;
+      } catch (const Error& e) {
+        runs += attempt_runs;
+        failures += std::string(failures.empty() ? "" : "; ") + what + ": " + reason(e);
+        return false;
       }
-      mesher = fallback.get();
-      int fallback_runs = 0;  // a search budget of its own
-      mesh = search_on(*mesher, target, options, plain ? m_plain_manifold_samples : m_first_manifold_samples,
-                       fallback_runs, exponent, size, seed);
-      runs += fallback_runs;
+    };
+    bool done = false;
+    if (mesher == &m_first) {
+      int first_runs = 0;
+      try {
+        mesh = search_on(m_first, target, options, m_quality.protect_features ? kShortRetries : kPlainRetries,
+                         m_first_samples, first_runs, exponent, size, seed);
+        done = true;
+      } catch (const Error& e) {
+        failures = std::string(m_quality.protect_features ? "with features: " : "") + reason(e);
+      }
+      runs += first_runs;
     }
+    if (!done && m_quality.protect_features) done = attempt(plain(), m_plain_samples, kPlainRetries, "without features");
+    if (!done && !m_quality.manifold) {
+      if (!m_plain_manifold) {
+        MeshQuality manifold = plain().quality();
+        manifold.manifold = true;
+        m_plain_manifold = std::make_unique<Mesher>(m_surface, manifold);
+      }
+      done = attempt(*m_plain_manifold, m_plain_manifold_samples, kShortRetries, "manifold");
+    }
+    if (!done) throw Error(kWhere, 0, "no mesh passes after " + std::to_string(runs) + " refinements (" + failures + ")");
     const int vertices = static_cast<int>(mesh.vertices.size());
     if (deviation(vertices, target) > options.tolerance)
       throw Error(kWhere, 0, "optimization changed the vertex count to " + std::to_string(vertices) +
@@ -705,11 +744,22 @@ class Searcher {
   }
 
  private:
+  // The mesher without feature protection (m_first itself when quality.protect_features is off).
+  Mesher& plain() {
+    if (!m_quality.protect_features) return m_first;
+    if (!m_plain) {
+      MeshQuality quality = m_quality;
+      quality.protect_features = false;
+      m_plain = std::make_unique<Mesher>(m_surface, quality);
+    }
+    return *m_plain;
+  }
+
   const SurfaceMesh& m_surface;
   MeshQuality m_quality;
   Mesher m_first;
-  std::unique_ptr<Mesher> m_plain, m_first_manifold, m_plain_manifold;
-  std::vector<Sample> m_first_samples, m_plain_samples, m_first_manifold_samples, m_plain_manifold_samples;
+  std::unique_ptr<Mesher> m_plain, m_plain_manifold;
+  std::vector<Sample> m_first_samples, m_plain_samples, m_plain_manifold_samples;
   int m_floor = -1;
 };
 

@@ -62,7 +62,7 @@ struct TargetReport {
   unsigned seed = 0;              ///< quality.seed, or another one a retry used (see below)
   bool manifold = false;          ///< true where the search needed quality.manifold (reproduces likewise)
   double cell_size_fraction = 0;  ///< cell_size / bounding-box diagonal of the surface
-  bool features_protected = true; ///< false where protecting the sharp edges alone needs too many vertices
+  bool features_protected = true; ///< false where the sharp edges need too many vertices or keep slivers
   int runs = 0;                   ///< refinements run (probe of the feature floor, search steps and
                                   ///< nudged retries), each without perturb/exude
   double exponent = 3;            ///< fitted local exponent p of vertices ∝ cell_size^-p
@@ -71,12 +71,11 @@ struct TargetReport {
 
 /// Tet mesh whose vertex count is within options.tolerance of `target_vertices`: a secant /
 /// bisection search on log(cell_size) over raw refinements, then one optimization of the closest
-/// (if that misses min_dihedral_deg or has a non-manifold boundary, the same size with ODT
-/// smoothing, then sizes up to 3.5% away and other seeds, without and with it, are tried).
-/// Where the protected sharp edges alone need more vertices than the target allows (thin parts
-/// force small protecting balls), the search meshes without feature protection instead; where no
-/// candidate passes, it searches again with quality.manifold.
-/// Throws Error if no size within tolerance is found.
+/// (if that misses min_dihedral_deg or has a non-manifold boundary, ODT smoothing, nearby sizes and
+/// other seeds are tried, a bounded number of them). The meshers are tried in turn until one
+/// passes: with protected sharp edges (skipped where they alone need more vertices than the target
+/// allows), without them (an organic model's few "sharp" edges keep slivers), and without them
+/// with quality.manifold. Throws Error (one line, naming each mesher's failure) if none passes.
 TetMesh tetrahedralize_to_target(const SurfaceMesh& surface, int target_vertices,
                                  const MeshQuality& quality = {}, const TargetOptions& options = {},
                                  TargetReport* report = nullptr);
