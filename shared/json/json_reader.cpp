@@ -20,6 +20,12 @@ Json parse(const std::string& text, const std::string& file) {
     size_t cut = what.find("parse error");
     if (cut != std::string::npos) what = what.substr(cut);
     throw Error(file, line, "column " + std::to_string(column) + ": invalid JSON (" + what + ")");
+  } catch (const nlohmann::json::exception& e) {
+    // A number too large for a double (1e999) is out_of_range.406, not a parse_error, and has no offset.
+    std::string what = e.what();
+    const size_t cut = what.find("] ");
+    if (cut != std::string::npos) what = what.substr(cut + 2);
+    throw Error(file, 0, "invalid JSON (" + what + ", expected numbers that fit a double)");
   }
 }
 

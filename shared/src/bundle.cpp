@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <set>
 
@@ -61,9 +62,13 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
   json::Object sym = top.object("symmetry_plane");
   Vec3 n = sym.vec3("normal");
   double len = norm(n);
-  if (!(len > 1e-12)) sym.fail("normal", "expected a non-zero vector");
+  if (!(len > 1e-12) || !std::isfinite(len)) sym.fail("normal", "expected a non-zero vector of finite length");
+  // A unit normal (what the author writes) is kept bit for bit: normalising it again can change the
+  // last digit, and a bundle read and rewritten would drift.
+  if (std::abs(len - 1) < 1e-12) len = 1;
   m.symmetry.normal = n / len;
   m.symmetry.offset = sym.number("offset") / len;
+  if (!std::isfinite(m.symmetry.offset)) sym.fail("offset", "expected a finite offset");
   sym.finish();
   const json::Json& list = top.at("densities");
   if (!list.is_array() || list.empty()) top.fail("densities", "expected a non-empty array");

@@ -6,6 +6,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <numeric>
@@ -128,9 +129,10 @@ void guard_off(const std::string& text, const std::string& name, const ImportLim
       has_dimension = false;
     }
   }
+  long long d = 3;  // coordinates per vertex
   if (has_dimension) {
     const std::string dim = cur.token();
-    const long long d = parse_count(dim);
+    d = parse_count(dim);
     if (d < 1 || d > 3)
       throw Error(name, cur.line, "OFF dimension '" + dim.substr(0, 40) + "' (expected 1 to 3)");
   }
@@ -166,6 +168,22 @@ void guard_off(const std::string& text, const std::string& name, const ImportLim
     throw Error(name, count_line, "OFF header announces " + count_str(nv) + " vertices and " + count_str(nf) +
                                        " faces but only " + count_str(static_cast<long long>(lines.size())) +
                                        " lines follow (expected one line per vertex and per face)");
+  // assimp skips a vertex line that does not start with a number (nan, inf, a word) and shifts
+  // every later vertex: check that each starts with finite coordinates.
+  for (long long v = 0; v < nv; ++v) {
+    const auto [b, e] = lines[static_cast<std::size_t>(v)];
+    const long line = cur.line + static_cast<long>(v);
+    std::istringstream in(text.substr(b, e - b));
+    for (long long c = 0; c < d; ++c) {
+      std::string t;
+      in >> t;
+      char* end = nullptr;
+      const double x = t.empty() ? 0.0 : std::strtod(t.c_str(), &end);
+      if (t.empty() || end != t.c_str() + t.size() || !std::isfinite(x))
+        throw Error(name, line, "vertex " + count_str(v) + " coordinate '" + t.substr(0, 40) +
+                                    "' (expected " + count_str(d) + " finite numbers)");
+    }
+  }
   for (long long f = 0; f < nf; ++f) {
     const auto [b, e] = lines[static_cast<std::size_t>(nv + f)];
     const long line = cur.line + static_cast<long>(nv + f);
@@ -240,6 +258,39 @@ void guard_stl(const std::string& bytes, const std::string& name, const ImportLi
     throw Error(name, 0, "binary STL header announces " + count_str(n) + " triangles but the file holds " +
                              count_str((size - 84) / 50) + " (expected a count the file holds, at most " +
                              count_str(limits.max_faces) + ")");
+}
+
+// OBJ: assimp 5.2.5's OBJ reader indexes its vertex arrays with the file's face indices unchecked
+// (a face index past the vertices read so far crashed it, found by fuzzing): every "f", "l" and
+// "p" element must name vertices that exist (1-based, or negative = relative to the end).
+void guard_obj(const std::string& text, const std::string& name, const ImportLimits& limits) {
+  long long vertices = 0;
+  long line = 0;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    const std::size_t end = std::min(text.find('\n', pos), text.size());
+    ++line;
+    std::istringstream in(text.substr(pos, end - pos));
+    pos = end + 1;
+    std::string key;
+    if (!(in >> key) || key[0] == '#') continue;
+    if (key == "v") {
+      if (++vertices > limits.max_vertices)
+        throw Error(name, line, "more than " + count_str(limits.max_vertices) + " vertices (the import's limit)");
+      continue;
+    }
+    if (key != "f" && key != "l" && key != "p") continue;
+    std::string corner;
+    while (in >> corner) {
+      if (corner[0] == '#') break;
+      const std::string first = corner.substr(0, corner.find('/'));
+      const bool negative = !first.empty() && first[0] == '-';
+      const long long index = parse_count(negative ? first.substr(1) : first);
+      if (index <= 0 || index > vertices)
+        throw Error(name, line, "'" + key + "' element names vertex '" + one_line(corner.substr(0, 40)) + "' (expected 1.." +
+                                    count_str(vertices) + " or -1..-" + count_str(vertices) + ", the vertices defined so far)");
+    }
+  }
 }
 
 bool looks_like_off(const std::string& text) {
@@ -533,6 +584,7 @@ SurfaceMesh import_model(const std::string& path, const ImportLimits& limits) {
   if (ext == "off" || looks_like_off(bytes)) guard_off(bytes, path, limits);
   if (ext == "ply" || bytes.compare(0, 3, "ply") == 0) guard_ply(bytes, path, limits);
   if (ext == "stl") guard_stl(bytes, path, limits);
+  if (ext == "obj") guard_obj(bytes, path, limits);
 
   importer.SetIOHandler(new NoFileSystem);  // the importer owns it
   importer.SetPropertyBool(AI_CONFIG_IMPORT_NO_SKELETON_MESHES, true);

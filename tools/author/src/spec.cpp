@@ -1,5 +1,6 @@
 #include "softgait/author/spec.h"
 
+#include <cmath>
 #include <filesystem>
 #include <set>
 
@@ -49,8 +50,9 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
     json::Object s = top.object("symmetry_plane");
     Vec3 n = s.vec3("normal");
     double len = norm(n);
-    if (!(len > 1e-12)) s.fail("normal", "expected a non-zero vector");
+    if (!(len > 1e-12) || !std::isfinite(len)) s.fail("normal", "expected a non-zero vector of finite length");
     spec.symmetry = Plane{n / len, s.number("offset", 0.0) / len};
+    if (!std::isfinite(spec.symmetry->offset)) s.fail("offset", "expected a finite offset");
     s.finish();
   }
   if (top.has("densities")) {
