@@ -28,8 +28,19 @@ target_link_libraries(softgait_evolve PRIVATE softgait::render softgait::json)
 
 # Genome, GA, co-evolution (ga/), experiment config, evaluators and the run folder (run/).
 target_sources(softgait_evolve PRIVATE ga/genome.cpp ga/ga.cpp ga/coevolution.cpp
-                                       run/evaluator.cpp run/experiment.cpp run/run.cpp)
+                                       run/evaluator.cpp run/experiment.cpp run/run.cpp
+                                       run/checkpoint.cpp)
 target_link_libraries(softgait_evolve PRIVATE softgait::json Threads::Threads)
+# Experiment tables (issue #7): configurations x seeds under one budget, summarised (thesis Table 1).
+target_sources(softgait_evolve PRIVATE run/experiment_table.cpp)
+# The MPI back end (issue #6): mpi.h is included by run/evaluator_mpi.cpp only.
+target_sources(softgait_evolve PRIVATE run/evaluator_mpi.cpp)
+target_link_libraries(softgait_evolve PRIVATE MPI::MPI_CXX)
+
+# Parallel-evaluation benchmark (not a test): evaluator overhead, 1 vs 2 threads / processes / MPI
+# workers, time per density (docs/performance.md, "Parallel evaluation").
+add_executable(softgait_bench_eval bench/bench_eval.cpp)
+target_link_libraries(softgait_bench_eval PRIVATE softgait::evolve softgait_warnings)
 
 add_executable(softgait-evolve cli/main.cpp)
 target_link_libraries(softgait-evolve PRIVATE softgait::evolve CLI11::CLI11 softgait_warnings)

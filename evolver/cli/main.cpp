@@ -1,11 +1,18 @@
-// softgait-evolve: evolve gaits and material properties of a soft robot bundle (run, resume),
+// softgait-evolve: evolve gaits and material properties of a soft robot bundle (run, resume, experiment tables),
 // evaluate one genome (eval), and show results (replay, plot, report). Parses arguments, fills one options struct, calls the library.
 #include <CLI/CLI.hpp>
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/experiment_table.h"
 #include "softgait/evolve/plot.h"
 #include "softgait/evolve/replay.h"
 #include "softgait/evolve/report.h"
@@ -19,6 +26,26 @@ void print_progress(const softgait::evolve::Progress& p) {
   std::fprintf(stderr, "gen %lld/%lld  phase %s  density %s  best %.4g  mean %.4g  %.2f eval/s  %ldh%02ldm%02lds left\n",
                r.generation + 1, p.generations, to_string(r.phase).c_str(), r.density.c_str(), r.best, r.mean,
                p.evaluations_per_second, left / 3600, left / 60 % 60, left % 60);
+}
+
+// Under mpirun a rank that dies makes mpirun stop the others with SIGTERM: rank 0 then says so in
+// one line. Every file of the run folder is written by rename, so the last checkpoint is intact.
+char g_stop_message[4096];
+size_t g_stop_length = 0;
+
+void on_sigterm(int) {
+  if (::write(STDERR_FILENO, g_stop_message, g_stop_length) < 0) {}
+  ::_exit(128 + SIGTERM);
+}
+
+void report_sigterm_under_mpi(const std::string& run_dir) {
+  if (softgait::evolve::is_mpi_worker() || softgait::evolve::mpi_launch_size() <= 1) return;
+  const int n = std::snprintf(g_stop_message, sizeof g_stop_message,
+                              "softgait-evolve: %s: stopped by SIGTERM (a rank failed or the job was cancelled); "
+                              "its last checkpoint is intact: continue with `softgait-evolve resume %s`\n",
+                              run_dir.c_str(), run_dir.c_str());
+  g_stop_length = n > 0 ? std::min(static_cast<size_t>(n), sizeof g_stop_message - 1) : 0;
+  ::signal(SIGTERM, on_sigterm);
 }
 
 }  // namespace
@@ -101,6 +128,18 @@ int main(int argc, char** argv) {
   report_cmd->add_option("--replay", report.replay_dir, "replay folder (default: RUN/replay)");
   report_cmd->add_option("-o,--out", report_out, "HTML file")->required();
 
+  ev::TableOptions table;
+  long table_steps = 0;
+  bool print_plan = false;
+  CLI::App* table_cmd = app.add_subcommand("experiment", "run (or continue) an experiment table: configurations x seeds");
+  table_cmd->add_option("table", table.spec, "table spec (softgait-table JSON)")->required();
+  table_cmd->add_option("-o,--out", table.out, "table folder (new, empty, or this table's to continue it)");
+  table_cmd->add_option("--bundle", table.bundle, "bundle folder (default: the spec's \"bundle\")");
+  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  auto* table_steps_opt =
+      table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)")->check(CLI::PositiveNumber);
+  table_cmd->add_flag("--print-plan", print_plan, "print the resolved runs as JSON and exit");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -110,7 +149,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::string what = e.what();
     for (char& c : what) if (c == '\n') c = ' ';
-    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    // Under mpirun every rank parses the same arguments: rank 0 alone reports.
+    if (!ev::is_mpi_worker()) std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
     return 2;
   }
 
@@ -125,12 +165,19 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (run.out.empty()) throw softgait::Error("-o: a run folder is required");
+      // Under mpirun, ranks 1..N-1 evaluate for rank 0 (docs/evolution.md, "Parallel evaluation").
+      if (ev::is_mpi_worker()) return ev::serve_mpi_worker() ? 0 : 1;
       run.progress = print_progress;
+      report_sigterm_under_mpi(run.out);
       const ev::RunSummary s = ev::start_run(run);
       std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", run.out.c_str(),
                    s.next_generation, s.best.fitness, s.best.density.c_str());
     } else if (resume_cmd->parsed()) {
-      const ev::RunSummary s = ev::resume_run(resume_dir, resume_threads, print_progress);
+      if (ev::is_mpi_worker()) return ev::serve_mpi_worker() ? 0 : 1;
+      report_sigterm_under_mpi(resume_dir);
+      const ev::RunSummary s = ev::resume_run(resume_dir, resume_threads, print_progress, -1, [](const std::string& w) {
+        std::fprintf(stderr, "softgait-evolve: warning: %s\n", w.c_str());
+      });
       std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", resume_dir.c_str(),
                    s.next_generation, s.best.fitness, s.best.density.c_str());
     } else if (eval_cmd->parsed()) {
@@ -148,6 +195,17 @@ int main(int argc, char** argv) {
     } else if (plot_cmd->parsed()) {
       ev::plot_runs(plot_runs, plot);
       std::printf("wrote %s\n", plot.out_png.c_str());
+    } else if (table_cmd->parsed()) {
+      if (*table_steps_opt) table.steps = table_steps;
+      if (print_plan) {
+        std::cout << ev::format_table_plan(ev::plan_table(table));
+        return 0;
+      }
+      if (table.out.empty()) throw softgait::Error("-o: a table folder is required");
+      table.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+      ev::run_table(table);
+      for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
+        std::printf("wrote %s/%s\n", table.out.c_str(), f);
     } else if (report_cmd->parsed()) {
       if (report_bundle.empty()) report_bundle = ev::read_run_config(report_run + "/config.json").bundle;
       ev::write_report(report_run, report_bundle, report_out, report);
@@ -156,7 +214,7 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::string what = e.what();
     for (char& c : what) if (c == '\n') c = ' ';
-    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    if (!ev::is_mpi_worker()) std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
     return 1;
   }
   return 0;

@@ -161,18 +161,6 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
 
   std::vector<std::pair<long long, std::string>> diverged;
   rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &diverged);
-  if (!diverged.empty()) {
-    json::Json e = event("diverged");
-    e["population"] = to_string(pop.genes);
-    json::Json ids = json::Json::array(), reasons = json::Json::array();
-    for (const auto& [id, reason] : diverged) {
-      ids.push_back(id);
-      reasons.push_back(reason);
-    }
-    e["ids"] = ids;
-    e["reasons"] = reasons;
-    rec.events.push_back(e.dump());
-  }
   sort_population(pop);
   rec.best = pop.members.front().fitness;
   double sum = 0;
@@ -186,6 +174,22 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     }
   }
   rec.mean = ok > 0 ? sum / ok : kDivergedFitness;
+  if (!diverged.empty()) {
+    // count: simulations of this generation that diverged (listed by id); population_diverged:
+    // members with a diverged fitness, cached ones included (log.csv's diverged column).
+    json::Json e = event("diverged");
+    e["population"] = to_string(pop.genes);
+    e["count"] = static_cast<long long>(diverged.size());
+    e["population_diverged"] = rec.diverged;
+    json::Json ids = json::Json::array(), reasons = json::Json::array();
+    for (const auto& [id, reason] : diverged) {
+      ids.push_back(id);
+      reasons.push_back(reason);
+    }
+    e["ids"] = ids;
+    e["reasons"] = reasons;
+    rec.events.push_back(e.dump());
+  }
 
   const Candidate best = candidate_of(pop.best, pop.genes, state.partner);
   if (pop.genes != GeneSet::Properties) state.partner.gait = best.gait;

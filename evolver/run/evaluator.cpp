@@ -3,8 +3,10 @@
 #include <atomic>
 #include <exception>
 #include <mutex>
+#include <string>
 #include <thread>
 
+#include "evaluator_mpi.h"
 #include "softgait/error.h"
 
 namespace softgait::evolve {
@@ -94,6 +96,12 @@ std::vector<Evaluation> ThreadEvaluator::evaluate(const Problem& problem, const 
 }
 
 std::unique_ptr<Evaluator> make_evaluator(int threads) {
+  if (mpi_launch_size() > 1) {
+    if (detail::mpi_launch_rank() > 0)
+      throw Error("MPI rank " + std::to_string(detail::mpi_launch_rank()) +
+                  " is a worker: it serves rank 0 (serve_mpi_worker) and has no evaluator of its own");
+    return detail::make_mpi_evaluator();
+  }
   if (threads == 1) return std::make_unique<SerialEvaluator>();
   return std::make_unique<ThreadEvaluator>(threads);
 }

@@ -1,5 +1,8 @@
 #include "softgait/evolve/run.h"
 
+#include "checkpoint.h"
+
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -26,164 +29,6 @@ std::string g17(double v) {
 }
 
 std::string join(const std::string& dir, const std::string& name) { return (fs::path(dir) / name).string(); }
-
-// ---- checkpoint (de)serialisation -------------------------------------------------------------
-
-Json gait_json(const Gait& gait) {
-  Json a = Json::array();
-  for (const MuscleWave& w : gait) a.push_back(Json::array({w.period, w.duty, w.phase}));
-  return a;
-}
-Json material_json(const Material& m) {
-  return Json::array({m.shear_modulus, m.poisson_ratio, m.damping, m.friction});
-}
-Json individual_json(const Individual& ind) {
-  Json o = Json::object();
-  o["id"] = ind.id;
-  o["gait"] = gait_json(ind.gait);
-  o["properties"] = material_json(ind.properties);
-  o["fitness"] = ind.fitness;
-  o["evaluated"] = ind.evaluated;
-  return o;
-}
-Json population_json(const Population& p) {
-  Json o = Json::object();
-  o["next_id"] = p.next_id;
-  Json m = Json::array();
-  for (const Individual& ind : p.members) m.push_back(individual_json(ind));
-  o["members"] = m;
-  o["best"] = individual_json(p.best);
-  return o;
-}
-
-// A checkpoint is our own output: a reader that throws on any surprise, naming the element.
-struct Reader {
-  std::string file;
-  [[noreturn]] void fail(const std::string& where, const std::string& what) const { throw Error(file, 0, where + ": " + what); }
-  double number(const Json& v, const std::string& where) const {
-    if (!v.is_number()) fail(where, "expected a number");
-    return v.get<double>();
-  }
-  const Json& array(const Json& v, const std::string& where) const {
-    if (!v.is_array()) fail(where, "expected an array");
-    return v;
-  }
-  Gait gait(const Json& v, const std::string& where) const {
-    Gait g;
-    const Json& a = array(v, where);
-    for (size_t i = 0; i < a.size(); ++i) {
-      const Json& w = array(a[i], json::item(where, i));
-      if (w.size() != 3) fail(json::item(where, i), "expected [period, duty, phase]");
-      g.push_back({number(w[0], where), number(w[1], where), number(w[2], where)});
-    }
-    return g;
-  }
-  Material material(const Json& v, const std::string& where) const {
-    const Json& a = array(v, where);
-    if (a.size() != 4) fail(where, "expected [shear_modulus, poisson_ratio, damping, friction]");
-    return Material{number(a[0], where), number(a[1], where), number(a[2], where), number(a[3], where)};
-  }
-  Individual individual(const Json& v, const std::string& where) const {
-    json::Object o(v, file, where);
-    Individual ind;
-    ind.id = o.integer("id", 0, 1LL << 55);
-    ind.gait = gait(o.at("gait"), o.where("gait"));
-    ind.properties = material(o.at("properties"), o.where("properties"));
-    ind.fitness = o.number("fitness");
-    ind.evaluated = o.boolean("evaluated", false);
-    o.finish();
-    return ind;
-  }
-  void population(json::Object& parent, const std::string& key, Population& p) const {
-    json::Object o = parent.object(key);
-    p.next_id = o.integer("next_id", 0, 1LL << 55);
-    const Json& m = array(o.at("members"), o.where("members"));
-    p.members.clear();
-    for (size_t i = 0; i < m.size(); ++i) p.members.push_back(individual(m[i], json::item(o.where("members"), i)));
-    p.best = individual(o.at("best"), o.where("best"));
-    o.finish();
-  }
-};
-
-std::string format_checkpoint(const EvolutionState& s, const std::string& bundle_hash) {
-  Json o = Json::object();
-  o["format"] = "softgait-checkpoint";
-  o["version"] = 1;
-  o["bundle_hash"] = bundle_hash;
-  o["generation"] = s.generation;
-  o["density"] = s.density;
-  o["elapsed_seconds"] = s.elapsed_seconds;
-  o["simulations"] = s.simulations;
-  // Every random draw comes from a stream seeded by (run seed, generation, id, purpose), so the
-  // generation counter is the whole RNG state: nothing else is carried between generations.
-  o["rng"] = "streams derived from (seed, generation, individual id, purpose); no carried state";
-  o["populations"] = {{"gait", population_json(s.gaits)},
-                      {"properties", population_json(s.properties)},
-                      {"joint", population_json(s.joint)}};
-  o["partner"] = {{"gait", gait_json(s.partner.gait)}, {"properties", material_json(s.partner.properties)}};
-  Json best = Json::object();
-  best["valid"] = s.best.valid;
-  best["gait"] = gait_json(s.best.gait);
-  best["properties"] = material_json(s.best.properties);
-  best["fitness"] = s.best.fitness;
-  best["density"] = s.best.density;
-  best["generation"] = s.best.generation;
-  o["best"] = best;
-  Json cache = Json::array();
-  for (const auto& [key, e] : s.cache) cache.push_back(Json::array({key, e.fitness, e.distance, e.diverged, e.reason}));
-  o["cache"] = cache;
-  return o.dump() + "\n";
-}
-
-EvolutionState parse_checkpoint(const std::string& text, const std::string& file, const std::string& bundle_hash) {
-  const Json root = json::parse(text, file);
-  Reader r{file};
-  json::Object o(root, file, "");
-  if (o.string("format") != "softgait-checkpoint") o.fail("format", "expected \"softgait-checkpoint\"");
-  o.integer("version", 1, 1);
-  if (o.string("bundle_hash") != bundle_hash)
-    o.fail("bundle_hash", "does not match the bundle's hash " + bundle_hash + ", expected the run's bundle");
-  o.string("rng");
-  EvolutionState s;
-  s.generation = o.integer("generation", 0, 1LL << 55);
-  s.density = o.string("density");
-  s.elapsed_seconds = o.number("elapsed_seconds");
-  s.simulations = o.integer("simulations", 0, 1LL << 55);
-  json::Object pops = o.object("populations");
-  s.gaits.genes = GeneSet::Gait;
-  s.properties.genes = GeneSet::Properties;
-  s.joint.genes = GeneSet::Both;
-  r.population(pops, "gait", s.gaits);
-  r.population(pops, "properties", s.properties);
-  r.population(pops, "joint", s.joint);
-  pops.finish();
-  json::Object partner = o.object("partner");
-  s.partner.gait = r.gait(partner.at("gait"), "partner.gait");
-  s.partner.properties = r.material(partner.at("properties"), "partner.properties");
-  partner.finish();
-  json::Object best = o.object("best");
-  s.best.valid = best.boolean("valid", false);
-  s.best.gait = r.gait(best.at("gait"), "best.gait");
-  s.best.properties = r.material(best.at("properties"), "best.properties");
-  s.best.fitness = best.number("fitness");
-  s.best.density = best.string("density");
-  s.best.generation = best.integer("generation", 0, 1LL << 55);
-  best.finish();
-  const Json& cache = r.array(o.at("cache"), "cache");
-  for (size_t i = 0; i < cache.size(); ++i) {
-    const Json& c = cache[i];
-    if (!c.is_array() || c.size() != 5 || !c[0].is_string() || !c[3].is_boolean() || !c[4].is_string())
-      r.fail(json::item("cache", i), "expected [key, fitness, distance, diverged, reason]");
-    Evaluation e;
-    e.fitness = r.number(c[1], json::item("cache", i));
-    e.distance = r.number(c[2], json::item("cache", i));
-    e.diverged = c[3].get<bool>();
-    e.reason = c[4].get<std::string>();
-    s.cache[c[0].get<std::string>()] = e;
-  }
-  o.finish();
-  return s;
-}
 
 // ---- run folder ---------------------------------------------------------------------------------
 
@@ -219,21 +64,27 @@ void write_best(const std::string& dir, const BestGenome& best, const std::vecto
   write_file_atomic(join(dir, "best.json"), format_genome(g, extra.dump()));
 }
 
-void write_checkpoint(const std::string& dir, const EvolutionState& state, const std::string& hash) {
-  const std::string current = join(dir, "checkpoint.json");
-  const std::string text = format_checkpoint(state, hash);
-  std::error_code ec;
-  if (fs::exists(current)) {
-    fs::rename(current, join(dir, "checkpoint.prev.json"), ec);
-    if (ec) throw Error(current, 0, "cannot keep it as checkpoint.prev.json: " + ec.message());
-  }
-  write_file_atomic(current, text);
-}
-
 std::vector<std::string> density_names(const ExperimentSettings& s) {
   std::vector<std::string> names;
   for (const ScheduleEntry& e : s.evolution.schedule) names.push_back(e.density);
   return names;
+}
+
+// Every density of the schedule exists in the bundle; the error names the config and the bundle.
+void check_schedule_densities(const ExperimentSettings& s, const Bundle& bundle, const std::string& config,
+                              const std::string& bundle_dir) {
+  const auto& schedule = s.evolution.schedule;
+  for (size_t i = 0; i < schedule.size(); ++i) {
+    bool found = false;
+    std::string names;
+    for (const Density& d : bundle.densities) {
+      found = found || d.name == schedule[i].density;
+      names += (names.empty() ? "" : ", ") + d.name;
+    }
+    if (!found)
+      throw Error(config, 0, "schedule[" + std::to_string(i) + "].density: \"" + schedule[i].density +
+                                 "\" is not a density of the bundle " + bundle_dir + ", expected one of: " + names);
+  }
 }
 
 RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, const Problem& problem,
@@ -310,6 +161,8 @@ ExperimentSettings resolve_settings(const RunOptions& options) {
 }
 
 RunSummary start_run(const RunOptions& options) {
+  // First, so that under MPI the workers are released (by its destructor) whatever fails below.
+  std::unique_ptr<Evaluator> evaluator = make_evaluator(options.threads);
   if (options.out.empty()) throw Error("-o: expected a run folder");
   const ExperimentSettings settings = resolve_settings(options);
   std::error_code ec;
@@ -320,10 +173,11 @@ RunSummary start_run(const RunOptions& options) {
   }
   const Bundle bundle = read_bundle(options.bundle);
   const std::string hash = bundle_hash(bundle.manifest);
+  check_schedule_densities(settings, bundle, options.config.empty() ? "schedule" : options.config, options.bundle);
   // Build the problem and the initial state before creating anything, so a bad schedule leaves no
   // folder behind.
   const Problem problem(bundle, density_names(settings), settings.sim);
-  std::unique_ptr<Evaluator> evaluator = make_evaluator(options.threads);
+  evaluator->connect({fs::absolute(options.bundle).lexically_normal().string(), density_names(settings), settings.sim});
   EvolutionState state = Evolution(settings.evolution, problem, *evaluator).initial_state();
   fs::create_directories(options.out, ec);
   if (ec) throw Error(options.out, 0, "cannot create the run folder: " + ec.message());
@@ -337,30 +191,37 @@ RunSummary start_run(const RunOptions& options) {
   return evolve_loop(files, settings, problem, hash, state, *evaluator, options.progress, options.stop_after);
 }
 
-RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCallback& progress, long long stop_after) {
+RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCallback& progress, long long stop_after,
+                      const WarningCallback& warn) {
+  // First, so that under MPI the workers are released (by its destructor) whatever fails below.
+  std::unique_ptr<Evaluator> evaluator = make_evaluator(threads);
   const RunConfig rc = read_run_config(join(run_dir, "config.json"));
   const Bundle bundle = read_bundle(rc.bundle);
   const std::string hash = bundle_hash(bundle.manifest);
   if (hash != rc.bundle_hash)
     throw Error(join(run_dir, "config.json"), 0,
                 "bundle_hash: the bundle " + rc.bundle + " now hashes to " + hash + ", expected " + rc.bundle_hash);
-  EvolutionState state;
-  const std::string current = join(run_dir, "checkpoint.json"), prev = join(run_dir, "checkpoint.prev.json");
-  try {
-    state = parse_checkpoint(read_file(current), current, hash);
-  } catch (const Error&) {
-    if (!fs::exists(prev)) throw;
-    state = parse_checkpoint(read_file(prev), prev, hash);
-  }
+  // checkpoint.json, else checkpoint.prev.json (warned); neither file: the run stopped during
+  // generation 0, whose initial state is a function of the config (set below, once the problem exists).
+  const LoadedCheckpoint loaded = load_checkpoint(run_dir, hash);
+  remove_stale_temporaries(run_dir);
+  if (!loaded.warning.empty() && warn) warn(loaded.warning);
+  EvolutionState state = loaded.state;
   // Cut the logs back to the checkpoint: rows and events of generations it does not contain go.
   RunFiles files{run_dir, {}, {}};
   {
     std::istringstream csv(fs::exists(join(run_dir, "log.csv")) ? read_file(join(run_dir, "log.csv")) : "");
     std::string line;
     std::getline(csv, line);
+    long row = 1;
     while (std::getline(csv, line)) {
+      ++row;
       if (line.empty()) continue;
-      if (std::stoll(line.substr(0, line.find(','))) < state.generation) files.log.push_back(line);
+      long long generation = -1;
+      const auto [end, ec] = std::from_chars(line.data(), line.data() + line.size(), generation);
+      if (ec != std::errc() || end == line.data() + line.size() || *end != ',')
+        throw Error(join(run_dir, "log.csv"), row, "expected a generation number and a comma at the start of the row");
+      if (generation < state.generation) files.log.push_back(line);
     }
     std::istringstream ev(fs::exists(join(run_dir, "events.jsonl")) ? read_file(join(run_dir, "events.jsonl")) : "");
     long n = 0;
@@ -375,8 +236,12 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   }
   files.write_logs();
   const Problem problem(bundle, density_names(rc.settings), rc.settings.sim);
-  std::unique_ptr<Evaluator> evaluator = make_evaluator(threads);
+  evaluator->connect({rc.bundle, density_names(rc.settings), rc.settings.sim});
   write_best(run_dir, state.best, problem.muscle_names(rc.settings.evolution.schedule.front().density));
+  if (!loaded.found) {
+    SerialEvaluator unused;  // initial_state() evaluates nothing
+    state = Evolution(rc.settings.evolution, problem, unused).initial_state();
+  }
   return evolve_loop(files, rc.settings, problem, hash, state, *evaluator, progress, stop_after);
 }
 

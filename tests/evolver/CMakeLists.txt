@@ -16,6 +16,11 @@ softgait_add_test(test_plot SOURCES test_plot.cpp LIBS softgait::evolve softgait
 softgait_add_test(test_run SOURCES test_run.cpp LIBS softgait::evolve softgait::json)
 add_dependencies(test_run softgait-evolve)
 target_compile_definitions(test_run PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+# The MPI back end through real `mpirun -np 3` launches of softgait-evolve (issue #6).
+softgait_add_test(test_mpi SOURCES test_mpi.cpp LIBS softgait::evolve softgait::json)
+add_dependencies(test_mpi softgait-evolve)
+target_compile_definitions(test_mpi PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>"
+                                            SOFTGAIT_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 softgait_add_test(test_report SOURCES test_report.cpp LIBS softgait::evolve softgait::render softgait_stb)
 # The same file's headless-chromium check (skips without /usr/bin/chromium).
 softgait_add_test(test_report_browser SOURCES test_report.cpp LIBS softgait::evolve softgait::render softgait_stb
@@ -37,3 +42,15 @@ if(TARGET softgait-author)
   gtest_discover_tests(test_quadruped_walk_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
                        ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle LABELS slow)
 endif()
+# Crash-safe runs (issue #8): checkpoint integrity, full disk, diverging runs; SIGKILL at random
+# moments. Both drive the softgait-evolve CLI and include the internal evolver/run/checkpoint.h.
+foreach(t test_checkpoint test_kill)
+  softgait_add_test(${t} SOURCES ${t}.cpp LIBS softgait::evolve softgait::json)
+  add_dependencies(${t} softgait-evolve)
+  target_compile_definitions(${t} PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+  target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/evolver/run)
+endforeach()
+# Experiment tables (issue #7): configurations x seeds on the voxel bundle; drives the library and the CLI.
+softgait_add_test(test_experiment_table SOURCES test_experiment_table.cpp LIBS softgait::evolve softgait::json)
+add_dependencies(test_experiment_table softgait-evolve)
+target_compile_definitions(test_experiment_table PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")

@@ -57,6 +57,29 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
   EXPECT_GT(moved / std::max(ok, 1), 0.1);  // the muscles do move the robot
 }
 
+// Random genomes (gait and properties drawn uniformly within the evolution's bounds, as in a first
+// generation) are simulable: at most one in eight diverges on low and on medlow. Above the bounds
+// (1e5 Pa shear modulus) every random gait tried diverged within 200 steps; the bounds are where
+// the default substep works (material.h).
+TEST(QuadrupedSim, RandomGenomesWithinBoundsRarelyDiverge) {
+  for (const char* density : {"low", "medlow"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    SimSettings s;
+    s.steps = 600;
+    int diverged = 0;
+    for (int seed = 1; seed <= 8; ++seed) {
+      Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
+      const Gait gait = random_gait(rng, model.muscles().size());
+      const Material material = random_material(rng);
+      const SimResult r = simulate(model, material, gait, s);
+      RecordProperty(std::string(density) + "_seed_" + std::to_string(seed),
+                     r.status == SimStatus::Ok ? std::to_string(r.distance) : r.diverged_reason);
+      if (r.status != SimStatus::Ok) ++diverged;
+    }
+    EXPECT_LE(diverged, 1) << density;
+  }
+}
+
 // The same material and muscles at three mesh densities. Two leg muscles on different legs fire
 // from t = 1.5 s; returns per density the settled centre-of-mass height (before they fire) and
 // each muscle's contraction (relative shortening of its end-centroid distance) 1.5 s later.

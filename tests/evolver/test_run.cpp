@@ -20,67 +20,20 @@
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
 #include "softgait/evolve/voxel_robot.h"
+#include "run_test_util.h"
 
 using namespace softgait;
 using namespace softgait::evolve;
+using namespace softgait::evolve::test;
 namespace fs = std::filesystem;
 
 namespace {
-
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("softgait-evo-test-" + std::to_string(::getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
-// A bundle of the voxel quadruped: "low" (46 vertices) and "medlow" (207 vertices).
-std::string write_voxel_bundle(const TempDir& t) {
-  Manifest m;
-  m.model_name = "voxel.obj";
-  m.source_hash = content_hash("voxel quadruped");
-  m.symmetry = {{0, 0, 1}, 0};
-  std::vector<Density> densities;
-  for (auto [name, div] : {std::pair{"low", 1}, std::pair{"medlow", 2}}) {
-    VoxelRobot r = voxel_quadruped(div);
-    Density d;
-    d.name = name;
-    d.tet = r.mesh;
-    d.surface = boundary_surface(r.mesh);
-    d.muscles = r.muscles;
-    densities.push_back(d);
-  }
-  const std::string dir = t / "voxel.bundle";
-  write_bundle(dir, m, densities);
-  return dir;
-}
-
-std::string write_config(const TempDir& t, const std::string& body, const std::string& name = "exp.json") {
-  const std::string path = t / name;
-  std::ofstream(path) << body;
-  return path;
-}
 
 const char* kConfig = R"({
   "mode": "coevolution", "population": 4, "generations": 6, "generations_per_phase": 2,
   "cull_fraction": 0.5, "steps": 20,
   "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
 })";
-
-std::string text(const std::string& path) { return read_file(path); }
-
-// log.csv without the wall-time column.
-std::string log_without_time(const std::string& run) {
-  std::istringstream in(text(run + "/log.csv"));
-  std::string line, out;
-  while (std::getline(in, line)) out += line.substr(0, line.rfind(',')) + "\n";
-  return out;
-}
 
 std::string error_of(const std::function<void()>& f) {
   try {
@@ -89,15 +42,6 @@ std::string error_of(const std::function<void()>& f) {
     return e.what();
   }
   return "";
-}
-
-RunOptions options(const std::string& bundle, const std::string& config, const std::string& out, int threads = 1) {
-  RunOptions o;
-  o.bundle = bundle;
-  o.config = config;
-  o.out = out;
-  o.threads = threads;
-  return o;
 }
 
 // Run the CLI; returns the exit status and the combined output.

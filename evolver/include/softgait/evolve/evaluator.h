@@ -1,9 +1,9 @@
 #pragma once
 /// The Problem (a genome on a mesh density -> fitness) and the Evaluators that run one generation's
-/// batch of it: serial or on a thread pool. Only candidates and evaluations cross an Evaluator, so
-/// a process back end (MPI, where every rank builds the same Problem) fits the same interface.
-/// Results never depend on the back end or on the number of threads: simulate() is deterministic
-/// and the evaluator only places each result at its candidate's index.
+/// batch of it: serial, on a thread pool, or on MPI ranks (every rank builds the same Problem from
+/// a ProblemSource; only candidates and evaluations travel). Results never depend on the back end
+/// or on the number of workers: simulate() is deterministic and the evaluator only places each
+/// result at its candidate's index.
 #include <map>
 #include <memory>
 #include <string>
@@ -54,10 +54,20 @@ class Problem {
   SimSettings m_sim;
 };
 
+/// How to build a Problem in another process: bundle folder, densities, simulation settings.
+struct ProblemSource {
+  std::string bundle;                   ///< bundle folder (the same path on every rank)
+  std::vector<std::string> densities;   ///< densities to compile
+  SimSettings sim;
+};
+
 /// Runs a batch of candidates of one generation; result i belongs to candidate i.
 class Evaluator {
  public:
   virtual ~Evaluator() = default;
+  /// Process back ends build their workers' Problem from `source` (throws Error naming the rank
+  /// that failed); in-process evaluators need nothing. Called once, before the first evaluate().
+  virtual void connect(const ProblemSource& /*source*/) {}
   virtual std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
                                            const std::vector<Candidate>& batch) = 0;
   /// Number of evaluations it runs at once.
@@ -84,7 +94,22 @@ class ThreadEvaluator : public Evaluator {
   int m_threads;
 };
 
-/// A SerialEvaluator for 1 thread, else a ThreadEvaluator (0: all cores).
+/// The evaluator of this process: on rank 0 of an MPI launch (mpirun -np N, N > 1) one that hands
+/// candidates to ranks 1..N-1 (`threads` is ignored); else a SerialEvaluator for 1 thread and a
+/// ThreadEvaluator otherwise (0: all cores). Throws Error on an MPI worker rank. Under MPI, create
+/// it before anything that can fail: its destructor releases the workers (MPI is set up once per
+/// process, so make one such evaluator per process).
 std::unique_ptr<Evaluator> make_evaluator(int threads);
+
+/// Ranks of the MPI launch this process belongs to (mpirun -np N), from the launcher's
+/// environment (OMPI_COMM_WORLD_SIZE, PMI_SIZE); 1 without mpirun.
+int mpi_launch_size();
+/// True on ranks 1..N-1 of an MPI launch with N > 1 (read from the launcher's environment, so it
+/// is safe to ask before anything else and without mpirun).
+bool is_mpi_worker();
+/// On an MPI worker rank: build the Problem rank 0 sends, evaluate the candidates it hands out
+/// until it ends the run. Returns true when rank 0 ended the run normally, false on any failure
+/// (this rank's, reported to rank 0, or rank 0's). Never throws, never prints.
+bool serve_mpi_worker();
 
 }  // namespace softgait::evolve

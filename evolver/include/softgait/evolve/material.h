@@ -16,12 +16,16 @@ struct Range {
   double lo, hi;
 };
 
-/// Bounds of the evolved properties. Damping below ~dt/2 of the simulation substep is unstable with
-/// explicit elasticity (1/240 s substeps: 0.002 s), hence the lower bound; Poisson ratios near 0.5
-/// make the explicit volume term too stiff for the default substep.
-inline constexpr Range kShearModulusRange{5.0e3, 1.0e5};
+/// Bounds of the evolved properties: the region the default 1/240 s substep simulates on the
+/// shipped robot's low to med meshes. Damping below ~dt/2 of the substep is unstable with explicit
+/// elasticity (0.002 s), hence the lower bound; Poisson ratios near 0.5 make the explicit volume
+/// term too stiff. Above ~3e4 Pa shear modulus or ~0.05 s damping, muscle pulls drive nodes through
+/// the ground contact (Bullet's projection contact under a stiff implicit solve): at 1e5 Pa every
+/// random gait tried diverged within 2-200 steps, at 5e4 one in five (docs/evolution.md). Studies of
+/// stiffer bodies raise `substeps` (16 substeps simulate 1e5 Pa) and edit these bounds.
+inline constexpr Range kShearModulusRange{5.0e3, 3.0e4};
 inline constexpr Range kPoissonRatioRange{0.0, 0.45};
-inline constexpr Range kDampingRange{0.005, 0.1};
+inline constexpr Range kDampingRange{0.005, 0.05};
 inline constexpr Range kFrictionRange{0.05, 1.5};
 
 /// Young's modulus E = 2 mu (1 + nu), in Pa.

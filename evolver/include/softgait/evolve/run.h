@@ -20,6 +20,8 @@ struct Progress {
   double seconds_left = 0;       ///< estimate from the mean generation time and the budgets
 };
 using ProgressCallback = std::function<void(const Progress&)>;
+/// Receives one-line warnings (e.g. resume fell back to checkpoint.prev.json); the CLI prints them.
+using WarningCallback = std::function<void(const std::string&)>;
 
 /// `softgait-evolve run`.
 struct RunOptions {
@@ -48,10 +50,11 @@ struct RunSummary {
 
 /// Create the run folder and evolve until the budget is spent (or stop_after generations).
 RunSummary start_run(const RunOptions& options);
-/// Continue `run_dir` from its checkpoint (checkpoint.prev.json if the newest is unreadable);
-/// log.csv and events.jsonl are cut back to the checkpoint's generation first.
+/// Continue `run_dir` from its checkpoint: checkpoint.prev.json (and a `warn`ing) if the newest is
+/// missing or damaged, generation 0 if neither exists; Error naming both files if neither is
+/// readable. log.csv and events.jsonl are cut back to the checkpoint's generation first.
 RunSummary resume_run(const std::string& run_dir, int threads = 0, const ProgressCallback& progress = {},
-                      long long stop_after = -1);
+                      long long stop_after = -1, const WarningCallback& warn = {});
 
 /// A run folder's config.json: the resolved experiment and the fields a run adds to it.
 struct RunConfig {
