@@ -149,8 +149,10 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::string what = e.what();
     for (char& c : what) if (c == '\n') c = ' ';
-    // Under mpirun every rank parses the same arguments: rank 0 alone reports.
-    if (!ev::is_mpi_worker()) std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    // Under mpirun every rank parses the same arguments: rank 0 alone reports, and its status is the
+    // job's; a worker exiting non-zero first would make mpirun kill rank 0 before its line is out.
+    if (ev::is_mpi_worker()) return 0;
+    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
     return 2;
   }
 
@@ -214,7 +216,8 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::string what = e.what();
     for (char& c : what) if (c == '\n') c = ' ';
-    if (!ev::is_mpi_worker()) std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
+    if (ev::is_mpi_worker()) return 0;  // rank 0 reports the same error (see above)
+    std::fprintf(stderr, "softgait-evolve: %s\n", what.c_str());
     return 1;
   }
   return 0;

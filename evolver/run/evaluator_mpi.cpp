@@ -304,7 +304,10 @@ bool serve_mpi_worker() {
       break;
     }
     if (status.MPI_TAG == kStop) {
-      ok = ok && !message.empty() && message[0] == 0;
+      // A coordinated stop, of a finished or of a failed run: rank 0 reports a failure and carries
+      // the job's exit status. A worker exiting non-zero here would make mpirun kill rank 0 before
+      // it has printed its error.
+      ok = true;
       break;
     }
     // Any failure here is reported to rank 0, which ends the run and sends kStop.

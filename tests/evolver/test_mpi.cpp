@@ -164,7 +164,8 @@ TEST(Mpi, ErrorsAreOneLineAndEveryRankExits) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);
   const std::string bad = write_config(t, R"({"populaton": 40})", "bad.json");
-  // A bad config: rank 0 reports, the workers are released and exit non-zero too.
+  // A bad config: rank 0 reports and exits non-zero; the workers are released (and exit 0, so that
+  // mpirun does not stop rank 0 before it has printed).
   auto [code, out] = shell(mpirun(3) + " run " + bundle + " --config " + bad + " -o " + (t / "x"));
   EXPECT_NE(code, 0);
   EXPECT_EQ(out, "softgait-evolve: " + bad + ": populaton: unknown key\n");

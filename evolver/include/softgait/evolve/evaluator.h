@@ -108,8 +108,9 @@ int mpi_launch_size();
 /// is safe to ask before anything else and without mpirun).
 bool is_mpi_worker();
 /// On an MPI worker rank: build the Problem rank 0 sends, evaluate the candidates it hands out
-/// until it ends the run. Returns true when rank 0 ended the run normally, false on any failure
-/// (this rank's, reported to rank 0, or rank 0's). Never throws, never prints.
+/// until it ends the run. Returns true when rank 0 ended the run, normally or not (rank 0 reports a
+/// failure and its exit status is the job's), false when this rank lost rank 0 (MPI failed).
+/// Never throws, never prints.
 bool serve_mpi_worker();
 
 }  // namespace softgait::evolve
