@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "softgait/bundle.h"
+#include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/evolve/run.h"
 #include "softgait/evolve/voxel_robot.h"
@@ -159,6 +160,23 @@ inline std::pair<int, std::string> run_cli(const std::vector<std::string>& args,
   if (WIFEXITED(status)) return {WEXITSTATUS(status), out};
   return {128 + WTERMSIG(status), out};
 }
+
+// The message of the softgait::Error that `f` throws ("" when it throws none).
+inline std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A small co-evolution run on the voxel bundle: two phases and a mesh switch in 6 generations.
+inline const char* kSmallRunConfig = R"({
+  "mode": "coevolution", "population": 4, "generations": 6, "generations_per_phase": 2,
+  "cull_fraction": 0.5, "steps": 20,
+  "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
+})";
 
 inline long count_lines(const std::string& s) { return static_cast<long>(std::count(s.begin(), s.end(), '\n')); }
 

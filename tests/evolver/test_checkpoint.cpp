@@ -26,25 +26,10 @@ using namespace softgait::evolve::test;
 
 namespace {
 
-const char* kConfig = R"({
-  "mode": "coevolution", "population": 4, "generations": 6, "generations_per_phase": 2,
-  "cull_fraction": 0.5, "steps": 20,
-  "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
-})";
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 struct Fixture {
   TempDir t;
   std::string bundle = write_voxel_bundle(t / "voxel.bundle");
-  std::string config = write_text(t / "exp.json", kConfig);
+  std::string config = write_text(t / "exp.json", kSmallRunConfig);
   std::string hash = bundle_hash(read_bundle(bundle).manifest);
   // The uninterrupted run, the reference for every resumed one.
   std::string whole() {

@@ -115,15 +115,6 @@ std::string g4(double v) {
   return b;
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 // Every file below `dir` with its contents, except wall-clock-dependent ones.
 std::map<std::string, std::string> logs_of(const std::string& dir) {
   std::map<std::string, std::string> out;

@@ -29,21 +29,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kConfig = R"({
-  "mode": "coevolution", "population": 4, "generations": 6, "generations_per_phase": 2,
-  "cull_fraction": 0.5, "steps": 20,
-  "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
-})";
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 // Run the CLI; returns the exit status and the combined output.
 std::pair<int, std::string> cli(const std::string& args) {
   const std::string cmd = std::string(SOFTGAIT_EVOLVE_EXE) + " " + args + " 2>&1";
@@ -59,7 +44,7 @@ std::pair<int, std::string> cli(const std::string& args) {
 
 TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   TempDir t;
-  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kSmallRunConfig);
   start_run(options(bundle, config, t / "a", 1));
   start_run(options(bundle, config, t / "b", 2));
   EXPECT_EQ(log_without_time(t / "a"), log_without_time(t / "b"));
@@ -87,7 +72,7 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {
   TempDir t;
-  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kSmallRunConfig);
   start_run(options(bundle, config, t / "whole"));
 
   RunOptions part = options(bundle, config, t / "part");
@@ -152,7 +137,7 @@ TEST(Run, SigkilledProcessResumesToTheUninterruptedRun) {
 
 TEST(Run, ExistingFolderIsAnError) {
   TempDir t;
-  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kConfig);
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kSmallRunConfig);
   fs::create_directories(t / "used");
   std::ofstream(t / "used/x") << "x";
   EXPECT_NE(error_of([&] { start_run(options(bundle, config, t / "used")); }).find("not empty"), std::string::npos);
@@ -190,7 +175,7 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));
   // Flags override the config.
   RunOptions o;
-  o.config = write_config(t, kConfig);
+  o.config = write_config(t, kSmallRunConfig);
   o.seed = 5;
   o.steps = 12;
   o.generations = 3;
