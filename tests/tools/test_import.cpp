@@ -84,7 +84,10 @@ TEST(Import, OpenSurface) { expect_rejected("open.obj", "not closed: 4 boundary 
 TEST(Import, SelfIntersecting) { expect_rejected("self_intersecting.obj", "intersects itself"); }
 TEST(Import, EmptyFile) { expect_rejected("empty.obj", "empty"); }
 TEST(Import, PointsAndLinesOnly) { expect_rejected("lines.obj", "expected triangle"); }
-TEST(Import, NanCoordinate) { expect_rejected("nan.obj", "coordinate nan"); }
+TEST(Import, NanCoordinate) { expect_rejected("nan.obj", "nan.obj:8: 'v' coordinate 'nan'"); }
+// assimp indexes its texture and normal arrays with a face's v/vt/vn fields unchecked.
+TEST(Import, TextureIndexBeyondTextureCoordinates) { expect_rejected("texture_index.obj", "names texture coordinate '2' (expected 1..1"); }
+TEST(Import, NormalIndexBeyondNormals) { expect_rejected("normal_index.obj", "names normal '2' (expected 1..1"); }
 TEST(Import, HugeIndex) { expect_rejected("huge_index.obj", "index"); }
 TEST(Import, WrappedOffCount) { expect_rejected("wrapped_count.off", "1073741832 vertices"); }
 TEST(Import, OffCountBeyond32Bits) { expect_rejected("overflow_count.off", "vertex count '5000000000'"); }
@@ -121,7 +124,7 @@ TEST(Import, Limits) {
   }
   ImportLimits few;
   few.max_vertices = 20;  // cube_groups has 24 corners before welding
-  expect_rejected(kModels + "cube_groups.obj", "more than 20 vertices", few);
+  expect_rejected(kModels + "cube_groups.obj", "more than 20 'v' lines", few);
   ImportLimits tiny;
   tiny.max_abs_coordinate = 0.5;
   expect_rejected(kModels + "cube.obj", "has coordinate 1", tiny);

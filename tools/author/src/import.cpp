@@ -6,6 +6,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -260,36 +261,98 @@ void guard_stl(const std::string& bytes, const std::string& name, const ImportLi
                              count_str(limits.max_faces) + ")");
 }
 
-// OBJ: assimp 5.2.5's OBJ reader indexes its vertex arrays with the file's face indices unchecked
-// (a face index past the vertices read so far crashed it, found by fuzzing): every "f", "l" and
-// "p" element must name vertices that exist (1-based, or negative = relative to the end).
+// OBJ: assimp 5.2.5's OBJ reader indexes its vertex, texture and normal arrays with the file's
+// face indices unchecked, and it reads lines its own way: it dispatches on a line's first
+// character ("fx 1 2 3" is a face, " v 1 2 3" is skipped), ends lines at NUL and form feed as well
+// as CR and LF, drops a vertex line that does not hold 3, 4 or 6 numbers, and reads numbers by
+// their prefix. Two fuzzed files crashed it (a face index past the vertices; a vertex line with a
+// word in it, so its count fell behind ours). So the file must follow a strict grammar on which
+// both readings agree before assimp sees it: printable lines (tab, and CR before LF, allowed), a
+// known keyword at the very start of each line, vertex data that is all finite numbers, and face,
+// line and point elements whose every index names an element defined so far.
 void guard_obj(const std::string& text, const std::string& name, const ImportLimits& limits) {
-  long long vertices = 0;
+  long long counts[3] = {0, 0, 0};  // v, vt, vn lines so far
+  long long elements = 0;
   long line = 0;
   std::size_t pos = 0;
+  auto fail = [&](const std::string& what) { throw Error(name, line, what); };
   while (pos < text.size()) {
-    const std::size_t end = std::min(text.find('\n', pos), text.size());
+    const std::size_t newline = std::min(text.find('\n', pos), text.size());
     ++line;
-    std::istringstream in(text.substr(pos, end - pos));
-    pos = end + 1;
+    std::string content = text.substr(pos, newline - pos);
+    pos = newline + 1;
+    if (!content.empty() && content.back() == '\r') content.pop_back();
+    for (char ch : content) {
+      const unsigned char c = static_cast<unsigned char>(ch);
+      if ((c < 0x20 && c != '\t') || c == 0x7f) {
+        char hex[8];
+        std::snprintf(hex, sizeof hex, "\\x%02x", c);
+        fail(std::string("control character ") + hex + " (expected printable text, lines ended by LF or CR LF)");
+      }
+    }
+    std::istringstream in(content);
     std::string key;
-    if (!(in >> key) || key[0] == '#') continue;
-    if (key == "v") {
-      if (++vertices > limits.max_vertices)
-        throw Error(name, line, "more than " + count_str(limits.max_vertices) + " vertices (the import's limit)");
+    if (!(in >> key) || key[0] == '#') continue;  // blank or (indented) comment line
+    if (content[0] == ' ' || content[0] == '\t')
+      fail("'" + one_line(key.substr(0, 20)) + "' does not start the line (expected the keyword in the first column)");
+    if (content.find_last_not_of(" \t") != std::string::npos && content[content.find_last_not_of(" \t")] == '\\')
+      fail("ends in a line continuation '\\' (expected each element on one line)");
+    const int kind = key == "v" ? 0 : key == "vt" ? 1 : key == "vn" ? 2 : -1;
+    if (kind >= 0 || key == "vp") {
+      std::vector<std::string> numbers;
+      for (std::string t; in >> t;) {
+        if (t[0] == '#') break;
+        char* end = nullptr;
+        const double v = std::strtod(t.c_str(), &end);
+        if (end != t.c_str() + t.size() || !std::isfinite(v))
+          fail("'" + key + "' coordinate '" + one_line(t.substr(0, 40)) + "' (expected finite numbers)");
+        numbers.push_back(t);
+      }
+      const std::size_t n = numbers.size();
+      const bool ok = kind == 0 ? (n == 3 || n == 4 || n == 6) : kind == 1 ? (n >= 1 && n <= 3) : kind == 2 ? n == 3 : n >= 1;
+      if (!ok)
+        fail("'" + key + "' has " + count_str(static_cast<long long>(n)) + " numbers (expected " +
+             (kind == 0 ? "3, 4 or 6" : kind == 1 ? "1 to 3" : kind == 2 ? "3" : "at least 1") + ")");
+      if (kind >= 0 && ++counts[kind] > limits.max_vertices)
+        fail("more than " + count_str(limits.max_vertices) + " '" + key + "' lines (the import's limit)");
       continue;
     }
-    if (key != "f" && key != "l" && key != "p") continue;
-    std::string corner;
-    while (in >> corner) {
-      if (corner[0] == '#') break;
-      const std::string first = corner.substr(0, corner.find('/'));
-      const bool negative = !first.empty() && first[0] == '-';
-      const long long index = parse_count(negative ? first.substr(1) : first);
-      if (index <= 0 || index > vertices)
-        throw Error(name, line, "'" + key + "' element names vertex '" + one_line(corner.substr(0, 40)) + "' (expected 1.." +
-                                    count_str(vertices) + " or -1..-" + count_str(vertices) + ", the vertices defined so far)");
+    if (key == "f" || key == "l" || key == "p") {
+      if (++elements > limits.max_faces) fail("more than " + count_str(limits.max_faces) + " elements (the import's limit)");
+      const char* const array_name[3] = {"vertex", "texture coordinate", "normal"};
+      const char* const plural[3] = {"vertices", "texture coordinates", "normals"};
+      std::size_t corners = 0;
+      for (std::string corner; in >> corner;) {
+        if (corner[0] == '#') break;
+        ++corners;
+        // v, v/vt, v//vn or v/vt/vn (points and lines take no normals, which assimp ignores anyway).
+        std::size_t start = 0;
+        for (int field = 0; field < 3; ++field) {
+          const std::size_t slash = std::min(corner.find('/', start), corner.size());
+          const std::string part = corner.substr(start, slash - start);
+          if (!(part.empty() && field > 0)) {
+            const bool negative = !part.empty() && part[0] == '-';
+            const long long index = parse_count(negative ? part.substr(1) : part);
+            const long long have = counts[field];
+            if (index <= 0 || index > have)
+              fail("'" + key + "' element '" + one_line(corner.substr(0, 40)) + "' names " + array_name[field] + " '" +
+                   one_line(part.substr(0, 20)) + "' (expected 1.." + count_str(have) + " or -1..-" + count_str(have) +
+                   ", the " + plural[field] + " defined so far)");
+          }
+          if (slash == corner.size()) break;
+          if (field == 2) fail("'" + key + "' element '" + one_line(corner.substr(0, 40)) + "' has more than three '/' fields");
+          start = slash + 1;
+        }
+      }
+      const std::size_t need = key == "f" ? 3 : key == "l" ? 2 : 1;
+      if (corners < need)
+        fail("'" + key + "' has " + count_str(static_cast<long long>(corners)) + " corners (expected at least " +
+             count_str(static_cast<long long>(need)) + ")");
+      continue;
     }
+    if (key == "o" || key == "g" || key == "s" || key == "usemtl" || key == "mtllib") continue;
+    fail("unknown element '" + one_line(key.substr(0, 20)) +
+         "' (expected v, vt, vn, vp, f, l, p, o, g, s, usemtl, mtllib or a # comment)");
   }
 }
 
