@@ -5,6 +5,8 @@ if(TARGET softgait-author AND TARGET softgait-evolve)
   target_link_libraries(test_bad_inputs PRIVATE softgait::bundle nlohmann_json::nlohmann_json softgait_warnings
                                                 GTest::gtest GTest::gtest_main)
   add_dependencies(test_bad_inputs softgait-author softgait-evolve)
+  # The cases are discovered from cases.txt after each link: an edited corpus relinks the test.
+  set_source_files_properties(test_bad_inputs.cpp PROPERTIES OBJECT_DEPENDS ${PROJECT_SOURCE_DIR}/tests/data/bad/cases.txt)
   target_compile_definitions(test_bad_inputs PRIVATE
     SOFTGAIT_BAD_DIR="${PROJECT_SOURCE_DIR}/tests/data/bad"
     SOFTGAIT_TINY_EXPERIMENT="${CMAKE_CURRENT_SOURCE_DIR}/tiny_experiment.json"

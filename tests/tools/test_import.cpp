@@ -88,6 +88,16 @@ TEST(Import, NanCoordinate) { expect_rejected("nan.obj", "nan.obj:8: 'v' coordin
 // assimp indexes its texture and normal arrays with a face's v/vt/vn fields unchecked.
 TEST(Import, TextureIndexBeyondTextureCoordinates) { expect_rejected("texture_index.obj", "names texture coordinate '2' (expected 1..1"); }
 TEST(Import, NormalIndexBeyondNormals) { expect_rejected("normal_index.obj", "names normal '2' (expected 1..1"); }
+// assimp runs in a child process: its crash or hang is an error, and the process goes on.
+TEST(Import, AssimpAbortIsAnError) {
+  expect_rejected(kModels + "../bad/model_assimp_abort.ply", "assimp crashed reading it (signal SIGABRT: ai_assert failure");
+  expect_unit_cube(import_model(kModels + "cube.ply"));  // the reader still works afterwards
+}
+TEST(Import, AssimpTimeLimit) {
+  ImportLimits now;
+  now.max_import_seconds = 1e-9;  // passed before the child can answer
+  expect_rejected(kModels + "cube.obj", "assimp did not finish reading it within 1e-09 s", now);
+}
 TEST(Import, HugeIndex) { expect_rejected("huge_index.obj", "index"); }
 TEST(Import, WrappedOffCount) { expect_rejected("wrapped_count.off", "1073741832 vertices"); }
 TEST(Import, OffCountBeyond32Bits) { expect_rejected("overflow_count.off", "vertex count '5000000000'"); }

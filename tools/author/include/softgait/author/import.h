@@ -14,6 +14,7 @@ struct ImportLimits {
   long long max_vertices = 2'000'000;  ///< before welding (assimp counts face corners)
   long long max_faces = 4'000'000;
   double max_abs_coordinate = 1e6;     ///< every |x|, |y|, |z| must be below this
+  double max_import_seconds = 300;     ///< wall time for assimp's reader (it runs in a child process)
 };
 
 /// Read the model at `path` and return it as one welded triangle surface (#V x 3 positions,
@@ -22,7 +23,8 @@ struct ImportLimits {
 /// triangulated by assimp; points and lines are rejected. Coordinates pass through assimp's
 /// single precision. A consistently inward-oriented surface is flipped. Throws Error
 /// (`path: what is wrong (what was expected)`) for anything check_surface rejects and for files
-/// that are missing, directories, empty, too large or unreadable.
+/// that are missing, directories, empty, too large or unreadable. assimp reads the file in a
+/// forked child process, so a crash or a hang inside assimp is such an error too.
 SurfaceMesh import_model(const std::string& path, const ImportLimits& limits = {});
 
 /// Check that `surface` bounds a volume: at least one triangle, indices in range, finite
