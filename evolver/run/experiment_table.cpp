@@ -351,7 +351,10 @@ void write_outputs(const std::string& dir, const TableResult& t) {
   for (const TableRunResult& r : t.runs) {
     dirs.push_back(join(join(dir, "runs"), r.name));
     po.labels.push_back(r.configuration + " s" + std::to_string(r.seed));
+    po.groups.push_back(r.configuration);
   }
+  // Many runs: one colour and legend entry per configuration (its seeds drawn alike), best only.
+  po.mean = false;
   plot_runs(dirs, po);
 
   std::string csv =

@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <system_error>
 
@@ -236,17 +237,30 @@ double hours_at(const RunData& run, long generation) {
   return run.log.empty() ? 0.0 : run.log.back().wall_seconds / 3600.0;
 }
 
-std::string panel(const std::vector<RunData>& runs, const std::vector<std::string>& labels,
+// How each run is drawn: its colour, whether and under which name (may be empty) it is in the
+// legend, and whether its mean is drawn.
+struct RunStyle {
+  const char* colour;
+  bool in_legend;
+  std::string name;
+  bool mean;
+};
+
+std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>& styles,
                   const std::vector<std::string>& data_files, bool hours) {
   std::ostringstream s;
   s << "unset arrow\nunset label\n";
   s << "set xlabel " << gq(hours ? "wall-clock time (hours)" : "generation") << "\n";
   s << "set ylabel 'fitness: distance travelled (m)'\n";
   int tag = 1;
+  // Runs that switch at the same place (seeds of one configuration, phases of equal length) get
+  // one marker, not one per run.
+  std::set<std::string> drawn;
   for (size_t r = 0; r < runs.size(); ++r) {
-    const char* colour = kRunColours[r % (sizeof kRunColours / sizeof *kRunColours)];
+    const char* colour = styles[r].colour;
     for (const SwitchEvent& e : runs[r].mesh_switches) {
       const double x = hours ? hours_at(runs[r], e.generation) : double(e.generation);
+      if (!drawn.insert("m " + num(x) + " " + e.to + " " + colour).second) continue;
       s << "set arrow " << tag << " from first " << num(x) << ", graph 0 to first " << num(x)
         << ", graph 1 nohead lw 1.5 dt (10,4,2,4) lc rgb '" << colour << "' back\n";
       s << "set label " << tag << " " << gq(e.to.empty() ? "mesh switch" : e.to) << " at first " << num(x)
@@ -255,6 +269,7 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<std::strin
     }
     for (const SwitchEvent& e : runs[r].phase_switches) {
       const double x = hours ? hours_at(runs[r], e.generation) : double(e.generation);
+      if (!drawn.insert("p " + num(x)).second) continue;
       s << "set arrow " << tag << " from first " << num(x) << ", graph 0 to first " << num(x)
         << ", graph 1 nohead lw 1.2 dt (2,3) lc rgb '#777777' back\n";
       s << "set label " << tag << " " << gq(e.to.empty() ? "phase" : e.to) << " at first " << num(x)
@@ -270,11 +285,16 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<std::strin
   s << "plot ";
   const int x_col = hours ? 2 : 1;
   for (size_t r = 0; r < runs.size(); ++r) {
-    const char* colour = kRunColours[r % (sizeof kRunColours / sizeof *kRunColours)];
-    const std::string name = runs.size() > 1 ? labels[r] + " " : std::string();
+    const RunStyle& st = styles[r];
+    const std::string prefix = st.name.empty() ? "" : st.name + " ";
+    const std::string best_title = !st.in_legend ? "notitle"
+                                   : st.mean     ? "title " + gq(prefix + "best")
+                                                 : "title " + gq(st.name.empty() ? "best" : st.name);
     s << (r ? ", \\\n     " : "") << gq(data_files[r]) << " using " << x_col << ":3 with lines lw 2.2 lc rgb '"
-      << colour << "' title " << gq(name + "best") << ", \\\n     " << gq(data_files[r]) << " using " << x_col
-      << ":4 with lines lw 1.6 dt (6,4) lc rgb '" << colour << "' title " << gq(name + "mean");
+      << st.colour << "' " << best_title;
+    if (st.mean)
+      s << ", \\\n     " << gq(data_files[r]) << " using " << x_col << ":4 with lines lw 1.6 dt (6,4) lc rgb '"
+        << st.colour << "' " << (st.in_legend ? "title " + gq(prefix + "mean") : "notitle");
   }
   if (any_mesh) s << ", \\\n     NaN with lines lw 1.5 dt (10,4,2,4) lc rgb '#444444' title 'mesh switch'";
   if (any_phase) s << ", \\\n     NaN with lines lw 1.2 dt (2,3) lc rgb '#777777' title 'phase switch'";
@@ -423,6 +443,23 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     for (const RunData& r : runs) l.push_back(r.name);
     return l;
   }() : o.labels;
+  if (!o.groups.empty() && o.groups.size() != run_dirs.size())
+    throw Error("plot: " + std::to_string(o.groups.size()) + " groups for " + std::to_string(run_dirs.size()) + " runs");
+  // Colours: one per run, or one per group (in order of first appearance), whose first run carries
+  // the group's legend entry.
+  std::vector<RunStyle> styles;
+  {
+    const size_t palette = sizeof kRunColours / sizeof *kRunColours;
+    std::map<std::string, size_t> group_index;
+    for (size_t r = 0; r < runs.size(); ++r) {
+      if (o.groups.empty()) {
+        styles.push_back({kRunColours[r % palette], true, runs.size() > 1 ? labels[r] : std::string(), o.mean});
+        continue;
+      }
+      const auto [it, first] = group_index.emplace(o.groups[r], group_index.size());
+      styles.push_back({kRunColours[it->second % palette], first, o.groups[r], o.mean});
+    }
+  }
 
   std::unique_ptr<detail::TempDir> tmp;
   std::string work = o.work_dir;
@@ -475,8 +512,8 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     if (!o.title.empty()) s << " title " << gq(o.title) << " font ',13'";
     s << " margins 0.07, 0.98, 0.13, " << (o.title.empty() ? "0.95" : "0.88") << " spacing 0.08, 0.1\n";
   }
-  if (o.by_generation) s << panel(runs, labels, data_files, false);
-  if (o.by_hours) s << panel(runs, labels, data_files, true);
+  if (o.by_generation) s << panel(runs, styles, data_files, false);
+  if (o.by_hours) s << panel(runs, styles, data_files, true);
   if (panels > 1 || !o.title.empty()) s << "unset multiplot\n";
   s << "set output\n";
   const std::string script = work + "/plot.gp";

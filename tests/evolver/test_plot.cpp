@@ -165,6 +165,40 @@ TEST_F(PlotTest, FigureShowsRunsAndMarksSwitches) {
     EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
 }
 
+// An experiment table's figure: seeds of one configuration share a colour and one legend entry,
+// switches at the same place are marked once, and only the best curves are drawn.
+TEST_F(PlotTest, GroupsShareColourLegendAndMarkers) {
+  write_fixture_run(path("a1"), 30, 10, 15, true);
+  write_fixture_run(path("a2"), 30, 10, 15, true, 0.8);
+  write_fixture_run(path("b1"), 30, 1000, -1, true, 0.7);
+  PlotOptions o;
+  o.out_png = path("groups.png");
+  o.by_hours = false;
+  o.work_dir = path("work");
+  o.labels = {"A s1", "A s2", "B s1"};
+  o.groups = {"A", "A", "B"};
+  o.mean = false;
+  plot_runs({path("a1"), path("a2"), path("b1")}, o);
+  const Png p = read_png(o.out_png);
+  EXPECT_GT(count_rgb(p, 0x0072B2), 300);  // group A's colour
+  EXPECT_GT(count_rgb(p, 0xD55E00), 300);  // group B's colour
+  EXPECT_LT(count_rgb(p, 0x009E73), 10);   // no third colour for A's second seed
+  const std::string script = read_file(path("work/plot.gp"));
+  auto count = [&](const std::string& what) {
+    size_t n = 0;
+    for (size_t at = script.find(what); at != std::string::npos; at = script.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("title 'A'"), 1u) << script;
+  EXPECT_EQ(count("title 'B'"), 1u);
+  EXPECT_EQ(count("notitle"), 1u);                        // A's second seed
+  EXPECT_EQ(count(":4 with lines"), 0u);                  // no mean curves
+  EXPECT_EQ(count("graph 0 to first 15, graph 1"), 1u);   // both A seeds switch mesh at 15: one marker
+  EXPECT_EQ(count("graph 0 to first 10, graph 1"), 1u);   // their phase switch: one marker
+  o.groups = {"A"};
+  EXPECT_EQ(error_of([&] { plot_runs({path("a1"), path("a2"), path("b1")}, o); }), "plot: 1 groups for 3 runs");
+}
+
 TEST_F(PlotTest, SinglePanelAndMissingGnuplot) {
   write_fixture_run(path("a"), 12, 5, 8, true);
   PlotOptions o;

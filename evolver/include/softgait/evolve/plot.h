@@ -63,6 +63,10 @@ struct PlotOptions {
   bool by_hours = true;        ///< a panel of fitness against wall-clock hours (side by side)
   int width = 1400, height = 520;  ///< pixels of the whole figure, each in [200, 8000]
   std::vector<std::string> labels;  ///< legend name per run; empty: folder names
+  /// Optional group per run (e.g. the configuration of a run in an experiment table): runs of one
+  /// group share a colour and one legend entry named by the group; empty: one colour per run.
+  std::vector<std::string> groups;
+  bool mean = true;            ///< also draw each run's population mean (dashed)
   std::string title;           ///< above the panels; empty for none
   /// When set, the data files and plot.gp are written here and kept (re-run `gnuplot plot.gp` to
   /// restyle the figure); otherwise they live in a temporary folder.
