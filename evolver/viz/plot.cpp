@@ -237,17 +237,16 @@ double hours_at(const RunData& run, long generation) {
   return run.log.empty() ? 0.0 : run.log.back().wall_seconds / 3600.0;
 }
 
-// How each run is drawn: its colour, whether and under which name (may be empty) it is in the
-// legend, and whether its mean is drawn.
+// How each run is drawn: its colour, and whether and under which name (may be empty) it is in the
+// legend.
 struct RunStyle {
   const char* colour;
   bool in_legend;
   std::string name;
-  bool mean;
 };
 
 std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>& styles,
-                  const std::vector<std::string>& data_files, bool hours) {
+                  const std::vector<std::string>& data_files, bool hours, bool mean) {
   std::ostringstream s;
   s << "unset arrow\nunset label\n";
   s << "set xlabel " << gq(hours ? "wall-clock time (hours)" : "generation") << "\n";
@@ -288,11 +287,11 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
     const RunStyle& st = styles[r];
     const std::string prefix = st.name.empty() ? "" : st.name + " ";
     const std::string best_title = !st.in_legend ? "notitle"
-                                   : st.mean     ? "title " + gq(prefix + "best")
+                                   : mean        ? "title " + gq(prefix + "best")
                                                  : "title " + gq(st.name.empty() ? "best" : st.name);
     s << (r ? ", \\\n     " : "") << gq(data_files[r]) << " using " << x_col << ":3 with lines lw 2.2 lc rgb '"
       << st.colour << "' " << best_title;
-    if (st.mean)
+    if (mean)
       s << ", \\\n     " << gq(data_files[r]) << " using " << x_col << ":4 with lines lw 1.6 dt (6,4) lc rgb '"
         << st.colour << "' " << (st.in_legend ? "title " + gq(prefix + "mean") : "notitle");
   }
@@ -453,11 +452,11 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     std::map<std::string, size_t> group_index;
     for (size_t r = 0; r < runs.size(); ++r) {
       if (o.groups.empty()) {
-        styles.push_back({kRunColours[r % palette], true, runs.size() > 1 ? labels[r] : std::string(), o.mean});
+        styles.push_back({kRunColours[r % palette], true, runs.size() > 1 ? labels[r] : std::string()});
         continue;
       }
       const auto [it, first] = group_index.emplace(o.groups[r], group_index.size());
-      styles.push_back({kRunColours[it->second % palette], first, o.groups[r], o.mean});
+      styles.push_back({kRunColours[it->second % palette], first, o.groups[r]});
     }
   }
 
@@ -512,8 +511,8 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     if (!o.title.empty()) s << " title " << gq(o.title) << " font ',13'";
     s << " margins 0.07, 0.98, 0.13, " << (o.title.empty() ? "0.95" : "0.88") << " spacing 0.08, 0.1\n";
   }
-  if (o.by_generation) s << panel(runs, styles, data_files, false);
-  if (o.by_hours) s << panel(runs, styles, data_files, true);
+  if (o.by_generation) s << panel(runs, styles, data_files, false, o.mean);
+  if (o.by_hours) s << panel(runs, styles, data_files, true, o.mean);
   if (panels > 1 || !o.title.empty()) s << "unset multiplot\n";
   s << "set output\n";
   const std::string script = work + "/plot.gp";
