@@ -41,26 +41,49 @@ Evolution::Evolution(EvolutionSettings settings, const Problem& problem, Evaluat
   }
 }
 
-Phase Evolution::phase_of(long long generation) const {
-  switch (m_settings.mode) {
+Phase phase_of(const EvolutionSettings& s, long long generation) {
+  switch (s.mode) {
     case Mode::Joint: return Phase::Joint;
     case Mode::GaitOnly: return Phase::Gait;
     case Mode::PropertiesOnly: return Phase::Properties;
     default: break;
   }
-  const bool first = (generation / m_settings.generations_per_phase) % 2 == 0;
-  const Phase other = m_settings.first_phase == Phase::Gait ? Phase::Properties : Phase::Gait;
-  return first ? m_settings.first_phase : other;
+  const bool first = (generation / s.generations_per_phase) % 2 == 0;
+  const Phase other = s.first_phase == Phase::Gait ? Phase::Properties : Phase::Gait;
+  return first ? s.first_phase : other;
 }
 
-std::string Evolution::density_of(long long generation, double elapsed_hours) const {
-  std::string density = m_settings.schedule.front().density;
-  for (size_t i = 1; i < m_settings.schedule.size(); ++i) {
-    const ScheduleEntry& e = m_settings.schedule[i];
+std::string density_of(const EvolutionSettings& s, long long generation, double elapsed_hours) {
+  std::string density = s.schedule.front().density;
+  for (size_t i = 1; i < s.schedule.size(); ++i) {
+    const ScheduleEntry& e = s.schedule[i];
     const bool started = e.start_hour >= 0 ? elapsed_hours >= e.start_hour : generation >= e.start_generation;
     if (started) density = e.density;
   }
   return density;
+}
+
+std::vector<std::pair<std::string, long long>> planned_simulations(const EvolutionSettings& s, long long g) {
+  const long long population = s.ga.population;
+  const std::string density = density_of(s, g, 0);
+  if (g == 0) return {{density, population}};
+  const std::string previous = density_of(s, g - 1, 0);
+  const Phase phase = phase_of(s, g);
+  long long count = population - survivor_count(s.ga.population, s.ga.cull_fraction);
+  if (phase != phase_of(s, g - 1)) {
+    // The partner pairing is cached, except on the first gait phase after a first properties
+    // phase: the gait population's random members do not hold the fixed partner gait.
+    const bool first_gait_after_properties = phase == Phase::Gait && g / s.generations_per_phase == 1;
+    count = first_gait_after_properties ? population : population - 1;
+  }
+  if (density == previous) return {{density, count}};
+  return {{previous, count}, {density, population}};
+}
+
+Phase Evolution::phase_of(long long generation) const { return evolve::phase_of(m_settings, generation); }
+
+std::string Evolution::density_of(long long generation, double elapsed_hours) const {
+  return evolve::density_of(m_settings, generation, elapsed_hours);
 }
 
 bool Evolution::done(const EvolutionState& state) const {
@@ -138,7 +161,8 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     // Re-evaluate the population on both meshes: the transfer ratio compares the bests, the rank
     // correlation says whether the old mesh ranked the population as the new one does.
     Population before = pop;
-    rec.evaluations += evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache);
+    const long on_old_mesh = evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache);
+    rec.evaluations += on_old_mesh;
     rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache);
     std::vector<double> fa, fb;
     for (size_t i = 0; i < pop.members.size(); ++i) {
@@ -155,6 +179,7 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     e["best_after"] = best_after;
     e["transfer_ratio"] = best_before > 0 ? number_or_null(best_after / best_before) : json::Json(nullptr);
     e["rank_correlation"] = spearman(fa, fb);
+    e["simulations_from"] = static_cast<long long>(on_old_mesh);  // of rec.evaluations, those on `from`
     rec.events.push_back(e.dump());
     state.best = BestGenome{};  // fitness on different meshes is not comparable
   }

@@ -211,8 +211,9 @@ std::string describe_budget(const TablePlan& plan, const Json& budget, const Exp
   for (const auto& [c, d] : by_cost) cost += (cost.empty() ? "" : ", ") + d + " " + fmt("%.3g", c);
   if (budget.contains("generations")) return std::to_string(budget["generations"].get<long long>()) + " generations per run";
   if (budget.contains("hours")) return fmt("%g", budget["hours"].get<double>()) + " wall-clock hours per run";
-  return fmt("%g", budget["evaluations"].get<double>()) + " evaluations × mesh cost per run (" +
-         std::to_string(base.evolution.ga.population) + " per generation; cost of one evaluation: " + cost + ")";
+  return fmt("%g", budget["evaluations"].get<double>()) + " simulations × mesh cost per run (as the run makes them: " +
+         std::to_string(base.evolution.ga.population) + " at generation 0 and on a new mesh, the children after; " +
+         "cost of one simulation: " + cost + ")";
 }
 
 // The first place where two JSON values differ, as an element path; "" when equal.
@@ -503,7 +504,6 @@ TablePlan plan_table(const TableOptions& options) {
 
   ExperimentSettings base = spec.base;
   if (options.steps) base.sim.steps = *options.steps;
-  const long long population = base.evolution.ga.population;
   // Everything is checked (densities compiled, same muscles on every scheduled mesh) before any
   // file is written.
   std::vector<std::string> compile = used;
@@ -516,8 +516,15 @@ TablePlan plan_table(const TableOptions& options) {
     e.schedule.clear();
     e.hours = 0;
     std::string schedule;
-    double nominal = 0;
+    double planned = 0;
     long long start = 0;
+    // The compute generation g costs: the simulations the run will make in it, by mesh cost.
+    auto cost_of = [&](long long g) {
+      double cost = 0;
+      for (const auto& [density, count] : planned_simulations(e, g))
+        cost += static_cast<double>(count) * plan.cost.at(density);
+      return cost;
+    };
     const size_t n = c.schedule.size();
     for (size_t i = 0; i < n; ++i) {
       const SpecEntry& se = c.schedule[i];
@@ -528,24 +535,40 @@ TablePlan plan_table(const TableOptions& options) {
         entry.start_generation = i == 0 ? 0 : -1;
         entry.start_hour = i == 0 ? -1 : se.start * spec.amount;
         when = fmt("%.4g", se.start * spec.amount) + " h";
+        e.schedule.push_back(entry);
       } else {
-        // Evaluations: the generations that bring the nominal compute spent so far closest to the
-        // budget's share up to the end of this entry (rounding does not accumulate over entries).
-        const double generations =
-            spec.kind == BudgetKind::Generations
-                ? share * spec.amount
-                : ((se.start + share) * spec.amount - nominal) / (static_cast<double>(population) * plan.cost[se.density]);
-        const long long g = spec.kind == BudgetKind::Generations
-                                ? std::llround((se.start + share) * spec.amount) - std::llround(se.start * spec.amount)
-                                : std::llround(generations);
+        e.schedule.push_back(entry);
+        long long g = 0;
+        if (spec.kind == BudgetKind::Generations) {
+          g = std::llround((se.start + share) * spec.amount) - std::llround(se.start * spec.amount);
+          for (long long k = 0; k < g; ++k) planned += cost_of(start + k);
+        } else {
+          // Evaluations: the generations that bring the compute planned so far closest to the
+          // budget's share up to the end of this entry (rounding does not accumulate over entries).
+          const double target = (se.start + share) * spec.amount;
+          for (;;) {
+            const double next = cost_of(start + g);
+            if (next <= 0)
+              throw Error(spec.file, 0, "base.cull_fraction: " + fmt("%g", base.evolution.ga.cull_fraction) +
+                                            " breeds no child, so generations cost nothing; expected a larger "
+                                            "cull_fraction or a \"generations\" budget");
+            if (planned + 0.5 * next >= target) break;
+            planned += next;
+            ++g;
+          }
+          if (g < 1) {
+            const double buys = (target - planned) / cost_of(start);
+            throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
+                                          fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", buys) +
+                                          " generations), expected a larger share or budget");
+          }
+        }
         if (g < 1)
           throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
-                                        fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", generations) +
+                                        fmt("%.3g", share) + " of " + fmt("%g", spec.amount) +
                                         " generations), expected a larger share or budget");
         start += g;
-        nominal += static_cast<double>(g) * static_cast<double>(population) * plan.cost[se.density];
       }
-      e.schedule.push_back(entry);
       schedule += (i ? " → " : "") + se.density + (i ? " (" + when + ")" : "");
     }
     e.generations = spec.kind == BudgetKind::Hours ? kNoGenerationLimit : start;
@@ -564,7 +587,7 @@ TablePlan plan_table(const TableOptions& options) {
       run.name = c.slug + "-s" + std::to_string(seed);
       run.settings = s;
       run.settings.evolution.seed = seed;
-      run.nominal_compute = nominal;
+      run.planned_compute = spec.kind == BudgetKind::Hours ? 0 : planned;
       plan.runs.push_back(run);
     }
   }
@@ -594,7 +617,7 @@ std::string format_table_plan(const TablePlan& plan) {
     j["configuration"] = r.configuration;
     j["seed"] = r.seed;
     j["run"] = "runs/" + r.name;
-    if (r.nominal_compute > 0) j["nominal_compute"] = r.nominal_compute;
+    if (r.planned_compute > 0) j["planned_compute"] = r.planned_compute;
     j["experiment"] = json::parse(format_experiment(r.settings), "experiment");
     runs.push_back(j);
   }
@@ -792,6 +815,11 @@ TableResult run_table(const TableOptions& options) {
       const auto c = plan.cost.find(row.density);
       r.compute += static_cast<double>(row.evaluations) * (c == plan.cost.end() ? kNaN : c->second);
     }
+    // A switch generation's log row counts all its simulations on the new mesh; those on the old
+    // one (the event's simulations_from; all of them counted new when the event lacks it) cost less.
+    for (const SwitchEvent& s : data.mesh_switches)
+      if (s.simulations_from > 0 && plan.cost.count(s.from) && plan.cost.count(s.to))
+        r.compute -= static_cast<double>(s.simulations_from) * (plan.cost.at(s.to) - plan.cost.at(s.from));
     r.final_fitness = best_fitness(join(run_dir, "best.json"));
     r.eval_fitness = evals[i].fitness;
     r.eval_diverged = evals[i].diverged;

@@ -170,6 +170,8 @@ void find_switches(RunData& run) {
       s.best_after = number_field(obj, {"best_after", "fitness_after", "after", "new_best", "best_new"});
       s.transfer_ratio = number_field(obj, {"transfer_ratio", "ratio", "transfer"});
       s.rank_correlation = number_field(obj, {"rank_correlation", "spearman"});
+      const double on_from = number_field(obj, {"simulations_from"});
+      if (std::isfinite(on_from) && on_from >= 0) s.simulations_from = static_cast<long>(on_from);
       if (std::isnan(s.best_before) || std::isnan(s.best_after)) {
         double b = kNaN, a = kNaN;
         bests_around(run.log, s.generation, &b, &a);

@@ -150,6 +150,65 @@ TEST(Coevolution, ElitesAreNotEvaluatedAgain) {
   EXPECT_LE(recs[3].evaluations, 2);
 }
 
+// The experiment planner budgets with planned_simulations: it must count what step() runs. Every
+// generation but a phase switch simulates exactly the planned count (children are never exact
+// copies); at a phase switch a phase whose best did not change re-uses more of the cache.
+TEST(Coevolution, PlannedSimulationsAreTheOnesStepRuns) {
+  struct Case {
+    const char* name;
+    EvolutionSettings settings;
+  };
+  std::vector<Case> cases;
+  EvolutionSettings s = small();
+  s.generations = 7;
+  s.schedule = {{"low", 0, -1}, {"medlow", 3, -1}};  // mesh switch inside a phase
+  cases.push_back({"switch inside a phase", s});
+  s.schedule = {{"low", 0, -1}, {"medlow", 4, -1}};  // mesh and phase switch together
+  cases.push_back({"switch with a phase", s});
+  s.first_phase = Phase::Properties;
+  cases.push_back({"properties first", s});
+  s = small(Mode::Joint);
+  s.generations = 4;
+  s.schedule = {{"low", 0, -1}, {"medlow", 2, -1}};
+  cases.push_back({"joint", s});
+  s.mode = Mode::PropertiesOnly;
+  cases.push_back({"properties only", s});
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    SerialEvaluator serial;
+    const auto recs = run(c.settings, serial);
+    ASSERT_EQ(recs.size(), static_cast<size_t>(c.settings.generations));
+    for (const GenerationRecord& r : recs) {
+      SCOPED_TRACE(r.generation);
+      long long planned = 0;
+      const auto parts = planned_simulations(c.settings, r.generation);
+      for (const auto& [density, count] : parts) planned += count;
+      EXPECT_EQ(parts.back().first, r.density);
+      const bool mesh_switch = r.generation > 0 && r.density != recs[r.generation - 1].density;
+      EXPECT_EQ(parts.size(), mesh_switch ? 2u : 1u);
+      const bool phase_switch = r.generation > 0 && r.phase != recs[r.generation - 1].phase;
+      if (phase_switch) {
+        EXPECT_LE(r.evaluations, planned);
+      } else {
+        EXPECT_EQ(r.evaluations, planned);
+      }
+    }
+  }
+  // The counts themselves (population 4, 2 survivors, phases of 2): 4 at generation 0, 2 children,
+  // 3 at a phase switch (the partner pairing is cached), and 4 more on a new mesh.
+  s = small();
+  s.schedule = {{"low", 0, -1}, {"medlow", 3, -1}};
+  using Parts = std::vector<std::pair<std::string, long long>>;
+  EXPECT_EQ(planned_simulations(s, 0), (Parts{{"low", 4}}));
+  EXPECT_EQ(planned_simulations(s, 1), (Parts{{"low", 2}}));
+  EXPECT_EQ(planned_simulations(s, 2), (Parts{{"low", 3}}));
+  EXPECT_EQ(planned_simulations(s, 3), (Parts{{"low", 2}, {"medlow", 4}}));
+  EXPECT_EQ(planned_simulations(s, 4), (Parts{{"medlow", 3}}));
+  s.first_phase = Phase::Properties;  // the first gait phase holds no member paired with the partner
+  EXPECT_EQ(planned_simulations(s, 2), (Parts{{"low", 4}}));
+  EXPECT_EQ(planned_simulations(s, 4), (Parts{{"medlow", 3}}));
+}
+
 TEST(Coevolution, Baselines) {
   SerialEvaluator serial;
   EvolutionState state;

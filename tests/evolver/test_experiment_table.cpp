@@ -23,8 +23,11 @@ using namespace softgait::evolve::test;
 namespace {
 
 // Voxel quadruped (low: 56 vertices, medlow: 261, so medlow costs 261/56 = 4.66 low evaluations).
-// Budget 48 evaluations of population 4: static low 12 generations, static medlow round(48/18.6) = 3,
-// low -> medlow 6 + round(24/18.6) = 1.
+// Budget 48 simulations × cost, population 4, 2 survivors, phases of 2 generations: generation 0
+// costs 4 simulations, a phase switch 3, other generations 2 (the children), a mesh switch 4 more
+// on the new mesh. Static low: 4 2 3 2 3 2 ... reaches 49 at 19 generations; static medlow:
+// (4 2 3 2) × 4.66 = 51.3 at 4; low -> medlow: 9 generations on low (24 of the 24 low half), then
+// generation 9 costs 2 + 4 × 4.66 (44.6 in all) and one more would reach 58.6: 10 in all.
 const char* kSpec = R"({
   "format": "softgait-table", "version": 1, "title": "voxel table",
   "bundle": "voxel.bundle",
@@ -143,7 +146,7 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
 
   const auto rows = read_csv(out + "/table.csv");
   ASSERT_EQ(rows.size(), 3u);
-  const std::map<std::string, long> generations{{"static low", 12}, {"static medlow", 3}, {"scalable low→medlow", 7}};
+  const std::map<std::string, long> generations{{"static low", 19}, {"static medlow", 4}, {"scalable low→medlow", 10}};
   const std::map<std::string, std::string> slugs{
       {"static low", "static-low"}, {"static medlow", "static-medlow"}, {"scalable low→medlow", "scalable-low-medlow"}};
   for (const auto& row : rows) {
@@ -170,14 +173,28 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
       std::getline(in, line);
       double s = 0, c = 0, wall = 0;
       long n = 0;
+      std::string previous;
       while (std::getline(in, line)) {
         const auto fields = split(line, ',');
-        s += std::stod(fields[6]);
-        c += std::stod(fields[6]) * (fields[2] == "medlow" ? medlow_cost : 1.0);
+        const double sims = std::stod(fields[6]);
+        s += sims;
+        if (!previous.empty() && fields[2] != previous) {
+          // The switch generation: the population's 4 on medlow, the rest (children) still on low.
+          c += 4 * medlow_cost + (sims - 4);
+        } else {
+          c += sims * (fields[2] == "medlow" ? medlow_cost : 1.0);
+        }
+        previous = fields[2];
         wall = std::stod(fields[7]);
         ++n;
       }
       EXPECT_EQ(n, generations.at(name));
+      // The planner counted the simulations the run made (fewer only where a cache hit saved one).
+      for (const PlannedRun& r : result.plan.runs)
+        if (r.configuration == name && r.seed == static_cast<std::uint64_t>(seed)) {
+          EXPECT_LE(c, r.planned_compute + 1e-9);
+          EXPECT_GE(c, 0.8 * r.planned_compute);  // 20-step fitness often repeats a phase's best
+        }
       gens.push_back(static_cast<double>(n));
       sims.push_back(s);
       compute.push_back(c);
@@ -243,7 +260,7 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
     EXPECT_EQ(md_rows[i][5], rows[i].at("end_mesh"));
     EXPECT_EQ(md_rows[i][10], stat(rows[i].at("compute_mean"), rows[i].at("compute_std")));
   }
-  EXPECT_EQ(rows[2].at("schedule"), "low → medlow (g6)");
+  EXPECT_EQ(rows[2].at("schedule"), "low → medlow (g9)");
 
   // runs.csv: one row per (configuration, seed); the plot is a PNG.
   EXPECT_EQ(read_csv(out + "/runs.csv").size(), 6u);
@@ -377,5 +394,5 @@ TEST(ExperimentTable, CommandLineRunsTheTableWithAProgressLinePerRun) {
   ASSERT_EQ(plan_code, 0) << plan;
   const json::Json p = json::parse(plan, "plan");
   EXPECT_EQ(p["runs"].size(), 6u);
-  EXPECT_EQ(p["runs"][4]["experiment"]["schedule"][1]["start_generation"].get<long>(), 6);
+  EXPECT_EQ(p["runs"][4]["experiment"]["schedule"][1]["start_generation"].get<long>(), 9);
 }

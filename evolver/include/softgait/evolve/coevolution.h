@@ -4,6 +4,7 @@
 /// properties-only baselines; and the mesh-density schedule with its transfer measurements.
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "softgait/evolve/ga.h"
@@ -67,6 +68,21 @@ struct GenerationRecord {
   long evaluations = 0;       ///< simulations run (cache misses), mesh switch included
   std::vector<std::string> events;  ///< one compact JSON object each
 };
+
+/// Phase of generation g under these settings (alternating phases in co-evolution).
+Phase phase_of(const EvolutionSettings& settings, long long generation);
+
+/// Density the schedule gives generation g after `elapsed_hours`.
+std::string density_of(const EvolutionSettings& settings, long long generation, double elapsed_hours);
+
+/// The simulations Evolution::step runs in generation g of a generation-scheduled run, as
+/// (density, count) pairs: the whole population at generation 0; at a phase switch the whole newly
+/// active population but the one member already paired with the partner (its fitness is cached);
+/// otherwise only the children of the last breeding; and at a mesh switch, on top, the population
+/// on the new mesh, whole. The real count can only be lower, when a child repeats a cached genome
+/// or a phase's best did not change since it was last active.
+std::vector<std::pair<std::string, long long>> planned_simulations(const EvolutionSettings& settings,
+                                                                   long long generation);
 
 /// The algorithm: steps an EvolutionState one generation at a time.
 class Evolution {

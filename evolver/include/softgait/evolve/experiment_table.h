@@ -31,7 +31,7 @@ struct PlannedRun {
   std::uint64_t seed = 0;
   std::string name;            ///< `<slug of the name>-s<seed>`: runs/NAME, experiments/NAME.json
   ExperimentSettings settings; ///< base + seed + budget + schedule (+ --steps)
-  double nominal_compute = 0;  ///< sum over generations of population x mesh cost
+  double planned_compute = 0;  ///< the simulations the run will make (planned_simulations) x mesh cost
 };
 
 /// The spec resolved against the bundle; DIR/table.json records it, and a re-run must match it.

@@ -25,6 +25,9 @@ struct SwitchEvent {
   double transfer_ratio = 0;
   double best_before = 0, best_after = 0;  ///< the fitnesses the ratio is made of; NaN when unknown
   double rank_correlation = 0;  ///< the event's Spearman rank correlation old vs new mesh; NaN when absent
+  /// Mesh switches: how many of the switch generation's simulations ran on the old mesh (the event's
+  /// simulations_from); -1 when unknown.
+  long simulations_from = -1;
   bool from_log = false;  ///< derived from log.csv rather than read from events.jsonl
 };
 
