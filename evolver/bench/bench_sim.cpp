@@ -1,7 +1,8 @@
 // Simulation benchmark: Bullet's untuned deformable configuration (btDeformableNeoHookeanForce,
 // Bullet's CG and stop rule, rest-frame damping) against the tuned one (our Neo-Hookean with
 // current-frame damping, assembled damping matrix, Jacobi + rigid-mode-deflated CG), on the voxel
-// quadruped at several densities, walking the travelling-wave gait on the ground.
+// quadruped at several densities walking the travelling-wave gait, or (--bundle) on a bundle's
+// densities walking random gaits (as evolution's generation 0 does), on the ground.
 //
 // For each configuration it prints CPU milliseconds per evaluation, steps per second and the speed
 // ratio against the first (untuned) one, with correctness next to speed:
@@ -20,6 +21,10 @@
 #include <string>
 #include <vector>
 
+#include "softgait/bundle.h"
+#include "softgait/error.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/rng.h"
 #include "softgait/evolve/simulate.h"
 #include "softgait/evolve/voxel_robot.h"
 
@@ -72,9 +77,87 @@ double rms_mm(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
 
 void usage() {
   std::fprintf(stderr,
-               "usage: softgait_bench_sim [--steps N] [--divisions 1,2,3] [--substeps S] [--damping D] [--drift]\n"
-               "  N steps (default 300) of the travelling-wave gait per mesh and configuration;\n"
-               "  divisions: voxel quadruped cells per 0.25 m (1: 56, 2: 261, 3: 712, 4: 1505 vertices)\n");
+               "usage: softgait_bench_sim [--steps N] [--divisions 1,2,3 | --bundle DIR [--densities a,b] [--gaits K]]\n"
+               "                          [--substeps S] [--damping D] [--drift]\n"
+               "  N steps (default 300) per mesh, gait and configuration;\n"
+               "  divisions: voxel quadruped cells per 0.25 m (1: 56, 2: 261, 3: 712, 4: 1505 vertices), travelling wave;\n"
+               "  bundle: its densities (default low,medlow,med), K random gaits each (default 3, eval --seed 1..K)\n");
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  for (size_t p = 0; p < s.size();) {
+    const size_t q = s.find(',', p);
+    out.push_back(s.substr(p, q == std::string::npos ? std::string::npos : q - p));
+    p = q == std::string::npos ? s.size() : q + 1;
+  }
+  return out;
+}
+
+const std::vector<Config>& configs() {
+  static const std::vector<Config> c{
+      {"untuned-1e-4", SolverKind::BulletReference, 1e-4},  // the facts file's untuned configuration
+      {"untuned-1e-8", SolverKind::BulletReference, 1e-8},
+      {"tuned-1e-6", SolverKind::Tuned, 1e-6},                // the default
+      {"tuned-1e-4", SolverKind::Tuned, 1e-4},
+  };
+  return c;
+}
+
+// Every configuration on one mesh; each row sums over the gaits. err_mm and dist_m are means over
+// the gaits; dist_m's spread is the gaits' chaos, err_mm is against the converged reference.
+void bench_model(const std::string& label, const SoftBodyModel& model, const std::vector<Gait>& gaits,
+                 const Material& material, const SimSettings& base, bool drift) {
+  std::vector<SimResult> reference;
+  for (const Gait& gait : gaits) {
+    SimSettings ref_settings = base;
+    ref_settings.solver.tolerance = 1e-12;
+    ref_settings.solver.max_iterations = 5000;
+    reference.push_back(simulate(model, material, gait, ref_settings));
+  }
+  double first_ms = 0;
+  for (const Config& c : configs()) {
+    SimSettings s = base;
+    s.solver.kind = c.kind;
+    s.solver.tolerance = c.tolerance;
+    s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
+    double ms = 0, err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
+    std::string diverged;
+    for (size_t g = 0; g < gaits.size(); ++g) {
+      const double t0 = cpu_ms();
+      const SimResult r = simulate(model, material, gaits[g], s);
+      ms += cpu_ms() - t0;
+      err += rms_mm(r.final_positions, reference[g].final_positions) / double(gaits.size());
+      dist += r.distance / double(gaits.size());
+      iters += r.mean_iterations / double(gaits.size());
+      capped += r.cap_fraction / double(gaits.size());
+      if (r.status != SimStatus::Ok) diverged += "  DIVERGED (gait " + std::to_string(g + 1) + "): " + r.diverged_reason;
+      if (drift) {
+        SimSettings z = s;
+        z.gravity = false;
+        z.ground = false;
+        double turn = 0;
+        const SimResult zr = simulate(model, material, gaits[g], z, [&](long, const std::vector<Vec3>& x) {
+          turn = std::max(turn, rotation_deg(model, x));
+        });
+        zg_mm = std::max(zg_mm, 1000.0 * norm(zr.com_end - zr.com_start));
+        zg_deg = std::max(zg_deg, turn);
+      }
+    }
+    const double per_eval = ms / double(gaits.size());
+    if (first_ms == 0) first_ms = per_eval;
+    std::string zg = "-";
+    if (drift) {
+      char buf[48];
+      std::snprintf(buf, sizeof buf, "%.3f/%.2f", zg_mm, zg_deg);
+      zg = buf;
+    }
+    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %9.3f %8.4f %7.1f %7.3f %14s%s\n", label.c_str(),
+                model.vertex_count(), model.tet_count(), c.name.c_str(), per_eval,
+                1000.0 * double(base.steps) / per_eval, first_ms / per_eval, err, dist, iters, capped, zg.c_str(),
+                diverged.c_str());
+    std::fflush(stdout);
+  }
 }
 
 std::vector<int> parse_list(const std::string& s) {
@@ -92,6 +175,9 @@ std::vector<int> parse_list(const std::string& s) {
 int main(int argc, char** argv) {
   long steps = 300;
   std::vector<int> divisions{1, 2, 3};
+  std::string bundle_dir;
+  std::vector<std::string> densities{"low", "medlow", "med"};
+  int gait_count = 3;
   bool drift = false;
   int substeps = SimSettings{}.substeps;
   double damping = Material{}.damping;
@@ -100,6 +186,9 @@ int main(int argc, char** argv) {
     const bool has_value = i + 1 < argc;
     if (a == "--steps" && has_value) steps = std::atol(argv[++i]);
     else if (a == "--divisions" && has_value) divisions = parse_list(argv[++i]);
+    else if (a == "--bundle" && has_value) bundle_dir = argv[++i];
+    else if (a == "--densities" && has_value) densities = split(argv[++i]);
+    else if (a == "--gaits" && has_value) gait_count = std::atoi(argv[++i]);
     else if (a == "--substeps" && has_value) substeps = std::atoi(argv[++i]);
     else if (a == "--damping" && has_value) damping = std::atof(argv[++i]);
     else if (a == "--drift") drift = true;
@@ -108,59 +197,41 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const std::vector<Config> configs{
-      {"untuned-1e-4", SolverKind::BulletReference, 1e-4},  // the facts file's untuned configuration
-      {"untuned-1e-8", SolverKind::BulletReference, 1e-8},
-      {"tuned-1e-6", SolverKind::Tuned, 1e-6},                // the default
-      {"tuned-1e-4", SolverKind::Tuned, 1e-4},
-  };
+  if (steps < 1 || gait_count < 1 || substeps < 1) {
+    usage();
+    return 2;
+  }
   try {
-    std::printf("%-6s %-6s %-13s %9s %9s %7s %9s %8s %7s %7s %14s\n", "verts", "tets", "config", "ms/eval", "steps/s",
-                "ratio", "err_mm", "dist_m", "iters", "capped", "zg_mm/deg");
+    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets", "config", "ms/eval",
+                "steps/s", "ratio", "err_mm", "dist_m", "iters", "capped", "zg_mm/deg");
+    SimSettings base;
+    base.steps = steps;
+    base.substeps = substeps;
+    Material material;
+    material.damping = damping;
+    if (!bundle_dir.empty()) {
+      const Bundle bundle = read_bundle(bundle_dir);
+      for (const std::string& name : densities) {
+        const Density* density = nullptr;
+        for (const Density& d : bundle.densities)
+          if (d.name == name) density = &d;
+        if (!density) throw Error(bundle_dir + ": no density \"" + name + "\"");
+        const SoftBodyModel model(density->tet, density->muscles);
+        std::vector<Gait> gaits;
+        for (int g = 1; g <= gait_count; ++g) {
+          Rng rng(static_cast<std::uint64_t>(g), 0, 0, RngPurpose::EvalCommand);  // eval --seed g's gait
+          gaits.push_back(random_gait(rng, model.muscles().size()));
+        }
+        bench_model(name, model, gaits, material, base, drift);
+      }
+      return 0;
+    }
     for (int d : divisions) {
       const VoxelRobot robot = voxel_quadruped(d);
       const SoftBodyModel model(robot.mesh, robot.muscles);
-      const auto gait = quadruped_travelling_wave(0.5);
-      SimSettings base;
-      base.muscles.reference_area = 0.04;  // the voxel robot's thick legs: the force its numbers were measured at
-      base.steps = steps;
-      base.substeps = substeps;
-      Material material;
-      material.damping = damping;
-      SimSettings ref_settings = base;
-      ref_settings.solver.tolerance = 1e-12;
-      ref_settings.solver.max_iterations = 5000;
-      const SimResult reference = simulate(model, material, gait, ref_settings);
-      double first_ms = 0;
-      for (const Config& c : configs) {
-        SimSettings s = base;
-        s.solver.kind = c.kind;
-        s.solver.tolerance = c.tolerance;
-        s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
-        const double t0 = cpu_ms();
-        const SimResult r = simulate(model, material, gait, s);
-        const double ms = cpu_ms() - t0;
-        if (first_ms == 0) first_ms = ms;
-        std::string zg = "-";
-        if (drift) {
-          SimSettings z = s;
-          z.gravity = false;
-          z.ground = false;
-          double turn = 0;
-          const SimResult zr = simulate(model, material, gait, z, [&](long, const std::vector<Vec3>& x) {
-            turn = std::max(turn, rotation_deg(model, x));
-          });
-          char buf[48];
-          std::snprintf(buf, sizeof buf, "%.3f/%.2f", 1000.0 * norm(zr.com_end - zr.com_start), turn);
-          zg = buf;
-        }
-        std::printf("%-6d %-6d %-13s %9.1f %9.1f %7.2f %9.3f %8.4f %7.1f %7.3f %14s%s%s\n", model.vertex_count(),
-                    model.tet_count(), c.name.c_str(), ms, 1000.0 * double(steps) / ms, first_ms / ms,
-                    rms_mm(r.final_positions, reference.final_positions), r.distance, r.mean_iterations,
-                    r.cap_fraction, zg.c_str(), r.status == SimStatus::Ok ? "" : "  DIVERGED: ",
-                    r.diverged_reason.c_str());
-        std::fflush(stdout);
-      }
+      SimSettings s = base;
+      s.muscles.reference_area = 0.04;  // the voxel robot's thick legs: the force its numbers were measured at
+      bench_model("voxel" + std::to_string(d), model, {quadruped_travelling_wave(0.5)}, material, s, drift);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "softgait_bench_sim: %s\n", e.what());
