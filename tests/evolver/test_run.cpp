@@ -170,6 +170,15 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(shipped.evolution.generations_per_phase, 10);
   EXPECT_EQ(shipped.evolution.ga.cull_fraction, 0.5);
   EXPECT_EQ(shipped.sim.steps, 8000);
+  // The reference run's config is the same experiment on low only for 100 generations.
+  const ExperimentSettings reference = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/reference.json");
+  EXPECT_EQ(reference.evolution.generations, 100);
+  ASSERT_EQ(reference.evolution.schedule.size(), 1u);
+  EXPECT_EQ(reference.evolution.schedule[0].density, "low");
+  ExperimentSettings same = reference;
+  same.evolution.generations = shipped.evolution.generations;
+  same.evolution.schedule = shipped.evolution.schedule;
+  EXPECT_EQ(format_experiment(same), format_experiment(shipped));
   // Formatting round-trips.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));
