@@ -85,6 +85,10 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   sim.steps = o.integer("steps", 1, 100000000, sim.steps);
   sim.dt = o.number_in("dt", 1e-5, 1.0, sim.dt);
   sim.substeps = static_cast<int>(o.integer("substeps", 1, 1000, sim.substeps));
+  sim.max_substeps = static_cast<int>(o.integer("max_substeps", 0, 1000, sim.max_substeps));
+  if (sim.max_substeps != 0 && sim.max_substeps < sim.substeps)
+    o.fail("max_substeps", "is " + std::to_string(sim.max_substeps) + ", expected 0 (no retry) or at least substeps (" +
+                               std::to_string(sim.substeps) + ")");
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
   sim.muscles.strength = o.number_in("muscle_strength", 0.0, 10.0, sim.muscles.strength);
   if (o.has("divergence")) {
@@ -134,6 +138,7 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["steps"] = s.sim.steps;
   o["dt"] = s.sim.dt;
   o["substeps"] = s.sim.substeps;
+  if (s.sim.max_substeps != 0) o["max_substeps"] = s.sim.max_substeps;
   o["axis_lock"] = s.sim.axis_lock;
   o["muscle_strength"] = s.sim.muscles.strength;
   const DivergenceLimits& l = s.sim.limits;

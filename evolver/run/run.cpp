@@ -12,6 +12,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve {
 
@@ -276,12 +277,15 @@ EvalReport evaluate_genome(const EvalOptions& options) {
     report.genome.properties = random_material(rng);
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const Evaluation e = problem.evaluate(density, Candidate{report.genome.gait, report.genome.properties});
+  // What Problem::evaluate runs, called directly to learn the substeps a retry ended with.
+  const SimResult e = simulate(problem.model(density), report.genome.properties, report.genome.gait, problem.sim());
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   report.fitness = e.fitness;
   report.distance = e.distance;
-  report.status = e.diverged ? "diverged" : "ok";
-  report.reason = e.reason;
+  report.status = e.status == SimStatus::Diverged ? "diverged" : "ok";
+  report.reason = e.diverged_reason;
+  report.substeps = e.substeps;
+  report.retried = e.substeps != sim.substeps;
   return report;
 }
 
@@ -295,6 +299,7 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
     o["status"] = r.status;
     if (!r.reason.empty()) o["reason"] = r.reason;
     o["seconds"] = r.seconds;
+    o["substeps"] = r.substeps;
     return o.dump() + "\n";
   }
   char b[256];
@@ -302,6 +307,7 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
                 r.steps, r.fitness, r.distance, r.status.c_str(), r.seconds);
   std::string out = b;
   if (!r.reason.empty()) out += " (" + r.reason + ")";
+  if (r.retried) out += ", retried at " + std::to_string(r.substeps) + " substeps";
   return out + "\n";
 }
 

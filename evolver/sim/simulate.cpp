@@ -41,6 +41,8 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   };
   positive(s.dt, "dt");
   if (s.substeps < 1 || s.substeps > 1000) fail("substeps must be in 1..1000, got " + std::to_string(s.substeps));
+  if (s.max_substeps != 0 && (s.max_substeps < s.substeps || s.max_substeps > 1000))
+    fail("max_substeps must be 0 or in substeps.." + std::string("1000, got ") + std::to_string(s.max_substeps));
   if (s.steps < 0) fail("steps must be >= 0, got " + std::to_string(s.steps));
   if (!(s.gravity_accel >= 0) || !std::isfinite(s.gravity_accel)) fail("gravity_accel must be a non-negative number");
   positive(s.contact_margin, "contact_margin");
@@ -94,8 +96,11 @@ struct Checks {
 // Empty when the state is acceptable, else why not.
 // `inverted_steps` counts the consecutive steps so far with more than max_inverted_fraction of the
 // tets inverted (updated here).
+// `collapsed` is set when the reason is the centre of mass sinking: the body giving way, which a
+// shorter time step would not change (every other reason is a numerical blow-up).
 std::string check_state(const SoftBodyModel& model, const btSoftBody& body, const SimSettings& s, const Checks& c,
-                        Vec3 com, long& inverted_steps) {
+                        Vec3 com, long& inverted_steps, bool& collapsed) {
+  collapsed = false;
   const int n = model.vertex_count();
   const DivergenceLimits& lim = s.limits;
   Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
@@ -145,6 +150,7 @@ std::string check_state(const SoftBodyModel& model, const btSoftBody& body, cons
     return why.str();
   }
   if (s.ground && com.y < lim.min_com_height_ratio * c.com_height_ref) {
+    collapsed = true;
     why << "centre of mass at height " << com.y << " m, below " << lim.min_com_height_ratio << " x rest "
         << c.com_height_ref;
     return why.str();
@@ -166,10 +172,12 @@ Vec3 centre_of_mass(const SoftBodyModel& model, const btSoftBody& body) {
 
 }  // namespace
 
-SimResult simulate(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
-                   const SimSettings& s, const StepCallback& on_step) {
-  validate(material);
-  validate(s, waves, model);
+namespace {
+
+// One run at s.substeps; `collapsed` as check_state's.
+SimResult simulate_once(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                        const SimSettings& s, const StepCallback& on_step, bool& collapsed) {
+  collapsed = false;
   const bool tuned = s.solver.kind == SolverKind::Tuned;
   const int n = model.vertex_count();
   const double h = s.dt / s.substeps;
@@ -301,7 +309,7 @@ SimResult simulate(const SoftBodyModel& model, const Material& material, const s
     const Vec3 prev = com;
     com = centre_of_mass(model, body);
     result.steps_done = step + 1;
-    const std::string why = check_state(model, body, s, checks, com, inverted_steps);
+    const std::string why = check_state(model, body, s, checks, com, inverted_steps, collapsed);
     if (!why.empty()) {
       result.status = SimStatus::Diverged;
       result.diverged_reason = "step " + std::to_string(step + 1) + ": " + why;
@@ -333,7 +341,23 @@ SimResult simulate(const SoftBodyModel& model, const Material& material, const s
   result.distance = std::hypot(dx, dz);
   result.heading = std::atan2(dz, dx);
   result.fitness = result.status == SimStatus::Ok ? result.distance : kDivergedFitness;
+  result.substeps = s.substeps;
   return result;
+}
+
+}  // namespace
+
+SimResult simulate(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                   const SimSettings& settings, const StepCallback& on_step) {
+  validate(material);
+  validate(settings, waves, model);
+  SimSettings s = settings;
+  for (;;) {
+    bool collapsed = false;
+    SimResult r = simulate_once(model, material, waves, s, on_step, collapsed);
+    if (r.status == SimStatus::Ok || collapsed || s.substeps * 2 > s.max_substeps) return r;
+    s.substeps *= 2;
+  }
 }
 
 }  // namespace softgait::evolve

@@ -274,6 +274,12 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
   for (const Vec3& p : start) grow(framing, empty, p);
   size_t next = 1;
   const SimResult first = simulate(model, material, waves, settings, [&](long step, const std::vector<Vec3>& x) {
+    if (step == 1) {  // the start, or a retry with more substeps starting over
+      framing = Box3{};
+      empty = true;
+      for (const Vec3& p : start) grow(framing, empty, p);
+      next = 1;
+    }
     if (next < wanted.size() && step == wanted[next]) {
       for (const Vec3& p : x) grow(framing, empty, p);
       ++next;
@@ -360,7 +366,11 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
 
   render_frame(0, 0, start);
   next = 1;
-  result.sim = simulate(model, material, waves, settings, [&](long step, const std::vector<Vec3>& x) {
+  // The rendering pass runs at the substeps the first pass ended with, so it never retries.
+  SimSettings final_settings = settings;
+  final_settings.substeps = first.substeps;
+  final_settings.max_substeps = 0;
+  result.sim = simulate(model, material, waves, final_settings, [&](long step, const std::vector<Vec3>& x) {
     if (settings.ground || step > 0) {
       Vec3 c = centre_of_mass(model, x);
       if (settings.ground) c.y = ground_y + 0.002;  // the trail is drawn on the floor

@@ -147,3 +147,38 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   EXPECT_LT(r.cap_fraction, 0.01);
   EXPECT_EQ(r.steps_done, 8000);
 }
+
+// A material too stiff for the default step blows up; with max_substeps the run starts over with
+// twice the substeps until it holds, and the result is bitwise a plain run at those substeps.
+TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
+  const SoftBodyModel& model = quadruped_model("low");
+  Material stiff;
+  stiff.shear_modulus = 1.0e5;
+  SimSettings s;
+  s.steps = 200;
+  const auto gait = quadruped_leg_wave(model, 1.0);
+  const SimResult plain = simulate(model, stiff, gait, s);
+  ASSERT_EQ(plain.status, SimStatus::Diverged);
+  EXPECT_EQ(plain.substeps, 4);
+  s.max_substeps = 16;
+  long restarts = 0;
+  const SimResult retried = simulate(model, stiff, gait, s, [&](long step, const std::vector<Vec3>&) { restarts += step == 1; });
+  ASSERT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
+  EXPECT_GT(retried.substeps, 4);
+  EXPECT_LE(retried.substeps, 16);
+  EXPECT_EQ(restarts, retried.substeps == 8 ? 2 : 3);  // the observer sees every attempt from step 1
+  SimSettings direct = s;
+  direct.substeps = retried.substeps;
+  direct.max_substeps = 0;
+  const SimResult same = simulate(model, stiff, gait, direct);
+  EXPECT_EQ(same.fitness, retried.fitness);
+  ASSERT_EQ(same.final_positions.size(), retried.final_positions.size());
+  for (size_t i = 0; i < same.final_positions.size(); ++i) EXPECT_EQ(same.final_positions[i].y, retried.final_positions[i].y);
+  // A body that gives way (its centre of mass sinks) is not a numerical blow-up: no retry.
+  Material soft;
+  soft.shear_modulus = 100.0;
+  const SimResult sinks = simulate(model, soft, muscles_off(model), s);
+  ASSERT_EQ(sinks.status, SimStatus::Diverged);
+  EXPECT_NE(sinks.diverged_reason.find("centre of mass"), std::string::npos) << sinks.diverged_reason;
+  EXPECT_EQ(sinks.substeps, 4);
+}

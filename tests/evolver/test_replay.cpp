@@ -155,6 +155,31 @@ TEST(Replay, SimResultIsBitwiseSimulate) {
   EXPECT_GT(plain.path_length, 0.0);  // the robot moved, so the comparison means something
 }
 
+// A stiff body with damping below half the substep is unstable (material.h): the simulation retries
+// with more substeps (max_substeps), and the replay shows that run, bitwise, not the attempt that
+// blew up.
+TEST(Replay, ShowsTheRunARetryEndedWith) {
+  const Fixture& f = walk();
+  Material stiff;
+  stiff.shear_modulus = 2.0e6;
+  stiff.damping = 0.0015;  // below (1/240 s) / 2, above (1/480 s) / 2
+  SimSettings s = f.settings;
+  s.steps = 60;
+  ASSERT_EQ(simulate(f.model, stiff, f.waves, s).status, SimStatus::Diverged);  // else nothing is retried
+  s.max_substeps = 32;
+  const SimResult retried = simulate(f.model, stiff, f.waves, s);
+  ASSERT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
+  ASSERT_GT(retried.substeps, 4);
+  ReplayOptions o = f.options;
+  o.out_dir = scratch_dir("retry");
+  o.mp4 = false;
+  const ReplayResult r = replay(f.model, f.robot.muscles, stiff, f.waves, s, f.surface, f.surface_to_tet, o);
+  EXPECT_EQ(test::result_hash(r.sim), test::result_hash(retried));
+  EXPECT_EQ(r.sim.substeps, retried.substeps);
+  EXPECT_EQ(r.frame_steps.size(), 31u);  // every frame of the 1 s run, none of the failed attempt's
+  fs::remove_all(o.out_dir);
+}
+
 TEST(Replay, FramesShowAMovingRobot) {
   const Fixture& f = walk();
   ASSERT_EQ(f.result.frame_steps.size(), 61u);  // 2 s at 30 fps, plus the start

@@ -164,6 +164,8 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
             f + ": schedule[0].when: unknown key");
   EXPECT_EQ(err(R"({"initial_properties": {"friction": 9}})").rfind(f + ": initial_properties.friction: expected a number in", 0), 0u);
   EXPECT_EQ(err(R"({"steps": 10.5})"), f + ": steps: expected an integer");
+  EXPECT_EQ(err(R"({"substeps": 4, "max_substeps": 2})"),
+            f + ": max_substeps: is 2, expected 0 (no retry) or at least substeps (4)");
   // The shipped config is valid and holds the thesis's parameters.
   const ExperimentSettings shipped = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/experiment.json");
   EXPECT_EQ(shipped.evolution.ga.population, 40);
@@ -179,9 +181,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
-  // Formatting round-trips.
+  // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));
+  ExperimentSettings retrying = shipped;
+  retrying.sim.max_substeps = 16;
+  EXPECT_EQ(parse_experiment(format_experiment(retrying), "x").sim.max_substeps, 16);
   // Flags override the config.
   RunOptions o;
   o.config = write_config(t, kSmallRunConfig);

@@ -87,6 +87,8 @@ struct EvalReport {
   std::string status;  ///< "ok" or "diverged"
   std::string reason;  ///< why it diverged
   double seconds = 0;  ///< wall time of the simulation
+  int substeps = 0;    ///< substeps of the run reported (more than configured after a retry)
+  bool retried = false;
 };
 
 EvalReport evaluate_genome(const EvalOptions& options);

@@ -64,6 +64,11 @@ struct DivergenceLimits {
 struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
   int substeps = 4;        ///< Bullet steps per step (4 x 1/240 s by default)
+  /// Numerical blow-ups: when a run diverges for a numerical reason (anything but the centre of
+  /// mass sinking, which is a body collapsing), run it again from the start with twice the
+  /// substeps, up to this many; the result says which substeps it used. 0: no retry. A stiff
+  /// material can need a shorter step on a fine mesh than on a coarse one.
+  int max_substeps = 0;
   long steps = 8000;
   bool gravity = true;
   double gravity_accel = 9.81;  ///< m/s^2, along -y
@@ -93,13 +98,15 @@ struct SimResult {
   double path_length = 0;       ///< m, sum of per-step horizontal COM moves
   Vec3 com_start{}, com_end{};  ///< m, mass-weighted centres of mass
   long steps_done = 0;
+  int substeps = 0;             ///< substeps of the run this result is from (more than asked after a retry)
   long solves = 0;              ///< linear solves (one per Bullet step)
   double cap_fraction = 0;      ///< fraction of solves that hit max_iterations
   double mean_iterations = 0;   ///< CG iterations per solve
   std::vector<Vec3> final_positions;  ///< #V x 3 node positions at the end
 };
 
-/// Called after every step with the step count so far and the #V x 3 node positions.
+/// Called after every step with the step count so far and the #V x 3 node positions. A retry with
+/// more substeps (SimSettings::max_substeps) starts again at step 1.
 using StepCallback = std::function<void(long step, const std::vector<Vec3>& positions)>;
 
 /// Simulate `model` with `material` and one wave per muscle (waves.size() == model muscle count).
