@@ -326,10 +326,11 @@ std::string md_text(const std::string& s) {
   return out;
 }
 // "mean ± std" (just the mean when the seeds agree or there is one; "–" without values).
-std::string md_stat(const Stat& s, const char* format) {
+// `std_format`: the standard deviation's format when it differs (counts: whole means, 3-digit std).
+std::string md_stat(const Stat& s, const char* format, const char* std_format = nullptr) {
   if (s.n == 0) return "–";
   std::string out = fmt(format, s.mean);
-  if (std::isfinite(s.std) && s.std != 0) out += " ± " + fmt(format, s.std);
+  if (std::isfinite(s.std) && s.std != 0) out += " ± " + fmt(std_format ? std_format : format, s.std);
   return out;
 }
 
@@ -416,8 +417,8 @@ void write_outputs(const std::string& dir, const TableResult& t) {
     if (r.eval_diverged > 0) ev += " (" + std::to_string(r.eval_diverged) + " diverged)";
     md += "| " + md_text(r.configuration) + " | " + md_text(r.schedule) + " | " + md_stat(r.final_fitness, "%.4g") +
           " | " + ev + " | " + md_stat(r.hours, "%.4g") + " | " + md_text(r.end_mesh) + " | " +
-          md_stat(r.mesh_switches, "%.6g") + " | " + md_stat(r.transfer_ratio, "%.4g") + " | " +
-          md_stat(r.generations, "%.6g") + " | " + md_stat(r.simulations, "%.6g") + " | " +
+          md_stat(r.mesh_switches, "%.6g", "%.3g") + " | " + md_stat(r.transfer_ratio, "%.4g") + " | " +
+          md_stat(r.generations, "%.6g", "%.3g") + " | " + md_stat(r.simulations, "%.6g", "%.3g") + " | " +
           md_stat(r.compute, "%.4g") + " |\n";
   }
   md += "\n![best (solid) and mean (dashed) fitness of every run](fitness.png)\n\n## Runs\n\n";

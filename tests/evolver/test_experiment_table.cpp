@@ -112,11 +112,12 @@ MeanStd mean_std(const std::vector<double>& v) {
   return {m, v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : std::nan("")};
 }
 
-std::string g4(double v) {
+std::string printed(const char* format, double v) {
   char b[64];
-  std::snprintf(b, sizeof b, "%.4g", v);
+  std::snprintf(b, sizeof b, format, v);
   return b;
 }
+std::string g4(double v) { return printed("%.4g", v); }
 
 // Every file below `dir` with its contents, except wall-clock-dependent ones.
 std::map<std::string, std::string> logs_of(const std::string& dir) {
@@ -259,6 +260,11 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
     EXPECT_EQ(md_rows[i][4], stat(rows[i].at("hours_mean"), rows[i].at("hours_std")));
     EXPECT_EQ(md_rows[i][5], rows[i].at("end_mesh"));
     EXPECT_EQ(md_rows[i][10], stat(rows[i].at("compute_mean"), rows[i].at("compute_std")));
+    // Counts: the whole mean, the standard deviation to 3 digits.
+    std::string sims = printed("%.6g", num(rows[i].at("simulations_mean")));
+    if (!rows[i].at("simulations_std").empty() && num(rows[i].at("simulations_std")) != 0)
+      sims += " ± " + printed("%.3g", num(rows[i].at("simulations_std")));
+    EXPECT_EQ(md_rows[i][9], sims);
   }
   EXPECT_EQ(rows[2].at("schedule"), "low → medlow (g9)");
 
