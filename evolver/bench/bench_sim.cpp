@@ -162,11 +162,7 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
 
 std::vector<int> parse_list(const std::string& s) {
   std::vector<int> out;
-  for (size_t p = 0; p < s.size();) {
-    const size_t q = s.find(',', p);
-    out.push_back(std::atoi(s.substr(p, q - p).c_str()));
-    p = q == std::string::npos ? s.size() : q + 1;
-  }
+  for (const std::string& item : split(s)) out.push_back(std::atoi(item.c_str()));
   return out;
 }
 

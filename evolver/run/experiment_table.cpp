@@ -540,7 +540,9 @@ TablePlan plan_table(const TableOptions& options) {
       } else {
         e.schedule.push_back(entry);
         long long g = 0;
+        double buys = 0;  // generations this entry's share buys, for the error below
         if (spec.kind == BudgetKind::Generations) {
+          buys = share * spec.amount;
           g = std::llround((se.start + share) * spec.amount) - std::llround(se.start * spec.amount);
           for (long long k = 0; k < g; ++k) planned += cost_of(start + k);
         } else {
@@ -557,16 +559,11 @@ TablePlan plan_table(const TableOptions& options) {
             planned += next;
             ++g;
           }
-          if (g < 1) {
-            const double buys = (target - planned) / cost_of(start);
-            throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
-                                          fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", buys) +
-                                          " generations), expected a larger share or budget");
-          }
+          if (g < 1) buys = (target - planned) / cost_of(start);
         }
         if (g < 1)
           throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
-                                        fmt("%.3g", share) + " of " + fmt("%g", spec.amount) +
+                                        fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", buys) +
                                         " generations), expected a larger share or budget");
         start += g;
       }
