@@ -20,8 +20,9 @@ target_sources(softgait_author PRIVATE
   author/src/muscles.cpp
   author/src/previews.cpp
   author/src/pipeline.cpp
+  author/src/calibration.cpp
 )
-target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render)
+target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render Eigen3::Eigen Threads::Threads)
 
 add_executable(softgait-author cli/main.cpp)
 target_link_libraries(softgait-author PRIVATE softgait::author softgait_warnings CLI11::CLI11)

@@ -138,7 +138,7 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["steps"] = s.sim.steps;
   o["dt"] = s.sim.dt;
   o["substeps"] = s.sim.substeps;
-  if (s.sim.max_substeps != 0) o["max_substeps"] = s.sim.max_substeps;
+  o["max_substeps"] = s.sim.max_substeps;
   o["axis_lock"] = s.sim.axis_lock;
   o["muscle_strength"] = s.sim.muscles.strength;
   const DivergenceLimits& l = s.sim.limits;

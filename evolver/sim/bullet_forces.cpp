@@ -224,8 +224,10 @@ void NeoHookeanForce::buildDampingForceDifferentialDiagonal(btScalar scale, TVSt
       }
 }
 
-MuscleForce::MuscleForce(const SoftBodyModel& model, double force)
-    : m_model(model), m_force(force), m_active(model.muscles().size(), 0) {}
+MuscleForce::MuscleForce(const SoftBodyModel& model, double force, double poisson_ratio)
+    : m_model(model), m_active(model.muscles().size(), 0) {
+  for (const MuscleNodes& m : model.muscles()) m_force.push_back(force * strength_scale_at(m.strength_scale, poisson_ratio));
+}
 
 void MuscleForce::add(double scale, TVStack& force) const {
   const btSoftBody* psb = m_softBodies[0];
@@ -246,7 +248,7 @@ void MuscleForce::add(double scale, TVStack& force) const {
     for (int e = 0; e < 2; ++e) {
       const MuscleEnd& end = muscles[k].ends[e];
       const double sign = e == 0 ? 1.0 : -1.0;
-      for (size_t j = 0; j < end.nodes.size(); ++j) add_to(force[end.nodes[j]], sign * scale * m_force * end.weights[j], u);
+      for (size_t j = 0; j < end.nodes.size(); ++j) add_to(force[end.nodes[j]], sign * scale * m_force[k] * end.weights[j], u);
     }
   }
 }

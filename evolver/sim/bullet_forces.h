@@ -50,11 +50,12 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
 };
 
 /// Muscles: while active, a muscle pulls its two ends together with equal and opposite forces of
-/// magnitude `force` along the line between the ends' weighted centroids, each end's force spread
-/// over its nodes by weight. Net force and torque are zero by construction. Explicit.
+/// magnitude `force` times the muscle's strength scale at Poisson ratio `poisson_ratio` along the
+/// line between the ends' weighted centroids, each end's force spread over its nodes by weight.
+/// Net force and torque are zero by construction. Explicit.
 class MuscleForce : public btDeformableLagrangianForce {
  public:
-  MuscleForce(const SoftBodyModel& model, double force);
+  MuscleForce(const SoftBodyModel& model, double force, double poisson_ratio);
   /// One flag per muscle: which muscles pull during the next step.
   void set_active(const std::vector<char>& active) { m_active = active; }
 
@@ -73,7 +74,7 @@ class MuscleForce : public btDeformableLagrangianForce {
  private:
   void add(double scale, TVStack& force) const;
   const SoftBodyModel& m_model;
-  double m_force;
+  std::vector<double> m_force;  ///< N, per muscle
   std::vector<char> m_active;
 };
 

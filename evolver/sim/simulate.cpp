@@ -282,7 +282,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     world.addForce(&body, w.forces.back().get());
   }
   const double muscle_force = s.muscles.strength * youngs_modulus(material) * s.muscles.reference_area;
-  auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_force);
+  auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_force, material.poisson_ratio);
   detail::MuscleForce* muscles = muscle_owner.get();
   w.forces.push_back(std::move(muscle_owner));
   world.addForce(&body, muscles);

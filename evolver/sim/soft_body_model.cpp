@@ -147,26 +147,14 @@ SoftBodyModel::SoftBodyModel(const TetMesh& mesh, const std::vector<Muscle>& mus
                     " m from its anchor, expected within muscle_radius " + std::to_string(r) + " m");
     }
     if (m.vertices[0] == m.vertices[1]) throw Error("soft body model: " + name + ": both ends are vertex " + std::to_string(m.vertices[0]));
+    for (double scale : m.strength_scale)
+      if (!(scale > 0) || !std::isfinite(scale))
+        throw Error("soft body model: " + name + ": strength scale " + std::to_string(scale) + " (expected a positive number)");
     MuscleNodes out;
     out.name = m.name;
-    Vec3 centre[2];
-    for (int e = 0; e < 2; ++e) {
-      double total = 0;
-      for (int i = 0; i < nv; ++i) {
-        const double d_own = norm(m_rest[i] - m.anchors[e]);
-        const double d_other = norm(m_rest[i] - m.anchors[1 - e]);
-        const bool own_vertex = i == m.vertices[e];
-        const bool other_vertex = i == m.vertices[1 - e];
-        const bool nearer = e == 0 ? d_own <= d_other : d_own < d_other;  // ties go to end 0
-        if (own_vertex || (!other_vertex && d_own <= r && nearer)) {
-          out.ends[e].nodes.push_back(i);
-          total += m_mass[i];
-        }
-      }
-      for (int i : out.ends[e].nodes) out.ends[e].weights.push_back(m_mass[i] / total);
-      centre[e] = Vec3{};
-      for (size_t j = 0; j < out.ends[e].nodes.size(); ++j) centre[e] += m_rest[out.ends[e].nodes[j]] * out.ends[e].weights[j];
-    }
+    out.ends = muscle_ends(m_rest, m_mass, m, r);
+    out.strength_scale = m.strength_scale;
+    const Vec3 centre[2] = {end_centroid(out.ends[0], m_rest), end_centroid(out.ends[1], m_rest)};
     out.rest_length = norm(centre[1] - centre[0]);
     if (!(out.rest_length > 0)) throw Error("soft body model: " + name + ": its two ends have the same centre");
     m_muscles.push_back(std::move(out));

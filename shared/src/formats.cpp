@@ -133,14 +133,15 @@ void write_tet(const std::string& path, const TetMesh& mesh) { write_file_atomic
 // ------------------------------------------------------------------------------------ .muscles.txt
 
 std::string format_muscles(const std::vector<Muscle>& muscles) {
-  std::string out = "softgait-muscles 1\n";
-  out += "# name vertex_a vertex_b anchor_a(x y z) anchor_b(x y z)\n";
+  std::string out = "softgait-muscles 2\n";
+  out += "# name vertex_a vertex_b anchor_a(x y z) anchor_b(x y z) strength_scale(at Poisson ratio 0, 0.25, 0.45)\n";
   out += "muscles " + std::to_string(muscles.size()) + "\n";
   for (const Muscle& m : muscles) {
     out += m.name + ' ' + std::to_string(m.vertices[0]) + ' ' + std::to_string(m.vertices[1]) + ' ';
     append_vec(out, m.anchors[0]);
     out += ' ';
     append_vec(out, m.anchors[1]);
+    for (double s : m.strength_scale) out += ' ' + format_double(s);
     out += '\n';
   }
   return out;
@@ -148,8 +149,16 @@ std::string format_muscles(const std::vector<Muscle>& muscles) {
 
 std::vector<Muscle> parse_muscles(const std::string& text, const std::string& file, long long vertex_count) {
   TextReader r(text, file);
-  read_header(r, "softgait-muscles", 1);
-  long long n = read_count(r, "muscles", 100000, 18);
+  {
+    // Version 1 had no strength calibration: say how to get a current file.
+    TextReader peek(text, file);
+    std::vector<std::string_view> t;
+    if (peek.next(t) && t.size() == 2 && t[0] == "softgait-muscles" && t[1] == "1")
+      peek.fail("softgait-muscles version 1 has no muscle strength calibration (expected version 2: re-export the "
+                "bundle with softgait-author)");
+  }
+  read_header(r, "softgait-muscles", 2);
+  long long n = read_count(r, "muscles", 100000, 24);
   std::vector<Muscle> muscles;
   muscles.reserve(static_cast<size_t>(n));
   std::vector<std::string_view> t;
@@ -157,8 +166,8 @@ std::vector<Muscle> parse_muscles(const std::string& text, const std::string& fi
   std::set<std::pair<int, int>> pairs;
   for (long long i = 0; i < n; ++i) {
     std::string what = "muscle " + std::to_string(i);
-    r.expect_line(t, what + " (name a b ax ay az bx by bz)");
-    r.expect_count(t, 9, what + " as name a b ax ay az bx by bz");
+    r.expect_line(t, what + " (name a b ax ay az bx by bz s0 s1 s2)");
+    r.expect_count(t, 12, what + " as name a b ax ay az bx by bz s0 s1 s2");
     Muscle m;
     m.name = std::string(t[0]);
     what = "muscle \"" + m.name + "\"";
@@ -178,6 +187,11 @@ std::vector<Muscle> parse_muscles(const std::string& text, const std::string& fi
     for (int k = 0; k < 2; ++k)
       m.anchors[k] = {r.to_double(t[3 + 3 * k], what + " anchor"), r.to_double(t[4 + 3 * k], what + " anchor"),
                       r.to_double(t[5 + 3 * k], what + " anchor")};
+    for (int k = 0; k < 3; ++k) {
+      m.strength_scale[k] = r.to_double(t[9 + k], what + " strength scale");
+      if (!(m.strength_scale[k] > 0))
+        r.fail(what + ": strength scale " + std::string(t[9 + k]) + ", expected a positive number");
+    }
     muscles.push_back(std::move(m));
   }
   expect_end(r, "muscles");

@@ -58,4 +58,53 @@ std::vector<Muscle> remap_muscles(const std::vector<Muscle>& muscles, const TetM
   return out;
 }
 
+double strength_scale_at(const std::array<double, 3>& y, double nu) {
+  const auto& x = kCalibrationPoissonRatios;
+  double out = 0;
+  for (int i = 0; i < 3; ++i) {
+    double l = 1;
+    for (int j = 0; j < 3; ++j)
+      if (j != i) l *= (nu - x[j]) / (x[i] - x[j]);
+    out += l * y[i];
+  }
+  return out;
+}
+
+std::vector<double> lumped_volumes(const TetMesh& mesh) {
+  std::vector<double> out(mesh.vertices.size(), 0.0);
+  for (const auto& t : mesh.tets) {
+    const double v = tet_volume6(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]], mesh.vertices[t[3]]) / 6.0;
+    for (int a = 0; a < 4; ++a) out[t[a]] += v / 4.0;
+  }
+  return out;
+}
+
+std::array<MuscleEnd, 2> muscle_ends(const std::vector<Vec3>& rest, const std::vector<double>& node_mass,
+                                     const Muscle& m, double radius) {
+  std::array<MuscleEnd, 2> ends;
+  const int nv = static_cast<int>(rest.size());
+  for (int e = 0; e < 2; ++e) {
+    double total = 0;
+    for (int i = 0; i < nv; ++i) {
+      const double d_own = norm(rest[i] - m.anchors[e]);
+      const double d_other = norm(rest[i] - m.anchors[1 - e]);
+      const bool own_vertex = i == m.vertices[e];
+      const bool other_vertex = i == m.vertices[1 - e];
+      const bool nearer = e == 0 ? d_own <= d_other : d_own < d_other;  // ties go to end 0
+      if (own_vertex || (!other_vertex && d_own <= radius && nearer)) {
+        ends[e].nodes.push_back(i);
+        total += node_mass[i];
+      }
+    }
+    for (int i : ends[e].nodes) ends[e].weights.push_back(node_mass[i] / total);
+  }
+  return ends;
+}
+
+Vec3 end_centroid(const MuscleEnd& end, const std::vector<Vec3>& x) {
+  Vec3 c{};
+  for (size_t j = 0; j < end.nodes.size(); ++j) c += x[end.nodes[j]] * end.weights[j];
+  return c;
+}
+
 }  // namespace softgait

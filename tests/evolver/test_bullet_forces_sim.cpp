@@ -179,7 +179,7 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
 
 TEST(MuscleForce, EqualAndOppositeWithNoTorque) {
   Fixture f;
-  MuscleForce muscles(f.model, 150.0);
+  MuscleForce muscles(f.model, 150.0, 0.3);
   muscles.addSoftBody(f.body.get());
   std::vector<char> active(f.model.muscles().size(), 1);
   active[2] = 0;
@@ -202,4 +202,29 @@ TEST(MuscleForce, EqualAndOppositeWithNoTorque) {
   btVector3 sum(0, 0, 0);
   for (int i : end.nodes) sum += one[i];
   EXPECT_NEAR(sum.length(), 150.0, 1e-9);
+}
+
+// A calibrated muscle pulls with the force times its strength scale at the material's Poisson
+// ratio (the quadratic through the three calibrated values).
+TEST(MuscleForce, ScaledByTheCalibrationAtThePoissonRatio) {
+  Fixture f;
+  std::vector<Muscle> calibrated = f.robot.muscles;
+  calibrated[0].strength_scale = {0.5, 0.75, 2.0};
+  const SoftBodyModel model(f.robot.mesh, calibrated);
+  for (const double nu : {0.0, 0.25, 0.45, 0.1}) {
+    MuscleForce muscles(model, 100.0, nu);
+    muscles.addSoftBody(f.body.get());
+    std::vector<char> active(model.muscles().size(), 0);
+    active[0] = 1;
+    muscles.set_active(active);
+    TV one = f.zeros();
+    muscles.addScaledExplicitForce(1.0, one);
+    btVector3 sum(0, 0, 0);
+    for (int i : model.muscles()[0].ends[0].nodes) sum += one[i];
+    const double expected = nu == 0.0 ? 50.0 : nu == 0.25 ? 75.0 : nu == 0.45 ? 200.0 : 100.0 * strength_scale_at(calibrated[0].strength_scale, nu);
+    EXPECT_NEAR(sum.length(), expected, 1e-9) << nu;
+  }
+  // The quadratic reproduces a scale linear in nu exactly.
+  EXPECT_NEAR(strength_scale_at({1.0, 1.5, 1.9}, 0.1), 1.2, 1e-12);
+  EXPECT_NEAR(strength_scale_at({1.0, 1.5, 1.9}, 0.49), 1.98, 1e-12);
 }

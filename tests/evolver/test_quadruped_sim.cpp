@@ -2,6 +2,7 @@
 // by the make_quadruped_bundle CTest fixture): low, medlow and med density, default material.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -134,6 +135,51 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
   }
 }
 
+// Each muscle, fired alone for 1.5 s on the free body (no gravity, no ground, default material),
+// contracts about the same on low, medlow and med: the bundle's strength calibration
+// (softgait-author) makes a muscle strain each mesh as much as the densest one. Measured: 15 of the
+// 16 within +-15% of their mean, bl_front_r at -15.9% on low (its 20-27% strain is beyond the
+// linear calibration's reach); uncalibrated, 4 of 16 were within +-15% and the worst was 2.6x off.
+// On the ground the footing differs per mesh (see docs/design.md).
+TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
+  const char* densities[] = {"low", "medlow", "med"};
+  const size_t count = quadruped_model("low").muscles().size();
+  ASSERT_EQ(count, 16u);
+  std::vector<std::array<double, 3>> contraction(count);
+  for (int d = 0; d < 3; ++d) {
+    const SoftBodyModel& model = quadruped_model(densities[d]);
+    ASSERT_EQ(model.muscles().size(), count);
+    for (size_t k = 0; k < count; ++k) {
+      std::vector<MuscleWave> waves = muscles_off(model);
+      waves[k] = {1000.0, 0.5, 0.0};
+      SimSettings s;
+      s.steps = 90;
+      s.gravity = false;
+      s.ground = false;
+      const SimResult r = simulate(model, Material{}, waves, s);
+      ASSERT_EQ(r.status, SimStatus::Ok) << densities[d] << " " << model.muscles()[k].name << ": " << r.diverged_reason;
+      const double rest = muscle_length(model, static_cast<int>(k), model.rest_positions());
+      contraction[k][d] = (rest - muscle_length(model, static_cast<int>(k), r.final_positions)) / rest;
+    }
+  }
+  int within = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const std::string name = quadruped_model("low").muscles()[k].name;
+    const double mean = (contraction[k][0] + contraction[k][1] + contraction[k][2]) / 3.0;
+    EXPECT_GT(mean, 0.01) << name;
+    bool in = true;
+    for (int d = 0; d < 3; ++d) {
+      RecordProperty(name + "_" + densities[d], std::to_string(contraction[k][d]));
+      in = in && std::abs(contraction[k][d] / mean - 1.0) <= 0.15;
+      EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.20) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
+                                                       << contraction[k][1] << " / " << contraction[k][2];
+    }
+    within += in;
+  }
+  RecordProperty("within_15_percent", within);
+  EXPECT_GE(within, 15);
+}
+
 // A hand-written gait walks at least one body length in 8000 steps on the coarse mesh.
 TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   const SoftBodyModel& model = quadruped_model("low");
@@ -153,12 +199,14 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
 TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   const SoftBodyModel& model = quadruped_model("low");
   Material stiff;
-  stiff.shear_modulus = 1.0e5;
+  stiff.shear_modulus = 2.0e5;
   SimSettings s;
   s.steps = 200;
+  s.max_substeps = 0;
   const auto gait = quadruped_leg_wave(model, 1.0);
   const SimResult plain = simulate(model, stiff, gait, s);
   ASSERT_EQ(plain.status, SimStatus::Diverged);
+  EXPECT_EQ(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
   EXPECT_EQ(plain.substeps, 4);
   s.max_substeps = 16;
   long restarts = 0;

@@ -165,6 +165,7 @@ TEST(Replay, ShowsTheRunARetryEndedWith) {
   stiff.damping = 0.0015;  // below (1/240 s) / 2, above (1/480 s) / 2
   SimSettings s = f.settings;
   s.steps = 60;
+  s.max_substeps = 0;
   ASSERT_EQ(simulate(f.model, stiff, f.waves, s).status, SimStatus::Diverged);  // else nothing is retried
   s.max_substeps = 32;
   const SimResult retried = simulate(f.model, stiff, f.waves, s);

@@ -96,7 +96,7 @@ TEST(Formats, Utf16IsRefused) {
 }
 
 TEST(Formats, MusclesRoundTripIsExact) {
-  std::vector<Muscle> m = {{"hip_l", {3, 7}, {Vec3{0.1, 0.2, 0.3}, Vec3{-1.0 / 3, 2, 1e-9}}},
+  std::vector<Muscle> m = {{"hip_l", {3, 7}, {Vec3{0.1, 0.2, 0.3}, Vec3{-1.0 / 3, 2, 1e-9}}, {0.1, 1.0 / 3, 7.0}},
                            {"spine.1", {0, 1}, {Vec3{}, Vec3{1, 1, 1}}}};
   std::string text = format_muscles(m);
   auto back = parse_muscles(text, "m.txt", 8);
@@ -105,27 +105,32 @@ TEST(Formats, MusclesRoundTripIsExact) {
     EXPECT_EQ(back[i].name, m[i].name);
     EXPECT_EQ(back[i].vertices, m[i].vertices);
     EXPECT_EQ(back[i].anchors, m[i].anchors);
+    EXPECT_EQ(back[i].strength_scale, m[i].strength_scale);
   }
   EXPECT_EQ(format_muscles(back), text);
 }
 
 TEST(Formats, BadMusclesNameFileAndLine) {
-  const std::string head = "softgait-muscles 1\nmuscles 2\n";
+  const std::string head = "softgait-muscles 2\nmuscles 2\n";
   struct C { std::string body; const char* expected; };
   std::vector<C> cases = {
-      {"a 0 1 0 0 0 1 1 1\na 2 3 0 0 0 1 1 1\n", "bad.txt:4: muscle \"a\": duplicate name"},
-      {"a 0 1 0 0 0 1 1 1\nb 1 0 0 0 0 1 1 1\n", "bad.txt:4: muscle \"b\": joins the same two vertices"},
-      {"a 0 9 0 0 0 1 1 1\nb 1 2 0 0 0 1 1 1\n", "bad.txt:3: muscle \"a\": vertex 9 out of range (mesh has 8 vertices)"},
-      {"a 0 1 0 0 0 1 1 1\nb 2 2 0 0 0 1 1 1\n", "bad.txt:4: muscle \"b\": both ends are vertex 2"},
-      {"a 0 1 0 0 0 1 1 1\nb/c 2 3 0 0 0 1 1 1\n", "bad.txt:4: muscle \"b/c\": invalid name"},
-      {"a 0 1 0 0 0 1 1 1\nb 2 3 0 0 0 1 nan 1\n", "bad.txt:4: muscle \"b\" anchor: 'nan' is not finite"},
-      {"a 0 1 0 0 0 1 1 1\n", "bad.txt:3: unexpected end of file"},
-      {"a 0 1 0 0 0 1 1 1\nb 2 3 0 0 0 1 1\n", "bad.txt:4: expected muscle 1 as name a b ax ay az bx by bz (9 fields)"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\na 2 3 0 0 0 1 1 1 1 1 1\n", "bad.txt:4: muscle \"a\": duplicate name"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb 1 0 0 0 0 1 1 1 1 1 1\n", "bad.txt:4: muscle \"b\": joins the same two vertices"},
+      {"a 0 9 0 0 0 1 1 1 1 1 1\nb 1 2 0 0 0 1 1 1 1 1 1\n", "bad.txt:3: muscle \"a\": vertex 9 out of range (mesh has 8 vertices)"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb 2 2 0 0 0 1 1 1 1 1 1\n", "bad.txt:4: muscle \"b\": both ends are vertex 2"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb/c 2 3 0 0 0 1 1 1 1 1 1\n", "bad.txt:4: muscle \"b/c\": invalid name"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb 2 3 0 0 0 1 nan 1 1 1 1\n", "bad.txt:4: muscle \"b\" anchor: 'nan' is not finite"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\n", "bad.txt:3: unexpected end of file"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb 2 3 0 0 0 1 1 1\n", "bad.txt:4: expected muscle 1 as name a b ax ay az bx by bz s0 s1 s2 (12 fields)"},
+      {"a 0 1 0 0 0 1 1 1 1 1 1\nb 2 3 0 0 0 1 1 1 1 0 1\n", "bad.txt:4: muscle \"b\": strength scale 0, expected a positive number"},
   };
   for (const C& c : cases) {
     std::string msg = error_of([&] { parse_muscles(head + c.body, "bad.txt", 8); });
     EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
   }
+  // A version-1 file (no calibration) says how to get a current one.
+  const std::string old = error_of([&] { parse_muscles("softgait-muscles 1\nmuscles 0\n", "old.txt", 8); });
+  EXPECT_EQ(old.rfind("old.txt:1: softgait-muscles version 1 has no muscle strength calibration", 0), 0u) << old;
 }
 
 TEST(Formats, ObjRoundTripIsExact) {

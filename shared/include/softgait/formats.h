@@ -23,7 +23,7 @@ TetMesh parse_tet(const std::string& text, const std::string& file, const ReadLi
 TetMesh read_tet(const std::string& path, const ReadLimits& limits = {});
 void write_tet(const std::string& path, const TetMesh& mesh);
 
-/// Text of a `.muscles.txt` file (format `softgait-muscles 1`).
+/// Text of a `.muscles.txt` file (format `softgait-muscles 2`).
 std::string format_muscles(const std::vector<Muscle>& muscles);
 /// Parse `.muscles.txt` text; indices are checked against `vertex_count`.
 std::vector<Muscle> parse_muscles(const std::string& text, const std::string& file, long long vertex_count);

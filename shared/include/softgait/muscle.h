@@ -9,11 +9,45 @@
 
 namespace softgait {
 
+/// m: each muscle end pulls on the nodes whose rest positions lie within this distance of the end's
+/// anchor (see muscle_ends). Fixed, because a bundle's strength calibration is computed with it.
+inline constexpr double kMuscleRadius = 0.15;
+
+/// Poisson ratios at which a muscle's strength scale is calibrated (see Muscle::strength_scale).
+inline constexpr std::array<double, 3> kCalibrationPoissonRatios{0.0, 0.25, 0.45};
+
 struct Muscle {
   std::string name;                ///< unique within a density: [A-Za-z0-9_.-], 1..64 characters
   std::array<int, 2> vertices{};   ///< 0-based tet-mesh vertex indices, distinct
   std::array<Vec3, 2> anchors{};   ///< endpoint positions the vertices were snapped from
+  /// Multiplies the muscle's force on this mesh, one value per kCalibrationPoissonRatios entry, so
+  /// that it strains the body as much as on the bundle's densest mesh (the author's calibration:
+  /// linear-elastic static compliance, free body, densest / this mesh). 1 on the densest mesh.
+  std::array<double, 3> strength_scale{1.0, 1.0, 1.0};
 };
+
+/// A strength scale at Poisson ratio `nu`: the quadratic through its three calibrated values.
+double strength_scale_at(const std::array<double, 3>& strength_scale, double nu);
+
+/// One muscle end on a mesh: the nodes it pulls on and their weights.
+struct MuscleEnd {
+  std::vector<int> nodes;       ///< ascending vertex indices, always including the muscle's own vertex
+  std::vector<double> weights;  ///< same length as nodes: node mass / the end's mass, summing to 1
+};
+
+/// Lumped node volumes of a tet mesh (a quarter of each tet's volume to each of its corners);
+/// node masses are these times the density. Assumes positively oriented tets.
+std::vector<double> lumped_volumes(const TetMesh& mesh);
+
+/// The two ends of `muscle` on a mesh with rest positions `rest` and node masses (or volumes)
+/// `node_mass`: each end takes the nodes within `radius` of its anchor that are nearer to it than to
+/// the other anchor (ties go to end 0; a muscle's own vertex always stays with its end), weighted by
+/// mass. The muscle's vertices must be valid and distinct.
+std::array<MuscleEnd, 2> muscle_ends(const std::vector<Vec3>& rest, const std::vector<double>& node_mass,
+                                     const Muscle& muscle, double radius);
+
+/// Mass-weighted centroid of an end at positions x.
+Vec3 end_centroid(const MuscleEnd& end, const std::vector<Vec3>& x);
 
 /// True when `name` is a valid muscle name.
 bool is_valid_muscle_name(const std::string& name);

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "softgait/author/import.h"
+#include "softgait/author/calibration.h"
 #include "softgait/author/muscles.h"
 #include "softgait/author/previews.h"
 #include "softgait/error.h"
@@ -86,6 +87,7 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   std::vector<ResolvedMuscle> muscles =
       resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
+  calibrate_muscles(densities);
   return static_cast<int>(muscles.size());
 }
 

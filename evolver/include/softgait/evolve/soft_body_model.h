@@ -16,13 +16,8 @@ struct ModelSettings {
   double mass_density = 100.0;  ///< kg/m^3 (a foam-like solid: the 1 m test quadruped weighs 25 kg)
   /// m: each muscle end pulls on every node whose rest position lies within this distance of the
   /// end's anchor, spread by mass, so a muscle acts on the same material region at every density.
-  double muscle_radius = 0.15;
-};
-
-/// One muscle end: the nodes it pulls on and their weights (node mass / total, summing to 1).
-struct MuscleEnd {
-  std::vector<int> nodes;       ///< ascending vertex indices, always including the muscle's own vertex
-  std::vector<double> weights;  ///< same length as nodes
+  /// A bundle's strength calibration is computed at kMuscleRadius.
+  double muscle_radius = kMuscleRadius;
 };
 
 /// A muscle compiled against one mesh.
@@ -30,6 +25,9 @@ struct MuscleNodes {
   std::string name;
   std::array<MuscleEnd, 2> ends;
   double rest_length = 0;  ///< m, distance between the two ends' weighted rest centroids
+  /// The bundle's calibration (Muscle::strength_scale): the force multiplier at each
+  /// kCalibrationPoissonRatios entry; the simulation evaluates it at the material's Poisson ratio.
+  std::array<double, 3> strength_scale{1.0, 1.0, 1.0};
 };
 
 /// Read-only simulation model of one tet mesh. Throws Error from the constructor on invalid input

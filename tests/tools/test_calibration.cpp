@@ -1,0 +1,81 @@
+// Muscle strength calibration: the static linear-elastic strain of a muscle, and scales that make
+// every density strain like the densest one.
+#include <gtest/gtest.h>
+
+#include <array>
+
+#include "softgait/author/calibration.h"
+#include "softgait/error.h"
+#include "../shared/test_meshes.h"
+
+using namespace softgait;
+using namespace softgait::author;
+
+namespace {
+
+TetMesh box_mesh(double lx, double ly, double lz, std::array<int, 3> n) { return test::grid_box({lx, ly, lz}, n); }
+
+// A muscle along the bar's axis between points near its two end faces, snapped to the nearest vertices.
+std::vector<Muscle> axial_muscle(const TetMesh& mesh, double length) {
+  Muscle m;
+  m.name = "axial";
+  m.anchors = {Vec3{0.0, 0.05, 0.05}, Vec3{length, 0.05, 0.05}};
+  return remap_muscles({m}, mesh);
+}
+
+}  // namespace
+
+// A 2 m bar of 0.1 x 0.1 m pulled together from its two ends: between the ends' force regions it is
+// under uniform compression, strain F / (E A) = 100 per newton at E = 1 with nu = 0 (no lateral
+// coupling); the end regions (0.15 m of 2 m at each end) make the measured strain a little smaller.
+TEST(Calibration, BarStrainsAsFOverEA) {
+  const TetMesh bar = box_mesh(2.0, 0.1, 0.1, {40, 2, 2});
+  const std::vector<double> c = muscle_compliance(bar, axial_muscle(bar, 2.0), 0.0);
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_NEAR(c[0], 100.0, 10.0);
+  EXPECT_LT(c[0], 100.0);
+  // A larger Poisson ratio at the same Young's modulus changes little for a free bar in compression.
+  EXPECT_NEAR(muscle_compliance(bar, axial_muscle(bar, 2.0), 0.3)[0] / c[0], 1.0, 0.1);
+}
+
+// Linear tets represent a uniform strain exactly: a coarse bar strains like a fine one, so its
+// scale is near 1; the densest mesh's is exactly 1, and an identical mesh's too. The result does not
+// depend on the number of threads.
+TEST(Calibration, ScalesMatchTheDensestMesh) {
+  std::vector<Density> ds(3);
+  ds[0].name = "coarse";
+  ds[0].tet = box_mesh(2.0, 0.1, 0.1, {10, 1, 1});
+  ds[1].name = "same";
+  ds[1].tet = box_mesh(2.0, 0.1, 0.1, {40, 2, 2});
+  ds[2].name = "fine";
+  ds[2].tet = ds[1].tet;
+  for (Density& d : ds) d.muscles = axial_muscle(d.tet, 2.0);
+  std::vector<Density> two = ds;
+  calibrate_muscles(ds, 1);
+  calibrate_muscles(two, 2);
+  for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n) {
+    EXPECT_EQ(ds[2].muscles[0].strength_scale[n], 1.0);
+    EXPECT_EQ(ds[1].muscles[0].strength_scale[n], 1.0);
+    EXPECT_NEAR(ds[0].muscles[0].strength_scale[n], 1.0, 0.15) << n;
+    EXPECT_NE(ds[0].muscles[0].strength_scale[n], 1.0);
+    EXPECT_EQ(two[0].muscles[0].strength_scale[n], ds[0].muscles[0].strength_scale[n]);
+  }
+}
+
+// Densities must carry the same muscles in the same order.
+TEST(Calibration, MismatchedMusclesAreAnError) {
+  std::vector<Density> ds(2);
+  ds[0].name = "a";
+  ds[1].name = "b";
+  for (Density& d : ds) {
+    d.tet = box_mesh(2.0, 0.1, 0.1, {10, 1, 1});
+    d.muscles = axial_muscle(d.tet, 2.0);
+  }
+  ds[1].muscles[0].name = "other";
+  try {
+    calibrate_muscles(ds);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("density \"b\" has its muscles in a different order"), std::string::npos) << e.what();
+  }
+}

@@ -1,0 +1,146 @@
+#include "softgait/author/calibration.h"
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <string>
+#include <thread>
+
+#include "softgait/error.h"
+
+namespace softgait::author {
+namespace {
+
+using SparseMatrix = Eigen::SparseMatrix<double>;
+
+// Lower triangle of the linear-elastic stiffness matrix (3 dofs per node, node-major) at E = 1,
+// plus a uniform diagonal shift far below every elastic eigenvalue that makes the free body's
+// matrix definite. The shift leaves a self-equilibrated load's solution unchanged up to a rigid
+// motion, and rigid motions do not change a muscle's length to first order.
+SparseMatrix stiffness_lower(const TetMesh& mesh, double nu) {
+  const double mu = 1.0 / (2.0 * (1.0 + nu));
+  const double lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(mesh.tets.size() * 78 + 3 * mesh.vertices.size());
+  std::vector<double> diagonal(3 * mesh.vertices.size(), 0.0);
+  for (const auto& tet : mesh.tets) {
+    const Vec3 x0 = mesh.vertices[tet[0]], e1 = mesh.vertices[tet[1]] - x0, e2 = mesh.vertices[tet[2]] - x0,
+               e3 = mesh.vertices[tet[3]] - x0;
+    const double det = dot(e1, cross(e2, e3));
+    if (!(det > 0)) throw Error("muscle calibration: a tet has non-positive volume");
+    const double volume = det / 6.0;
+    // Shape-function gradients: rows of the inverse edge matrix, and minus their sum.
+    Eigen::Vector3d g[4];
+    const Vec3 r1 = cross(e2, e3) / det, r2 = cross(e3, e1) / det, r3 = cross(e1, e2) / det;
+    g[1] = {r1.x, r1.y, r1.z};
+    g[2] = {r2.x, r2.y, r2.z};
+    g[3] = {r3.x, r3.y, r3.z};
+    g[0] = -(g[1] + g[2] + g[3]);
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) {
+        const int i = tet[a], j = tet[b];
+        if (i < j) continue;  // lower triangle of node blocks; the diagonal block's upper part is skipped below
+        const Eigen::Matrix3d k = volume * (lambda * g[a] * g[b].transpose() + mu * g[b] * g[a].transpose() +
+                                            mu * g[a].dot(g[b]) * Eigen::Matrix3d::Identity());
+        for (int p = 0; p < 3; ++p)
+          for (int q = 0; q < 3; ++q) {
+            const int row = 3 * i + p, col = 3 * j + q;
+            if (row < col) continue;
+            entries.emplace_back(row, col, k(p, q));
+            if (row == col) diagonal[row] += k(p, q);
+          }
+      }
+  }
+  const double shift = 1e-10 * *std::max_element(diagonal.begin(), diagonal.end());
+  for (size_t d = 0; d < diagonal.size(); ++d) entries.emplace_back(static_cast<int>(d), static_cast<int>(d), shift);
+  const auto n = static_cast<Eigen::Index>(3 * mesh.vertices.size());
+  SparseMatrix k(n, n);
+  k.setFromTriplets(entries.begin(), entries.end());
+  return k;
+}
+
+}  // namespace
+
+std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu) {
+  const SparseMatrix k = stiffness_lower(mesh, nu);
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> ldlt(k);
+  if (ldlt.info() != Eigen::Success) throw Error("muscle calibration: the stiffness matrix could not be factored");
+  const std::vector<double> volumes = lumped_volumes(mesh);
+  std::vector<double> out;
+  out.reserve(muscles.size());
+  for (const Muscle& m : muscles) {
+    const auto ends = muscle_ends(mesh.vertices, volumes, m, kMuscleRadius);
+    const Vec3 c0 = end_centroid(ends[0], mesh.vertices), c1 = end_centroid(ends[1], mesh.vertices);
+    const double length = norm(c1 - c0);
+    if (!(length > 0)) throw Error("muscle calibration: muscle \"" + m.name + "\" has two ends with the same centre");
+    const Vec3 u = (c1 - c0) / length;
+    // Unit pull: +u on end 0, -u on end 1, by weight; the strain is -(change of (c1 - c0).u) / length.
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(k.rows());
+    for (int e = 0; e < 2; ++e)
+      for (size_t j = 0; j < ends[e].nodes.size(); ++j) {
+        const double s = (e == 0 ? 1.0 : -1.0) * ends[e].weights[j];
+        const int v = ends[e].nodes[j];
+        f(3 * v) += s * u.x;
+        f(3 * v + 1) += s * u.y;
+        f(3 * v + 2) += s * u.z;
+      }
+    const Eigen::VectorXd x = ldlt.solve(f);
+    double change = 0;
+    for (int e = 0; e < 2; ++e)
+      for (size_t j = 0; j < ends[e].nodes.size(); ++j) {
+        const double s = (e == 0 ? -1.0 : 1.0) * ends[e].weights[j];
+        const int v = ends[e].nodes[j];
+        change += s * (x(3 * v) * u.x + x(3 * v + 1) * u.y + x(3 * v + 2) * u.z);
+      }
+    const double strain = -change / length;
+    if (!(strain > 0) || !std::isfinite(strain))
+      throw Error("muscle calibration: muscle \"" + m.name + "\" does not shorten under its own pull (static strain " +
+                  std::to_string(strain) + ")");
+    out.push_back(strain);
+  }
+  return out;
+}
+
+void calibrate_muscles(std::vector<Density>& densities, int threads) {
+  if (densities.empty() || densities.front().muscles.empty()) return;
+  const size_t nm = densities.front().muscles.size();
+  for (const Density& d : densities) {
+    if (d.muscles.size() != nm) throw Error("muscle calibration: density \"" + d.name + "\" has a different number of muscles");
+    for (size_t k = 0; k < nm; ++k)
+      if (d.muscles[k].name != densities.front().muscles[k].name)
+        throw Error("muscle calibration: density \"" + d.name + "\" has its muscles in a different order");
+  }
+  // One task per (density, Poisson ratio), the densest (most costly) first.
+  const size_t nd = densities.size(), nn = kCalibrationPoissonRatios.size();
+  std::vector<std::vector<double>> compliance(nd * nn);
+  std::vector<std::string> failure(nd * nn);
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t t; (t = next.fetch_add(1)) < nd * nn;) {
+      const size_t d = nd - 1 - t / nn, n = t % nn;
+      try {
+        compliance[d * nn + n] = muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n]);
+      } catch (const std::exception& e) {
+        failure[d * nn + n] = "density \"" + densities[d].name + "\": " + e.what();
+      }
+    }
+  };
+  const int count = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
+                                              static_cast<int>(nd * nn)));
+  std::vector<std::thread> pool;
+  for (int i = 1; i < count; ++i) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  for (const std::string& f : failure)
+    if (!f.empty()) throw Error(f);
+  const size_t ref = nd - 1;
+  for (size_t d = 0; d < nd; ++d)
+    for (size_t k = 0; k < nm; ++k)
+      for (size_t n = 0; n < nn; ++n)
+        densities[d].muscles[k].strength_scale[n] =
+            d == ref ? 1.0 : compliance[ref * nn + n][k] / compliance[d * nn + n][k];
+}
+
+}  // namespace softgait::author
