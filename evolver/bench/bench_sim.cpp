@@ -203,6 +203,7 @@ int main(int argc, char** argv) {
     SimSettings base;
     base.steps = steps;
     base.substeps = substeps;
+    base.max_substeps = 0;  // time and report first attempts: a retry would hide a blow-up
     Material material;
     material.damping = damping;
     if (!bundle_dir.empty()) {

@@ -85,6 +85,9 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   sim.steps = o.integer("steps", 1, 100000000, sim.steps);
   sim.dt = o.number_in("dt", 1e-5, 1.0, sim.dt);
   sim.substeps = static_cast<int>(o.integer("substeps", 1, 1000, sim.substeps));
+  // Absent, the retry limit is the default or, for configs that raise substeps above it, substeps
+  // (no retry); a value the user wrote below substeps is an error.
+  if (!o.has("max_substeps")) sim.max_substeps = std::max(sim.max_substeps, sim.substeps);
   sim.max_substeps = static_cast<int>(o.integer("max_substeps", 0, 1000, sim.max_substeps));
   if (sim.max_substeps != 0 && sim.max_substeps < sim.substeps)
     o.fail("max_substeps", "is " + std::to_string(sim.max_substeps) + ", expected 0 (no retry) or at least substeps (" +

@@ -41,8 +41,8 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   };
   positive(s.dt, "dt");
   if (s.substeps < 1 || s.substeps > 1000) fail("substeps must be in 1..1000, got " + std::to_string(s.substeps));
-  if (s.max_substeps != 0 && (s.max_substeps < s.substeps || s.max_substeps > 1000))
-    fail("max_substeps must be 0 or in substeps..1000, got " + std::to_string(s.max_substeps));
+  if (s.max_substeps < 0 || s.max_substeps > 1000)
+    fail("max_substeps must be in 0..1000, got " + std::to_string(s.max_substeps));
   if (s.steps < 0) fail("steps must be >= 0, got " + std::to_string(s.steps));
   if (!(s.gravity_accel >= 0) || !std::isfinite(s.gravity_accel)) fail("gravity_accel must be a non-negative number");
   positive(s.contact_margin, "contact_margin");

@@ -150,12 +150,17 @@ std::string format_muscles(const std::vector<Muscle>& muscles) {
 std::vector<Muscle> parse_muscles(const std::string& text, const std::string& file, long long vertex_count) {
   TextReader r(text, file);
   {
-    // Version 1 had no strength calibration: say how to get a current file.
+    // Version 1 had no strength calibration: a file without muscles reads the same, any other
+    // says how to get a current one.
     TextReader peek(text, file);
     std::vector<std::string_view> t;
-    if (peek.next(t) && t.size() == 2 && t[0] == "softgait-muscles" && t[1] == "1")
-      peek.fail("softgait-muscles version 1 has no muscle strength calibration (expected version 2: re-export the "
-                "bundle with softgait-author)");
+    if (peek.next(t) && t.size() == 2 && t[0] == "softgait-muscles" && t[1] == "1") {
+      std::vector<std::string_view> count;
+      if (peek.next(count) && count.size() == 2 && count[0] == "muscles" && count[1] == "0" && !peek.next(count))
+        return {};
+      peek.fail_at(1, "softgait-muscles version 1 has no muscle strength calibration (expected version 2: rebuild "
+                      "the bundle with 'softgait-author build SPEC -o BUNDLE')");
+    }
   }
   read_header(r, "softgait-muscles", 2);
   long long n = read_count(r, "muscles", 100000, 24);

@@ -1,5 +1,6 @@
 #include "softgait/muscle.h"
 
+#include <algorithm>
 #include <limits>
 
 #include "softgait/error.h"
@@ -53,6 +54,7 @@ std::vector<Muscle> remap_muscles(const std::vector<Muscle>& muscles, const TetM
     // other vertex (this happens only on meshes far coarser than the muscle).
     int b = nearest(mesh, candidates, out[i].anchors[1], a, &d1);
     out[i].vertices = {a, b};
+    out[i].strength_scale = {1.0, 1.0, 1.0};  // a calibration belongs to the mesh it was computed on
     if (snap_distance) (*snap_distance)[i] = {d0, d1};
   }
   return out;
@@ -60,6 +62,7 @@ std::vector<Muscle> remap_muscles(const std::vector<Muscle>& muscles, const TetM
 
 double strength_scale_at(const std::array<double, 3>& y, double nu) {
   const auto& x = kCalibrationPoissonRatios;
+  nu = std::clamp(nu, x.front(), x.back());
   double out = 0;
   for (int i = 0; i < 3; ++i) {
     double l = 1;
@@ -67,7 +70,7 @@ double strength_scale_at(const std::array<double, 3>& y, double nu) {
       if (j != i) l *= (nu - x[j]) / (x[i] - x[j]);
     out += l * y[i];
   }
-  return out;
+  return std::clamp(out, *std::min_element(y.begin(), y.end()), *std::max_element(y.begin(), y.end()));
 }
 
 std::vector<double> lumped_volumes(const TetMesh& mesh) {

@@ -59,9 +59,9 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
 }
 
 // Random genomes (gait and properties drawn uniformly within the evolution's bounds, as in a first
-// generation) are simulable: at most one in eight diverges on low and on medlow. Above the bounds
-// (1e5 Pa shear modulus) every random gait tried diverged within 200 steps; the bounds are where
-// the default substep works (material.h).
+// generation) are simulable with the default settings: at most one in eight diverges on low and on
+// medlow. At 4 substeps without retries two of the eight blow up on medlow (calibrated muscles pull
+// up to 2.2x harder on coarse meshes); the default max_substeps (16) retries them.
 TEST(QuadrupedSim, RandomGenomesWithinBoundsRarelyDiverge) {
   for (const char* density : {"low", "medlow"}) {
     const SoftBodyModel& model = quadruped_model(density);
@@ -194,16 +194,20 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   EXPECT_EQ(r.steps_done, 8000);
 }
 
-// A material too stiff for the default step blows up; with max_substeps the run starts over with
+// A material unstable at the default step blows up; with max_substeps the run starts over with
 // twice the substeps until it holds, and the result is bitwise a plain run at those substeps.
 TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   const SoftBodyModel& model = quadruped_model("low");
+  // Damping below half the 1/240 s substep (material.h) on a stiff body: unstable at 4 substeps,
+  // stable from 8 (measured on low: 4 inverts tets at step 12; 8, 16 and 32 run). Muscles off,
+  // because a stiff body under strong muscle pulls can also tip over, which is no numerical fault.
   Material stiff;
-  stiff.shear_modulus = 2.0e5;
+  stiff.shear_modulus = 1.0e5;
+  stiff.damping = 0.0015;
   SimSettings s;
   s.steps = 200;
   s.max_substeps = 0;
-  const auto gait = quadruped_leg_wave(model, 1.0);
+  const auto gait = muscles_off(model);
   const SimResult plain = simulate(model, stiff, gait, s);
   ASSERT_EQ(plain.status, SimStatus::Diverged);
   EXPECT_EQ(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;

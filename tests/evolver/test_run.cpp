@@ -184,9 +184,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));
-  ExperimentSettings retrying = shipped;
-  retrying.sim.max_substeps = 16;
-  EXPECT_EQ(parse_experiment(format_experiment(retrying), "x").sim.max_substeps, 16);
+  ExperimentSettings plain = shipped;
+  plain.sim.max_substeps = 0;
+  EXPECT_EQ(parse_experiment(format_experiment(plain), "x").sim.max_substeps, 0);
+  // Absent, max_substeps is 16, or substeps where a config raises substeps above it (no retry).
+  EXPECT_EQ(shipped.sim.max_substeps, 16);
+  EXPECT_EQ(parse_experiment(R"({"substeps": 32})", "x").sim.max_substeps, 32);
   // Flags override the config.
   RunOptions o;
   o.config = write_config(t, kSmallRunConfig);

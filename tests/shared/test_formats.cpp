@@ -129,8 +129,10 @@ TEST(Formats, BadMusclesNameFileAndLine) {
     EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
   }
   // A version-1 file (no calibration) says how to get a current one.
-  const std::string old = error_of([&] { parse_muscles("softgait-muscles 1\nmuscles 0\n", "old.txt", 8); });
+  const std::string old = error_of([&] { parse_muscles("softgait-muscles 1\nmuscles 1\na 0 1 0 0 0 1 1 1\n", "old.txt", 8); });
   EXPECT_EQ(old.rfind("old.txt:1: softgait-muscles version 1 has no muscle strength calibration", 0), 0u) << old;
+  // ... unless it has no muscles: then there is nothing to calibrate.
+  EXPECT_TRUE(parse_muscles("softgait-muscles 1\n# a comment\nmuscles 0\n", "empty.txt", 8).empty());
 }
 
 TEST(Formats, ObjRoundTripIsExact) {

@@ -79,3 +79,24 @@ TEST(Calibration, MismatchedMusclesAreAnError) {
     EXPECT_NE(std::string(e.what()).find("density \"b\" has its muscles in a different order"), std::string::npos) << e.what();
   }
 }
+
+// A mesh in two pieces has no static solution for a load across them: an error naming the density.
+TEST(Calibration, APiecewiseMeshIsAnError) {
+  std::vector<Density> ds(1);
+  ds[0].name = "split";
+  TetMesh a = box_mesh(1.0, 0.1, 0.1, {5, 1, 1});
+  const TetMesh b = box_mesh(1.0, 0.1, 0.1, {5, 1, 1});
+  const int offset = static_cast<int>(a.vertices.size());
+  for (Vec3 v : b.vertices) a.vertices.push_back(v + Vec3{1.5, 0, 0});
+  for (auto t : b.tets) a.tets.push_back({t[0] + offset, t[1] + offset, t[2] + offset, t[3] + offset});
+  ds[0].tet = a;
+  ds[0].muscles = axial_muscle(a, 2.5);
+  try {
+    calibrate_muscles(ds);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("muscle calibration of density \"split\" at Poisson ratio 0: the mesh is not one connected piece"),
+              std::string::npos)
+        << e.what();
+  }
+}

@@ -26,7 +26,9 @@ struct Muscle {
   std::array<double, 3> strength_scale{1.0, 1.0, 1.0};
 };
 
-/// A strength scale at Poisson ratio `nu`: the quadratic through its three calibrated values.
+/// A strength scale at Poisson ratio `nu`: the quadratic through its three calibrated values, with
+/// nu clamped to the calibrated range [0, 0.45] and the result to the range of the three values (so
+/// it stays positive and never overshoots them).
 double strength_scale_at(const std::array<double, 3>& strength_scale, double nu);
 
 /// One muscle end on a mesh: the nodes it pulls on and their weights.
@@ -53,8 +55,8 @@ Vec3 end_centroid(const MuscleEnd& end, const std::vector<Vec3>& x);
 bool is_valid_muscle_name(const std::string& name);
 
 /// Snap each muscle's anchors to the nearest vertex among `candidates` (indices into mesh.vertices;
-/// all vertices when empty). Ties go to the lower index. Returns muscles with new vertex indices and
-/// the same anchors; `snap_distance` (optional) receives #M x 2 distances.
+/// all vertices when empty). Ties go to the lower index. Returns muscles with new vertex indices, the
+/// same anchors and strength scales of 1 (uncalibrated); `snap_distance` (optional) receives #M x 2 distances.
 std::vector<Muscle> remap_muscles(const std::vector<Muscle>& muscles, const TetMesh& mesh,
                                   const std::vector<int>& candidates = {},
                                   std::vector<std::array<double, 2>>* snap_distance = nullptr);

@@ -6,30 +6,52 @@
 #include <atomic>
 #include <cmath>
 #include <string>
+#include <new>
+#include <system_error>
 #include <thread>
 
 #include "softgait/error.h"
+#include "softgait/formats.h"
 
 namespace softgait::author {
 namespace {
 
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
+// True when every vertex is reachable from vertex 0 through tets.
+bool connected(const TetMesh& mesh) {
+  std::vector<int> parent(mesh.vertices.size());
+  for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int>(i);
+  auto root = [&](int i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (const auto& t : mesh.tets)
+    for (int a = 1; a < 4; ++a) parent[root(t[a])] = root(t[0]);
+  for (size_t i = 1; i < parent.size(); ++i)
+    if (root(static_cast<int>(i)) != root(0)) return false;
+  return true;
+}
+
 // Lower triangle of the linear-elastic stiffness matrix (3 dofs per node, node-major) at E = 1,
 // plus a uniform diagonal shift far below every elastic eigenvalue that makes the free body's
-// matrix definite. The shift leaves a self-equilibrated load's solution unchanged up to a rigid
-// motion, and rigid motions do not change a muscle's length to first order.
+// matrix definite. A self-equilibrated load has no rigid-mode part, so with the shift its solution
+// has none either and its elastic part is scaled by lambda / (lambda + shift) per mode: 1 to
+// within 1e-9 here.
 SparseMatrix stiffness_lower(const TetMesh& mesh, double nu) {
   const double mu = 1.0 / (2.0 * (1.0 + nu));
   const double lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
   std::vector<Eigen::Triplet<double>> entries;
   entries.reserve(mesh.tets.size() * 78 + 3 * mesh.vertices.size());
   std::vector<double> diagonal(3 * mesh.vertices.size(), 0.0);
-  for (const auto& tet : mesh.tets) {
+  for (size_t t = 0; t < mesh.tets.size(); ++t) {
+    const auto& tet = mesh.tets[t];
     const Vec3 x0 = mesh.vertices[tet[0]], e1 = mesh.vertices[tet[1]] - x0, e2 = mesh.vertices[tet[2]] - x0,
                e3 = mesh.vertices[tet[3]] - x0;
     const double det = dot(e1, cross(e2, e3));
-    if (!(det > 0)) throw Error("muscle calibration: a tet has non-positive volume");
+    if (!(det > 0))
+      throw Error("muscle calibration: tet " + std::to_string(t) + " has volume " + std::to_string(det / 6) +
+                  " (expected positive)");
     const double volume = det / 6.0;
     // Shape-function gradients: rows of the inverse edge matrix, and minus their sum.
     Eigen::Vector3d g[4];
@@ -64,9 +86,16 @@ SparseMatrix stiffness_lower(const TetMesh& mesh, double nu) {
 }  // namespace
 
 std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu) {
+  if (mesh.vertices.size() > static_cast<size_t>(kMaxCalibrationVertices))
+    throw Error("muscle calibration: the mesh has " + std::to_string(mesh.vertices.size()) +
+                " vertices (expected at most " + std::to_string(kMaxCalibrationVertices) +
+                ": its static solve would take hours; use fewer vertices for the densest density)");
+  // In pieces, a load across two of them has no static solution (it would read as a huge strain).
+  if (!connected(mesh)) throw Error("muscle calibration: the mesh is not one connected piece (expected one body)");
   const SparseMatrix k = stiffness_lower(mesh, nu);
   Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> ldlt(k);
-  if (ldlt.info() != Eigen::Success) throw Error("muscle calibration: the stiffness matrix could not be factored");
+  if (ldlt.info() != Eigen::Success)
+    throw Error("muscle calibration: the stiffness matrix at Poisson ratio " + format_double(nu) + " could not be factored");
   const std::vector<double> volumes = lumped_volumes(mesh);
   std::vector<double> out;
   out.reserve(muscles.size());
@@ -112,7 +141,7 @@ void calibrate_muscles(std::vector<Density>& densities, int threads) {
       if (d.muscles[k].name != densities.front().muscles[k].name)
         throw Error("muscle calibration: density \"" + d.name + "\" has its muscles in a different order");
   }
-  // One task per (density, Poisson ratio), the densest (most costly) first.
+  // One task per (density, Poisson ratio), the last (usually densest, most costly) first.
   const size_t nd = densities.size(), nn = kCalibrationPoissonRatios.size();
   std::vector<std::vector<double>> compliance(nd * nn);
   std::vector<std::string> failure(nd * nn);
@@ -120,22 +149,34 @@ void calibrate_muscles(std::vector<Density>& densities, int threads) {
   auto work = [&] {
     for (size_t t; (t = next.fetch_add(1)) < nd * nn;) {
       const size_t d = nd - 1 - t / nn, n = t % nn;
+      const std::string where = "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
+                                format_double(kCalibrationPoissonRatios[n]) + ": ";
       try {
         compliance[d * nn + n] = muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n]);
+      } catch (const std::bad_alloc&) {
+        failure[d * nn + n] = where + "out of memory in the static solve (expected fewer vertices)";
       } catch (const std::exception& e) {
-        failure[d * nn + n] = "density \"" + densities[d].name + "\": " + e.what();
+        const std::string what = e.what(), prefix = "muscle calibration: ";
+        failure[d * nn + n] = where + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
       }
     }
   };
   const int count = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
                                               static_cast<int>(nd * nn)));
   std::vector<std::thread> pool;
-  for (int i = 1; i < count; ++i) pool.emplace_back(work);
+  try {
+    for (int i = 1; i < count; ++i) pool.emplace_back(work);
+  } catch (const std::system_error&) {
+    // Fewer threads than asked for: the ones started and this one share the tasks.
+  }
   work();
   for (std::thread& t : pool) t.join();
   for (const std::string& f : failure)
     if (!f.empty()) throw Error(f);
-  const size_t ref = nd - 1;
+  // The reference: the density with the most vertices (the first of them on a tie).
+  size_t ref = 0;
+  for (size_t d = 1; d < nd; ++d)
+    if (densities[d].tet.vertices.size() > densities[ref].tet.vertices.size()) ref = d;
   for (size_t d = 0; d < nd; ++d)
     for (size_t k = 0; k < nm; ++k)
       for (size_t n = 0; n < nn; ++n)

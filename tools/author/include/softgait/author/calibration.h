@@ -10,15 +10,20 @@
 
 namespace softgait::author {
 
+/// The largest mesh calibrated (its sparse factorization grows faster than the square of this; at
+/// 10 000 vertices it takes about 8 s).
+inline constexpr int kMaxCalibrationVertices = 60000;
+
 /// Static strain of each muscle per unit force on the free body (no gravity, no ground, rest
 /// shape), linear elasticity at Young's modulus 1 and Poisson ratio `nu`: the relative shortening
 /// of the distance between its two end centroids (ends as muscle_ends at kMuscleRadius) when
 /// equal and opposite unit forces pull them together, spread over each end's nodes by mass.
-/// Throws Error if the stiffness matrix cannot be factored.
+/// Throws Error if the mesh is larger than kMaxCalibrationVertices, is not one connected piece, or
+/// its stiffness matrix cannot be factored.
 std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu);
 
-/// Sets every muscle's strength_scale on every density to the compliance on the last (densest)
-/// density over the compliance on that density, at each of kCalibrationPoissonRatios. All
+/// Sets every muscle's strength_scale on every density to the compliance on the density with the
+/// most vertices over the compliance on that density, at each of kCalibrationPoissonRatios. All
 /// densities must hold the same muscles in the same order. Runs the solves on up to `threads`
 /// threads (0: all cores); the result does not depend on the number.
 void calibrate_muscles(std::vector<Density>& densities, int threads = 0);
