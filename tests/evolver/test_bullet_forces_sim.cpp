@@ -226,8 +226,8 @@ TEST(MuscleForce, ScaledByTheCalibrationAtThePoissonRatio) {
   }
   // The quadratic reproduces a scale linear in nu exactly.
   EXPECT_NEAR(strength_scale_at({1.0, 1.5, 1.9}, 0.1), 1.2, 1e-12);
-  // Clamped: beyond 0.45 the value at 0.45, and never outside the three values.
+  // Beyond 0.45 the value at 0.45; a quadratic that would go negative gives the smallest value.
   EXPECT_EQ(strength_scale_at({1.0, 1.5, 1.9}, 0.49), 1.9);
-  EXPECT_EQ(strength_scale_at({0.5, 0.75, 2.0}, 0.1), 0.5);  // the quadratic dips to 0.425 there
-  EXPECT_GT(strength_scale_at({1.0, 1.0, 0.2}, 0.45), 0.0);
+  EXPECT_NEAR(strength_scale_at({0.5, 0.75, 2.0}, 0.1), 0.425, 1e-12);  // the quadratic, below 0.5 there
+  EXPECT_EQ(strength_scale_at({1.0, 0.01, 2.0}, 0.15), 0.01);           // the quadratic is -0.058 there
 }

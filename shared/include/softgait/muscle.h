@@ -27,8 +27,8 @@ struct Muscle {
 };
 
 /// A strength scale at Poisson ratio `nu`: the quadratic through its three calibrated values, with
-/// nu clamped to the calibrated range [0, 0.45] and the result to the range of the three values (so
-/// it stays positive and never overshoots them).
+/// nu clamped to the calibrated range [0, 0.45]; where the quadratic is not positive (never for
+/// smooth calibrations), the smallest of the three.
 double strength_scale_at(const std::array<double, 3>& strength_scale, double nu);
 
 /// One muscle end on a mesh: the nodes it pulls on and their weights.
