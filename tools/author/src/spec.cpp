@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <set>
 
+#include "softgait/author/calibration.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
@@ -136,6 +137,15 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
     p.finish();
   }
   top.finish();
+  // The strength calibration solves every density with muscles statically; the vertex target is
+  // met within 20%, so refuse targets that could exceed its limit before any meshing.
+  if (!spec.muscles.list.empty())
+    for (size_t i = 0; i < spec.densities.size(); ++i)
+      if (spec.densities[i].target_vertices * 1.2 > kMaxCalibrationVertices)
+        throw Error(file, 0, json::item("densities", i) + ".vertices: " + std::to_string(spec.densities[i].target_vertices) +
+                                 " with muscles (expected at most " + std::to_string(kMaxCalibrationVertices * 5 / 6) +
+                                 ": the muscle strength calibration solves each density statically, limit " +
+                                 std::to_string(kMaxCalibrationVertices) + " vertices)");
   return spec;
 }
 
