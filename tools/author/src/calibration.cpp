@@ -89,7 +89,7 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
   if (mesh.vertices.size() > static_cast<size_t>(kMaxCalibrationVertices))
     throw Error("muscle calibration: the mesh has " + std::to_string(mesh.vertices.size()) +
                 " vertices (expected at most " + std::to_string(kMaxCalibrationVertices) +
-                ": its static solve would take hours; use fewer vertices for the densest density)");
+                ": its static solve grows about as vertices^2.2; use fewer vertices for this density)");
   // In pieces, a load across two of them has no static solution (it would read as a huge strain).
   if (!connected(mesh)) throw Error("muscle calibration: the mesh is not one connected piece (expected one body)");
   const SparseMatrix k = stiffness_lower(mesh, nu);
@@ -141,14 +141,19 @@ void calibrate_muscles(std::vector<Density>& densities, int threads) {
       if (d.muscles[k].name != densities.front().muscles[k].name)
         throw Error("muscle calibration: density \"" + d.name + "\" has its muscles in a different order");
   }
-  // One task per (density, Poisson ratio), the last (usually densest, most costly) first.
+  // The reference: the density with the most vertices (the first of them on a tie).
   const size_t nd = densities.size(), nn = kCalibrationPoissonRatios.size();
+  size_t ref = 0;
+  for (size_t d = 1; d < nd; ++d)
+    if (densities[d].tet.vertices.size() > densities[ref].tet.vertices.size()) ref = d;
+  // One task per (density, Poisson ratio); the reference's, the most costly, first.
+  auto density_of_task = [&](size_t t) { return t / nn == 0 ? ref : (t / nn <= ref ? t / nn - 1 : t / nn); };
   std::vector<std::vector<double>> compliance(nd * nn);
   std::vector<std::string> failure(nd * nn);
   std::atomic<size_t> next{0};
   auto work = [&] {
     for (size_t t; (t = next.fetch_add(1)) < nd * nn;) {
-      const size_t d = nd - 1 - t / nn, n = t % nn;
+      const size_t d = density_of_task(t), n = t % nn;
       const std::string where = "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
                                 format_double(kCalibrationPoissonRatios[n]) + ": ";
       try {
@@ -173,10 +178,6 @@ void calibrate_muscles(std::vector<Density>& densities, int threads) {
   for (std::thread& t : pool) t.join();
   for (const std::string& f : failure)
     if (!f.empty()) throw Error(f);
-  // The reference: the density with the most vertices (the first of them on a tie).
-  size_t ref = 0;
-  for (size_t d = 1; d < nd; ++d)
-    if (densities[d].tet.vertices.size() > densities[ref].tet.vertices.size()) ref = d;
   for (size_t d = 0; d < nd; ++d)
     for (size_t k = 0; k < nm; ++k)
       for (size_t n = 0; n < nn; ++n)

@@ -10,8 +10,8 @@
 
 namespace softgait::author {
 
-/// The largest mesh calibrated (its sparse factorization grows faster than the square of this; at
-/// 10 000 vertices it takes about 8 s).
+/// The largest mesh calibrated (its sparse factorization grows about as vertices^2.2; at 10 000
+/// vertices one takes about 4 s).
 inline constexpr int kMaxCalibrationVertices = 60000;
 
 /// Static strain of each muscle per unit force on the free body (no gravity, no ground, rest
