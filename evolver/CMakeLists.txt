@@ -5,6 +5,7 @@ add_library(softgait_evolve STATIC
   sim/soft_body_model.cpp
   sim/voxel_robot.cpp
   sim/bullet_forces.cpp
+  sim/block_matvec.cpp
   sim/deformable_solvers.cpp
   sim/reference_solver.cpp
   sim/simulate.cpp

@@ -28,24 +28,7 @@ TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elas
     : m_model(model), m_elastic(elastic), m_tolerance(tolerance), m_max_iterations(max_iterations) {}
 
 void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
-  const auto& off = m_model.adjacency_offsets();
-  const auto& adj = m_model.adjacency();
-  const auto& blocks = m_elastic.damping_blocks();
-  const auto& mass = m_model.node_masses();
-  const double dt = m_solve_dt;
-  const int n = m_model.vertex_count();
-  for (int i = 0; i < n; ++i) {
-    double sx = 0, sy = 0, sz = 0;
-    for (int k = off[i]; k < off[i + 1]; ++k) {
-      const auto& b = blocks[k];
-      const btVector3& v = x[adj[k]];
-      sx += b[0] * v.getX() + b[1] * v.getY() + b[2] * v.getZ();
-      sy += b[3] * v.getX() + b[4] * v.getY() + b[5] * v.getZ();
-      sz += b[6] * v.getX() + b[7] * v.getY() + b[8] * v.getZ();
-    }
-    const btVector3& xi = x[i];
-    y[i].setValue(mass[i] * xi.getX() + dt * sx, mass[i] * xi.getY() + dt * sy, mass[i] * xi.getZ() + dt * sz);
-  }
+  m_product.apply(m_model.node_masses().data(), m_solve_dt, x, y);
   m_objective->project(y);
 }
 
@@ -53,6 +36,8 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   // The explicit scheme with projection (the only one the simulation configures): the rhs is the
   // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
   m_solve_dt = solverdt;
+  m_product.update({m_model.adjacency_offsets().data(), m_model.adjacency().data(), m_elastic.damping_blocks().data(),
+                    m_model.vertex_count()});
   m_objective->computeResidual(solverdt, m_residual);
   m_objective->applyDynamicFriction(m_residual);
   const int it = deflated_cg(m_dv, m_residual);
@@ -148,9 +133,14 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
     }
     m_objective->project(aw);
   }
+  // All 36 products W_k . AW_l in one pass over the nodes (each summed in node order, as dot()).
+  double wa[6][6] = {};
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < 6; ++k)
+      for (int l = 0; l < 6; ++l) wa[k][l] += m_basis[k][i].dot(m_abasis[l][i]);
   Eigen::Matrix<double, 6, 6> e_mat;
   for (int k = 0; k < 6; ++k)
-    for (int l = 0; l <= k; ++l) e_mat(k, l) = e_mat(l, k) = 0.5 * (dot(m_basis[k], m_abasis[l]) + dot(m_basis[l], m_abasis[k]));
+    for (int l = 0; l <= k; ++l) e_mat(k, l) = e_mat(l, k) = 0.5 * (wa[k][l] + wa[l][k]);
   // Pseudo-inverse: contacts can remove rigid modes entirely (their projected columns vanish).
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(e_mat);
   Eigen::Matrix<double, 6, 6> e_pinv = Eigen::Matrix<double, 6, 6>::Zero();
@@ -182,8 +172,11 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
 
   // Coarse correction: delta += W E^+ W^T r removes the residual's rigid-mode part (r -= AW c).
   auto coarse = [&](NodeVectors& r, NodeVectors& delta) {
+    double wr_sum[6] = {};
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < 6; ++k) wr_sum[k] += m_basis[k][i].dot(r[i]);
     Eigen::Matrix<double, 6, 1> wr;
-    for (int k = 0; k < 6; ++k) wr(k) = dot(m_basis[k], r);
+    for (int k = 0; k < 6; ++k) wr(k) = wr_sum[k];
     const Eigen::Matrix<double, 6, 1> c = e_pinv * wr;
     for (int k = 0; k < 6; ++k)
       if (c(k) != 0)
@@ -214,13 +207,24 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
       const double alpha = rz / pw;
       rr = 0;
       double rz_new = 0;
-      for (int i = 0; i < n; ++i) {
-        m_delta[i] += alpha * m_p[i];
-        m_r[i] -= alpha * m_w[i];
-        rr += m_r[i].length2();
+      if (kBlockJacobi) {
+        for (int i = 0; i < n; ++i) {
+          m_delta[i] += alpha * m_p[i];
+          m_r[i] -= alpha * m_w[i];
+          rr += m_r[i].length2();
+        }
+        precondition();
+        for (int i = 0; i < n; ++i) rz_new += m_r[i].dot(m_z[i]);
+      } else {
+        // The same operations as the loops above, fused into one pass.
+        for (int i = 0; i < n; ++i) {
+          m_delta[i] += alpha * m_p[i];
+          m_r[i] -= alpha * m_w[i];
+          rr += m_r[i].length2();
+          m_z[i] = m_inv_diag[i] * m_r[i];
+          rz_new += m_r[i].dot(m_z[i]);
+        }
       }
-      precondition();
-      for (int i = 0; i < n; ++i) rz_new += m_r[i].dot(m_z[i]);
       if (rr <= stop * stop) {
         m_converged = true;
         break;

@@ -5,6 +5,7 @@
 #include <array>
 #include <vector>
 
+#include "block_matvec.h"
 #include "bullet_forces.h"
 #include "softgait/evolve/soft_body_model.h"
 
@@ -44,6 +45,7 @@ class TunedSolver : public btDeformableBodySolver {
   double m_solve_dt = 0;
   bool m_converged = true;
   SolveStats m_stats;
+  MassDampingProduct m_product;
   std::vector<double> m_inv_diag;
   std::vector<btMatrix3x3> m_inv_block;
   NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed;

@@ -10,6 +10,7 @@
 #include <memory>
 #include <random>
 
+#include "block_matvec.h"
 #include "bullet_forces.h"
 #include "softgait/evolve/voxel_robot.h"
 
@@ -175,6 +176,35 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][3 * a + b], blocks[kt][3 * b + a], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
     }
+}
+
+TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {
+  Fixture f;
+  NeoHookeanForce nh(f.model, 9000.0, 20000.0, 0.01);
+  nh.addSoftBody(f.body.get());
+  nh.assemble_damping();
+  MassDampingProduct product;
+  product.update({f.model.adjacency_offsets().data(), f.model.adjacency().data(), nh.damping_blocks().data(),
+                  f.model.vertex_count()});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> r(-1, 1);
+  TV x = f.zeros(), portable = f.zeros(), vector = f.zeros();
+  for (int i = 0; i < f.n; ++i) x[i] = btVector3(r(rng), 1e-3 * r(rng), 1e3 * r(rng));
+  const double dt = 1.0 / 240;
+  product.apply(f.model.node_masses().data(), dt, x, portable, false);
+  product.apply(f.model.node_masses().data(), dt, x, vector, true);
+  // Against the definition, and bit for bit between the paths (on a CPU without AVX both are the
+  // portable path).
+  TV expected = f.zeros();
+  nh.addScaledDampingForceDifferential(-dt, x, expected);
+  for (int i = 0; i < f.n; ++i) {
+    const btVector3 want = f.model.node_masses()[i] * x[i] + expected[i];
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(portable[i][c], want[c], 1e-9 * (std::abs(want[c]) + 1));
+      EXPECT_EQ(portable[i][c], vector[i][c]) << "node " << i << " component " << c;
+    }
+  }
+  if (!MassDampingProduct::simd_available()) GTEST_SKIP() << "no AVX on this CPU: only the portable path ran";
 }
 
 TEST(MuscleForce, EqualAndOppositeWithNoTorque) {
