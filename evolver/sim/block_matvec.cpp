@@ -23,9 +23,12 @@ void apply_portable(const BlockRows& rows, const double* mass, double dt, const 
   }
 }
 
+#if defined(__x86_64__) || defined(__i386__)
+#define SOFTGAIT_HAVE_AVX_PATH 1
 // The same sums with the three rows in the lanes of one 4-wide vector (lane 3 is padding): a
-// separate multiply and add per operation, as above. AVX has no fused multiply-add (that is FMA,
-// which this function does not enable), so every lane rounds exactly like the portable code.
+// separate multiply and add per operation, as above, so every lane rounds exactly like the
+// portable code. This file is compiled with -ffp-contract=off (evolver/CMakeLists.txt), so neither
+// path is fused into multiply-adds even when the build enables FMA.
 typedef double v4d __attribute__((vector_size(32)));
 
 __attribute__((target("avx"))) void apply_avx(const BlockRows& rows, const double* columns, const double* mass,
@@ -49,12 +52,17 @@ __attribute__((target("avx"))) void apply_avx(const BlockRows& rows, const doubl
     y[i].setValue(mass[i] * xi.getX() + dt * s[0], mass[i] * xi.getY() + dt * s[1], mass[i] * xi.getZ() + dt * s[2]);
   }
 }
+#endif
 
 }  // namespace
 
 bool MassDampingProduct::simd_available() {
+#ifdef SOFTGAIT_HAVE_AVX_PATH
   static const bool avx = __builtin_cpu_supports("avx");
   return avx;
+#else
+  return false;
+#endif
 }
 
 void MassDampingProduct::update(const BlockRows& rows) {
@@ -76,10 +84,14 @@ void MassDampingProduct::update(const BlockRows& rows) {
 
 void MassDampingProduct::apply(const double* mass, double dt, const btAlignedObjectArray<btVector3>& x,
                                btAlignedObjectArray<btVector3>& y, bool allow_simd) const {
-  if (allow_simd && simd_available())
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+  if (allow_simd && simd_available()) {
     apply_avx(m_rows, m_columns.data(), mass, dt, x, y);
-  else
-    apply_portable(m_rows, mass, dt, x, y);
+    return;
+  }
+#endif
+  (void)allow_simd;
+  apply_portable(m_rows, mass, dt, x, y);
 }
 
 }  // namespace softgait::evolve::detail

@@ -1,6 +1,6 @@
 #pragma once
-// Internal: the damping solve's matrix-vector product y = S (M + dt C) x on 3x3 blocks. Not a
-// public header: it includes Bullet.
+// Internal: the damping solve's matrix-vector product y = (M + dt C) x on 3x3 blocks (the caller
+// applies the contact projection). Not a public header: it includes Bullet.
 #include <LinearMath/btAlignedObjectArray.h>
 #include <LinearMath/btVector3.h>
 
@@ -23,7 +23,8 @@ struct BlockRows {
 /// where the CPU has AVX.
 class MassDampingProduct {
  public:
-  /// Re-reads the blocks (call after they change, before apply()).
+  /// Re-reads the blocks: call it after every change to them and before apply(). The AVX path
+  /// works on a copy taken here, the portable one on the blocks themselves.
   void update(const BlockRows& rows);
   void apply(const double* mass, double dt, const btAlignedObjectArray<btVector3>& x,
              btAlignedObjectArray<btVector3>& y, bool allow_simd = true) const;

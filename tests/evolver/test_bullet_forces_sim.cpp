@@ -188,20 +188,29 @@ TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {
                   f.model.vertex_count()});
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> r(-1, 1);
-  TV x = f.zeros(), portable = f.zeros(), vector = f.zeros();
-  for (int i = 0; i < f.n; ++i) x[i] = btVector3(r(rng), 1e-3 * r(rng), 1e3 * r(rng));
   const double dt = 1.0 / 240;
-  product.apply(f.model.node_masses().data(), dt, x, portable, false);
-  product.apply(f.model.node_masses().data(), dt, x, vector, true);
-  // Against the definition, and bit for bit between the paths (on a CPU without AVX both are the
-  // portable path).
-  TV expected = f.zeros();
-  nh.addScaledDampingForceDifferential(-dt, x, expected);
-  for (int i = 0; i < f.n; ++i) {
-    const btVector3 want = f.model.node_masses()[i] * x[i] + expected[i];
-    for (int c = 0; c < 3; ++c) {
-      EXPECT_NEAR(portable[i][c], want[c], 1e-9 * (std::abs(want[c]) + 1));
-      EXPECT_EQ(portable[i][c], vector[i][c]) << "node " << i << " component " << c;
+  // Twice: the second time after moving the nodes and re-assembling, so a stale copy would show.
+  for (int round = 0; round < 2; ++round) {
+    if (round == 1) {
+      for (int i = 0; i < f.n; ++i) f.body->m_nodes[i].m_x += btVector3(0.01 * r(rng), 0.01 * r(rng), 0.01 * r(rng));
+      nh.assemble_damping();
+      product.update({f.model.adjacency_offsets().data(), f.model.adjacency().data(), nh.damping_blocks().data(),
+                      f.model.vertex_count()});
+    }
+    TV x = f.zeros(), portable = f.zeros(), vector = f.zeros();
+    for (int i = 0; i < f.n; ++i) x[i] = btVector3(r(rng), 1e-3 * r(rng), 1e3 * r(rng));
+    product.apply(f.model.node_masses().data(), dt, x, portable, false);
+    product.apply(f.model.node_masses().data(), dt, x, vector, true);
+    // Against the definition, and bit for bit between the paths (on a CPU without AVX both are the
+    // portable path).
+    TV expected = f.zeros();
+    nh.addScaledDampingForceDifferential(-dt, x, expected);
+    for (int i = 0; i < f.n; ++i) {
+      const btVector3 want = f.model.node_masses()[i] * x[i] + expected[i];
+      for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(portable[i][c], want[c], 1e-9 * (std::abs(want[c]) + 1)) << "round " << round;
+        EXPECT_EQ(portable[i][c], vector[i][c]) << "round " << round << " node " << i << " component " << c;
+      }
     }
   }
   if (!MassDampingProduct::simd_available()) GTEST_SKIP() << "no AVX on this CPU: only the portable path ran";
