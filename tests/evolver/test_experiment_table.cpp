@@ -250,16 +250,38 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
     if (!sd.empty() && num(sd) != 0) s += " ± " + g4(num(sd));
     return s;
   };
+  // The Markdown prints the exact value to 4 digits, the CSV to 10. Re-rounding the CSV's value can
+  // differ in the 4th digit when it lands on a rounding midpoint (wall times in whole milliseconds
+  // often do), so a cell that is not the re-rounded text must still be within half a unit of the
+  // 4th digit of the CSV's value, part by part.
+  auto same_stat = [&](const std::string& cell, const std::string& mean, const std::string& sd) -> ::testing::AssertionResult {
+    const std::string want = stat(mean, sd);
+    if (cell == want) return ::testing::AssertionSuccess();
+    const std::string sep = " ± ";
+    auto parts = [&](const std::string& t) {
+      const size_t at = t.find(sep);
+      return at == std::string::npos ? std::vector<std::string>{t} : std::vector<std::string>{t.substr(0, at), t.substr(at + sep.size())};
+    };
+    const std::vector<std::string> got = parts(cell), ref = parts(want);
+    const std::vector<double> exact = {num(mean), sd.empty() ? 0.0 : num(sd)};
+    if (got.size() != ref.size()) return ::testing::AssertionFailure() << "'" << cell << "' against '" << want << "'";
+    for (size_t k = 0; k < got.size(); ++k) {
+      const double unit = std::pow(10.0, std::floor(std::log10(std::abs(exact[k]))) - 3);
+      if (!(std::abs(num(got[k]) - exact[k]) <= 0.5 * unit * (1 + 1e-9)))
+        return ::testing::AssertionFailure() << "'" << cell << "' against the CSV's " << mean << " ± " << sd;
+    }
+    return ::testing::AssertionSuccess();
+  };
   for (size_t i = 0; i < rows.size(); ++i) {
     SCOPED_TRACE(md_rows[i][0]);
     ASSERT_EQ(md_rows[i].size(), 11u);
     EXPECT_EQ(md_rows[i][0], rows[i].at("configuration"));
     EXPECT_EQ(md_rows[i][1], rows[i].at("schedule"));
-    EXPECT_EQ(md_rows[i][2], stat(rows[i].at("final_fitness_mean"), rows[i].at("final_fitness_std")));
-    EXPECT_EQ(md_rows[i][3], stat(rows[i].at("eval_fitness_mean"), rows[i].at("eval_fitness_std")));
-    EXPECT_EQ(md_rows[i][4], stat(rows[i].at("hours_mean"), rows[i].at("hours_std")));
+    EXPECT_TRUE(same_stat(md_rows[i][2], rows[i].at("final_fitness_mean"), rows[i].at("final_fitness_std")));
+    EXPECT_TRUE(same_stat(md_rows[i][3], rows[i].at("eval_fitness_mean"), rows[i].at("eval_fitness_std")));
+    EXPECT_TRUE(same_stat(md_rows[i][4], rows[i].at("hours_mean"), rows[i].at("hours_std")));
     EXPECT_EQ(md_rows[i][5], rows[i].at("end_mesh"));
-    EXPECT_EQ(md_rows[i][10], stat(rows[i].at("compute_mean"), rows[i].at("compute_std")));
+    EXPECT_TRUE(same_stat(md_rows[i][10], rows[i].at("compute_mean"), rows[i].at("compute_std")));
     // Counts: the whole mean, the standard deviation to 3 digits.
     std::string sims = printed("%.6g", num(rows[i].at("simulations_mean")));
     if (!rows[i].at("simulations_std").empty() && num(rows[i].at("simulations_std")) != 0)
