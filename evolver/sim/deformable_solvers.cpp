@@ -11,9 +11,6 @@ namespace {
 // difference to iteration counts here (rigid modes are not the slow ones of M + dt C) and costs
 // 12 vector passes per iteration: off.
 constexpr bool kDeflateEachIteration = false;
-// A 3x3 block-Jacobi preconditioner saves 2-3% of the iterations over the scalar one (measured at
-// 261 and 712 nodes) and costs 3x more per application: off.
-constexpr bool kBlockJacobi = false;
 
 double dot(const NodeVectors& a, const NodeVectors& b) {
   double s = 0;
@@ -52,9 +49,9 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   const auto& mass = m_model.node_masses();
   for (NodeVectors* v : {&m_r, &m_z, &m_p, &m_w, &m_delta, &m_removed}) v->resize(n, btVector3(0, 0, 0));
 
-  // Jacobi preconditioner of M + dt C.
+  // Jacobi preconditioner of M + dt C. (A 3x3 block-Jacobi one saved 2-3% of the iterations,
+  // measured at 261 and 712 nodes, and cost 3x more per application: not kept.)
   m_inv_diag.resize(n);
-  m_inv_block.resize(n);
   {
     const auto& off = m_model.adjacency_offsets();
     const auto& adj = m_model.adjacency();
@@ -64,16 +61,6 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
       for (int k = off[i]; k < off[i + 1]; ++k)
         if (adj[k] == i) tr = blocks[k][0] + blocks[k][4] + blocks[k][8];
       m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0);
-      if (kBlockJacobi) {
-        for (int k = off[i]; k < off[i + 1]; ++k)
-          if (adj[k] == i) {
-            const auto& c = blocks[k];
-            const double h = m_solve_dt, mi = mass[i];
-            const btMatrix3x3 a(mi + h * c[0], h * c[1], h * c[2], h * c[3], mi + h * c[4], h * c[5], h * c[6], h * c[7],
-                                mi + h * c[8]);
-            m_inv_block[i] = a.inverse();
-          }
-      }
     }
   }
 
@@ -159,16 +146,6 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
         for (int i = 0; i < n; ++i) y[i] -= c(k) * m_abasis[k][i];
   };
 
-  // z = P r, P the Jacobi preconditioner; the block version's z is projected back into the
-  // free directions.
-  auto precondition = [&]() {
-    if (kBlockJacobi) {
-      for (int i = 0; i < n; ++i) m_z[i] = m_inv_block[i] * m_r[i];
-      m_objective->project(m_z);
-    } else {
-      for (int i = 0; i < n; ++i) m_z[i] = m_inv_diag[i] * m_r[i];
-    }
-  };
 
   // Coarse correction: delta += W E^+ W^T r removes the residual's rigid-mode part (r -= AW c).
   auto coarse = [&](NodeVectors& r, NodeVectors& delta) {
@@ -192,7 +169,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   double rr = dot(m_r, m_r);
   if (rr > stop * stop) {
     m_converged = false;
-    precondition();
+    for (int i = 0; i < n; ++i) m_z[i] = m_inv_diag[i] * m_r[i];  // z = P r, P the Jacobi preconditioner
     m_p = m_z;
     double rz = dot(m_r, m_z);
     while (it < m_max_iterations) {
@@ -207,23 +184,13 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
       const double alpha = rz / pw;
       rr = 0;
       double rz_new = 0;
-      if (kBlockJacobi) {
-        for (int i = 0; i < n; ++i) {
-          m_delta[i] += alpha * m_p[i];
-          m_r[i] -= alpha * m_w[i];
-          rr += m_r[i].length2();
-        }
-        precondition();
-        for (int i = 0; i < n; ++i) rz_new += m_r[i].dot(m_z[i]);
-      } else {
-        // The same operations as the loops above, fused into one pass.
-        for (int i = 0; i < n; ++i) {
-          m_delta[i] += alpha * m_p[i];
-          m_r[i] -= alpha * m_w[i];
-          rr += m_r[i].length2();
-          m_z[i] = m_inv_diag[i] * m_r[i];
-          rz_new += m_r[i].dot(m_z[i]);
-        }
+      // The update, the preconditioner and both sums in one pass (each sum in node order).
+      for (int i = 0; i < n; ++i) {
+        m_delta[i] += alpha * m_p[i];
+        m_r[i] -= alpha * m_w[i];
+        rr += m_r[i].length2();
+        m_z[i] = m_inv_diag[i] * m_r[i];
+        rz_new += m_r[i].dot(m_z[i]);
       }
       if (rr <= stop * stop) {
         m_converged = true;

@@ -47,7 +47,6 @@ class TunedSolver : public btDeformableBodySolver {
   SolveStats m_stats;
   MassDampingProduct m_product;
   std::vector<double> m_inv_diag;
-  std::vector<btMatrix3x3> m_inv_block;
   NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed;
   std::array<NodeVectors, 6> m_basis, m_abasis;
 };
