@@ -103,6 +103,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
     l.max_inverted_fraction = d.number_in("max_inverted_fraction", 0.0, 1.0, l.max_inverted_fraction);
     l.min_com_height_ratio = d.number_in("min_com_height_ratio", 0.0, 1.0, l.min_com_height_ratio);
     l.max_speed = d.number_in("max_speed", 0.0, 1e9, l.max_speed);
+    l.max_fall_g = d.number_in("max_fall_g", 0.0, 1e9, l.max_fall_g);
     d.finish();
   }
   o.finish();
@@ -147,7 +148,8 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   const DivergenceLimits& l = s.sim.limits;
   o["divergence"] = {{"max_extent_ratio", l.max_extent_ratio},         {"max_depth_ratio", l.max_depth_ratio},
                      {"min_volume_ratio", l.min_volume_ratio},         {"max_inverted_fraction", l.max_inverted_fraction},
-                     {"min_com_height_ratio", l.min_com_height_ratio}, {"max_speed", l.max_speed}};
+                     {"min_com_height_ratio", l.min_com_height_ratio}, {"max_speed", l.max_speed},
+                     {"max_fall_g", l.max_fall_g}};
   if (!extra_json.empty()) {
     const json::Json extra = json::parse(extra_json, "experiment extra fields");
     for (const auto& [k, v] : extra.items()) o[k] = v;

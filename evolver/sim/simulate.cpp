@@ -17,6 +17,8 @@
 #include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
 #pragma GCC diagnostic pop
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -33,6 +35,10 @@ bool muscle_active(const MuscleWave& wave, double t) {
 }
 
 namespace {
+
+// Steps over which a sinking centre of mass's fall is judged (check_state): a blow-up's fall
+// peaks in its last step or two, a body giving way sinks over tens of steps.
+constexpr long kFallWindowSteps = 10;
 
 void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const SoftBodyModel& model) {
   auto fail = [](const std::string& what) { throw Error("simulation settings: " + what); };
@@ -55,6 +61,7 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   positive(s.solver.tolerance, "solver.tolerance");
   if (s.solver.max_iterations < 1) fail("solver.max_iterations must be >= 1");
   if (s.limits.max_inverted_steps < 0) fail("limits.max_inverted_steps must be >= 0");
+  if (!(s.limits.max_fall_g >= 0)) fail("limits.max_fall_g must be a non-negative number of g");
   if (waves.size() != model.muscles().size())
     fail("got " + std::to_string(waves.size()) + " muscle waves for a model with " +
          std::to_string(model.muscles().size()) + " muscles");
@@ -97,9 +104,12 @@ struct Checks {
 // `inverted_steps` counts the consecutive steps so far with more than max_inverted_fraction of the
 // tets inverted (updated here).
 // `collapsed` is set when the reason is the centre of mass sinking: the body giving way, which a
-// shorter time step would not change (every other reason is a numerical blow-up).
+// shorter time step would not change (every other reason is a numerical blow-up). `fall_g` is the
+// centre of mass's largest downward acceleration over the last kFallWindowSteps steps, in g: the
+// ground only pushes, so a body that gives way falls no faster than gravity; a sinking centre of
+// mass that fell faster than limits.max_fall_g is a numerical blow-up, not a collapse.
 std::string check_state(const SoftBodyModel& model, const btSoftBody& body, const SimSettings& s, const Checks& c,
-                        Vec3 com, long& inverted_steps, bool& collapsed) {
+                        Vec3 com, double fall_g, long& inverted_steps, bool& collapsed) {
   collapsed = false;
   const int n = model.vertex_count();
   const DivergenceLimits& lim = s.limits;
@@ -150,9 +160,11 @@ std::string check_state(const SoftBodyModel& model, const btSoftBody& body, cons
     return why.str();
   }
   if (s.ground && com.y < lim.min_com_height_ratio * c.com_height_ref) {
-    collapsed = true;
     why << "centre of mass at height " << com.y << " m, below " << lim.min_com_height_ratio << " x rest "
         << c.com_height_ref;
+    why << ", falling at up to " << fall_g << " g";
+    collapsed = !(fall_g > lim.max_fall_g);
+    if (!collapsed) why << " (faster than " << lim.max_fall_g << " g: numerical)";
     return why.str();
   }
   return {};
@@ -299,6 +311,9 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   std::vector<char> active(waves.size(), 0);
   std::vector<Vec3> positions;
   long inverted_steps = 0;
+  // The centre of mass's downward accelerations over the last kFallWindowSteps steps, in g (a ring).
+  std::array<double, kFallWindowSteps> fall{};
+  double y_before = com.y;  // the height one step before `com` (the body starts at rest)
   for (long step = 0; step < s.steps; ++step) {
     for (int sub = 0; sub < s.substeps; ++sub) {
       const double t = double(step * s.substeps + sub) * h;
@@ -309,7 +324,12 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     const Vec3 prev = com;
     com = centre_of_mass(model, body);
     result.steps_done = step + 1;
-    const std::string why = check_state(model, body, s, checks, com, inverted_steps, collapsed);
+    if (s.gravity_accel > 0)
+      fall[static_cast<size_t>(step % kFallWindowSteps)] =
+          -(com.y - 2.0 * prev.y + y_before) / (s.dt * s.dt) / s.gravity_accel;
+    y_before = prev.y;
+    const double fall_g = *std::max_element(fall.begin(), fall.end());
+    const std::string why = check_state(model, body, s, checks, com, fall_g, inverted_steps, collapsed);
     if (!why.empty()) {
       result.status = SimStatus::Diverged;
       result.diverged_reason = "step " + std::to_string(step + 1) + ": " + why;

@@ -234,3 +234,30 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   EXPECT_NE(sinks.diverged_reason.find("centre of mass"), std::string::npos) << sinks.diverged_reason;
   EXPECT_EQ(sinks.substeps, 4);
 }
+
+// A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
+// (the ground only pushes): it is retried. Measured: this random gait on `high` with the default
+// material "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at
+// 8; bodies that give way on `low` fall at up to 0.9 g.
+TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
+  const SoftBodyModel& model = quadruped_model("high");
+  Rng rng(5, 0, 1, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
+  SimSettings s;
+  s.steps = 30;
+  s.max_substeps = 0;
+  const SimResult plain = simulate(model, Material{}, gait, s);
+  ASSERT_EQ(plain.status, SimStatus::Diverged);
+  EXPECT_NE(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
+  EXPECT_NE(plain.diverged_reason.find("numerical"), std::string::npos) << plain.diverged_reason;
+  s.max_substeps = 16;
+  const SimResult retried = simulate(model, Material{}, gait, s);
+  EXPECT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
+  EXPECT_GT(retried.substeps, 4);
+  // With the fall limit raised out of reach the same sinking counts as a collapse again: no retry.
+  s.limits.max_fall_g = 1e9;
+  const SimResult unchecked = simulate(model, Material{}, gait, s);
+  ASSERT_EQ(unchecked.status, SimStatus::Diverged);
+  EXPECT_EQ(unchecked.substeps, 4);
+  EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
+}

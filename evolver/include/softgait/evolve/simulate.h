@@ -57,6 +57,11 @@ struct DivergenceLimits {
   long max_inverted_steps = 30;
   double max_transient_inverted_fraction = 0.05;  ///< above this fraction, diverged at once
   double min_com_height_ratio = 0.5;    ///< COM height / rest COM height (with ground only)
+  /// A centre of mass below min_com_height_ratio is the body giving way (not retried), unless it
+  /// fell faster than this many g in its last 10 steps: the ground only pushes, so gravity bounds
+  /// a real fall, and a faster one is a numerical blow-up (retried, see max_substeps). Measured on
+  /// the shipped robot: bodies giving way on `low` fell at up to 0.9 g, a blow-up on `high` at 9.6 g.
+  double max_fall_g = 2.0;
   double max_speed = 100.0;          ///< m/s, any node
 };
 
