@@ -225,6 +225,10 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   world.setImplicit(false);
   world.setLineSearch(false);
   world.setUseProjection(true);
+  if (s.full_contact_correction) {
+    world.getSolverInfo().m_splitImpulse = 0;
+    world.getSolverInfo().m_deformable_erp = 1.0;
+  }
 
   if (s.ground) {
     const double half = 50.0;

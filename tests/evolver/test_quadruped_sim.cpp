@@ -2,6 +2,7 @@
 // by the make_quadruped_bundle CTest fixture): low, medlow and med density, default material.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <string>
@@ -233,6 +234,34 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   ASSERT_EQ(sinks.status, SimStatus::Diverged);
   EXPECT_NE(sinks.diverged_reason.find("centre of mass"), std::string::npos) << sinks.diverged_reason;
   EXPECT_EQ(sinks.substeps, 4);
+}
+
+// Feet that muscles push down sink into the ground under Bullet's default contact correction;
+// with full_contact_correction they are pushed back out within a substep. Measured: this random
+// gait on `low` (default material) puts a node 4.4 cm below the ground at step 8 by default and
+// none below it with the option; at rest both sit at the 1 cm contact margin.
+TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
+  const SoftBodyModel& model = quadruped_model("low");
+  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
+  auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
+    SimSettings s;
+    s.steps = 60;
+    s.full_contact_correction = full;
+    double y = 1e300;
+    const SimResult r = simulate(model, Material{}, waves, s, [&](long, const std::vector<Vec3>& x) {
+      for (const Vec3& p : x) y = std::min(y, p.y);
+    });
+    EXPECT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+    return y;
+  };
+  const double bullet = lowest(false, gait), full = lowest(true, gait);
+  RecordProperty("lowest_bullet_m", std::to_string(bullet));
+  RecordProperty("lowest_full_m", std::to_string(full));
+  EXPECT_LT(bullet, -0.02);
+  EXPECT_GT(full, -0.005);
+  // At rest the option changes nothing: the body sits on its contact margin.
+  EXPECT_NEAR(lowest(true, muscles_off(model)), SimSettings{}.contact_margin, 0.002);
 }
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
