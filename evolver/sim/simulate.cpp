@@ -332,7 +332,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
       fall[static_cast<size_t>(step % kFallWindowSteps)] =
           -(com.y - 2.0 * prev.y + y_before) / (s.dt * s.dt) / s.gravity_accel;
     y_before = prev.y;
-    const double fall_g = *std::max_element(fall.begin(), fall.end());
+    const double fall_g = std::max(0.0, *std::max_element(fall.begin(), fall.end()));
     const std::string why = check_state(model, body, s, checks, com, fall_g, inverted_steps, collapsed);
     if (!why.empty()) {
       result.status = SimStatus::Diverged;

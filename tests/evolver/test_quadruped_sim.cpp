@@ -239,11 +239,12 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
 // Feet that muscles push down sink into the ground under Bullet's default contact correction;
 // with full_contact_correction they are pushed back out within a substep. Measured: this random
 // gait on `low` (default material) puts a node 4.4 cm below the ground at step 8 by default and
-// none below it with the option; at rest both sit at the 1 cm contact margin.
+// none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
 TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   const SoftBodyModel& model = quadruped_model("low");
   Rng rng(5, 0, 0, RngPurpose::EvalCommand);
   const Gait gait = random_gait(rng, model.muscles().size());
+  double settled = 0;  // the lowest node at the end of the last run
   auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
     SimSettings s;
     s.steps = 60;
@@ -253,6 +254,8 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
       for (const Vec3& p : x) y = std::min(y, p.y);
     });
     EXPECT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+    settled = 1e300;
+    for (const Vec3& p : r.final_positions) settled = std::min(settled, p.y);
     return y;
   };
   const double bullet = lowest(false, gait), full = lowest(true, gait);
@@ -260,12 +263,18 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   RecordProperty("lowest_full_m", std::to_string(full));
   EXPECT_LT(bullet, -0.02);
   EXPECT_GT(full, -0.005);
-  // At rest the option changes nothing: the body sits on its contact margin.
-  EXPECT_NEAR(lowest(true, muscles_off(model)), SimSettings{}.contact_margin, 0.002);
+  // Without muscles the body settles on its contact margin either way; landing from its start,
+  // its lowest node dips to 1.7 mm above the ground under Bullet's correction, not below 9 mm with
+  // the option.
+  EXPECT_GT(lowest(false, muscles_off(model)), 0.0);
+  EXPECT_NEAR(settled, SimSettings{}.contact_margin, 0.002);
+  EXPECT_GT(lowest(true, muscles_off(model)), 0.008);
+  EXPECT_NEAR(settled, SimSettings{}.contact_margin, 0.002);
 }
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
-// (the ground only pushes): it is retried. Measured: this random gait on `high` with the default
+// (the ground only pushes): it is retried. Measured: this random gait (softgait_bench_eval's
+// density batch, index 1) on `high` with the default
 // material "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at
 // 8; bodies that give way on `low` fall at up to 0.9 g.
 TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {

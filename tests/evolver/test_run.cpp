@@ -187,6 +187,14 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   ExperimentSettings plain = shipped;
   plain.sim.max_substeps = 0;
   EXPECT_EQ(parse_experiment(format_experiment(plain), "x").sim.max_substeps, 0);
+  // And the contact correction and the fall limit.
+  plain.sim.full_contact_correction = true;
+  plain.sim.limits.max_fall_g = 3.0;
+  const ExperimentSettings back2 = parse_experiment(format_experiment(plain), "x");
+  EXPECT_TRUE(back2.sim.full_contact_correction);
+  EXPECT_EQ(back2.sim.limits.max_fall_g, 3.0);
+  EXPECT_FALSE(shipped.sim.full_contact_correction);
+  EXPECT_EQ(shipped.sim.limits.max_fall_g, 2.0);
   // Absent, max_substeps is 16, or substeps where a config raises substeps above it (no retry).
   EXPECT_EQ(shipped.sim.max_substeps, 16);
   EXPECT_EQ(parse_experiment(R"({"substeps": 32})", "x").sim.max_substeps, 32);
