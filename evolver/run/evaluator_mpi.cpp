@@ -142,12 +142,17 @@ void send(int rank, Tag tag, const std::vector<char>& bytes) {
   MPI_Send(bytes.data(), static_cast<int>(bytes.size()), MPI_BYTE, rank, tag, MPI_COMM_WORLD);
 }
 
+// The longest sleep between two polls, in microseconds. Rank 0 waits all the time: with 2 workers
+// its polls took 1.5% of a core at 1 ms and 0.9% at 5 ms (runs of 16 to 55 s, start-up cost
+// taken out). A result then waits at most 5 ms for rank 0; an 8000-step evaluation takes seconds.
+constexpr useconds_t kMaxPollPause = 5000;
+
 // Wait for the next message from `source` (or MPI_ANY_SOURCE) and receive it. Polls with a short
 // sleep instead of MPI_Recv: OpenMPI's blocking receive spins a core, which on a small machine
 // would take a core from the workers (rank 0 waits all the time, a worker between candidates).
 std::vector<char> receive(int source, MPI_Status* status) {
   int flag = 0;
-  for (useconds_t pause = 20;; pause = std::min<useconds_t>(pause * 2, 1000)) {
+  for (useconds_t pause = 20;; pause = std::min<useconds_t>(pause * 2, kMaxPollPause)) {
     MPI_Iprobe(source, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, status);
     if (flag) break;
     ::usleep(pause);
