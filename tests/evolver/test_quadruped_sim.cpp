@@ -274,9 +274,9 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
 // (the ground only pushes): it is retried. Measured: this random gait (softgait_bench_eval's
-// density batch, index 1) on `high` with the default
-// material "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at
-// 8; bodies that give way on `low` fall at up to 0.9 g.
+// density batch, index 1) on `high` with the default material "collapses" at step 17 at 4
+// substeps, its centre of mass falling at 9.6 g, and runs at 8; bodies that give way on `low` fall
+// at up to 0.9 g.
 TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   const SoftBodyModel& model = quadruped_model("high");
   Rng rng(5, 0, 1, RngPurpose::EvalCommand);

@@ -61,8 +61,9 @@ struct DivergenceLimits {
   /// fell faster than this many g in its last 10 steps: the ground only pushes, so gravity bounds
   /// a real fall, and a faster one is a numerical blow-up (retried, see max_substeps). Judged
   /// only with gravity_accel > 0. Set it to 1e9 for the rule before 2026-12-17 (every sinking
-  /// centre of mass a collapse), under which the runs recorded in docs/results were made. Measured on
-  /// the shipped robot: bodies giving way on `low` fell at up to 0.9 g, a blow-up on `high` at 9.6 g.
+  /// centre of mass a collapse), under which the runs recorded in docs/results were made.
+  /// Measured on the shipped robot: bodies giving way on `low` fell at up to 0.9 g, a blow-up on
+  /// `high` at 9.6 g.
   double max_fall_g = 2.0;
   double max_speed = 100.0;          ///< m/s, any node
 };
@@ -72,8 +73,8 @@ struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
   int substeps = 4;        ///< Bullet steps per step (4 x 1/240 s by default)
   /// Numerical blow-ups: when a run diverges for a numerical reason (anything but the centre of
-  /// mass sinking, which is a body collapsing, unless it fell faster than limits.max_fall_g), run it again from the start with twice the
-  /// substeps, up to this many; the result says which substeps it used. 0 (or anything below
+  /// mass sinking, which is a body collapsing, unless it fell faster than limits.max_fall_g), run
+  /// it again from the start with twice the substeps, up to this many; the result says which substeps it used. 0 (or anything below
   /// 2 x substeps): no retry. A stiff material can need a shorter step on a fine mesh than on a
   /// coarse one, and a calibrated muscle pulls harder on a coarse mesh (Muscle::strength_scale).
   int max_substeps = 16;
@@ -86,8 +87,8 @@ struct SimSettings {
   double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
   double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
   /// How a node that has sunk into the ground is pushed back out. Off (Bullet's defaults): by
-  /// Bullet's split impulse, at most 0.1 m/s, so feet that muscles push down sink 2.5-4.9 cm into the
-  /// ground on the shipped robot's `low` (6 random gaits over 8000 steps). On: within one substep
+  /// Bullet's split impulse, at most 0.1 m/s, so feet that muscles push down sink 2.5-4.9 cm into
+  /// the ground on the shipped robot's `low` (6 random gaits over 8000 steps). On: within one substep
   /// (error reduction 1, no split impulse); the same gaits sank 0.2-2.1 cm. Off by default so that
   /// results recorded before the option stay reproducible (docs/design.md).
   bool full_contact_correction = false;
