@@ -108,10 +108,18 @@ inline int muscle_index(const SoftBodyModel& model, const std::string& name) {
   throw Error("no muscle \"" + name + "\"");
 }
 
+/// The walking tests' leg-wave period (s). Measured 2026-12-17, default material, 8000 steps, the
+/// full contact correction (the default): at 0.5 / 0.75 / 1.0 / 1.5 / 2.0 s the wave travels
+/// 0.88 / 2.12 / 1.61 / 5.28 / 0.38 m on low, 4.59 / 7.63 / 5.51 / 0.99 m / collapsed on medlow,
+/// 3.28 / 4.17 / 1.01 / 0.76 / 1.27 m on med (body length 1.15 m). 0.75 s walks on all three. (Under
+/// Bullet's contact correction 1.0 s did: 1.31 / 2.45 / 2.01 m.)
+inline constexpr double kLegWavePeriod = 0.75;
+
 /// A travelling wave over the shipped robot's legs (names as in assets/quadruped/quadruped.spec.json:
 /// {fl,bl}_{front,back,out}_{l,r}, back_*, belly_*): the legs fire in the order hind right, hind
 /// left, front right, front left, a quarter period apart; each leg's "front" and "out" muscles
 /// together, its "back" muscle half a period later; duty 0.5. The back and belly muscles stay off.
+/// The walking tests use kLegWavePeriod.
 inline std::vector<MuscleWave> quadruped_leg_wave(const SoftBodyModel& model, double period) {
   std::vector<MuscleWave> waves(model.muscles().size(), MuscleWave{period, 0.0, 0.0});
   const struct {

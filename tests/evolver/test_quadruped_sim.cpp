@@ -186,7 +186,7 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   const SoftBodyModel& model = quadruped_model("low");
   SimSettings s;
   s.steps = 8000;
-  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, 1.0), s);
+  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s);
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
   EXPECT_GE(r.distance, model.rest_box().size().x);
@@ -274,14 +274,16 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
 // (the ground only pushes): it is retried. Measured: this random gait (softgait_bench_eval's
-// density batch, index 1) on `high` with the default material "collapses" at step 17 at 4
-// substeps, its centre of mass falling at 9.6 g, and runs at 8; bodies that give way on `low` fall
-// at up to 0.9 g.
+// density batch, index 1) on `high` with the default material, under Bullet's contact correction,
+// "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at 8; bodies
+// that give way on `low` fall at up to 0.9 g. (With full_contact_correction, the default since, the
+// same gait does not blow up at 4 substeps.)
 TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   const SoftBodyModel& model = quadruped_model("high");
   Rng rng(5, 0, 1, RngPurpose::EvalCommand);
   const Gait gait = random_gait(rng, model.muscles().size());
   SimSettings s;
+  s.full_contact_correction = false;
   s.steps = 30;
   s.max_substeps = 0;
   const SimResult plain = simulate(model, Material{}, gait, s);

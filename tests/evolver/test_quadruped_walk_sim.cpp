@@ -15,7 +15,7 @@ TEST(QuadrupedSimSlow, LegWaveWalksOneBodyLengthOnMed) {
   const SoftBodyModel& model = quadruped_model("med");
   SimSettings s;
   s.steps = 8000;
-  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, 1.0), s);
+  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s);
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
   EXPECT_GE(r.distance, model.rest_box().size().x);

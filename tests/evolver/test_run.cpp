@@ -172,14 +172,17 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(shipped.evolution.generations_per_phase, 10);
   EXPECT_EQ(shipped.evolution.ga.cull_fraction, 0.5);
   EXPECT_EQ(shipped.sim.steps, 8000);
-  // The reference run's config is the same experiment on low only for 100 generations.
+  // The reference run's config is the same experiment on low only for 100 generations, with the
+  // contact correction it was recorded with (Bullet's, the default then).
   const ExperimentSettings reference = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/reference.json");
   EXPECT_EQ(reference.evolution.generations, 100);
   ASSERT_EQ(reference.evolution.schedule.size(), 1u);
   EXPECT_EQ(reference.evolution.schedule[0].density, "low");
+  EXPECT_FALSE(reference.sim.full_contact_correction);
   ExperimentSettings same = reference;
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
+  same.sim.full_contact_correction = true;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
@@ -188,12 +191,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   plain.sim.max_substeps = 0;
   EXPECT_EQ(parse_experiment(format_experiment(plain), "x").sim.max_substeps, 0);
   // And the contact correction and the fall limit.
-  plain.sim.full_contact_correction = true;
+  plain.sim.full_contact_correction = false;
   plain.sim.limits.max_fall_g = 3.0;
   const ExperimentSettings back2 = parse_experiment(format_experiment(plain), "x");
-  EXPECT_TRUE(back2.sim.full_contact_correction);
+  EXPECT_FALSE(back2.sim.full_contact_correction);
   EXPECT_EQ(back2.sim.limits.max_fall_g, 3.0);
-  EXPECT_FALSE(shipped.sim.full_contact_correction);
+  EXPECT_TRUE(shipped.sim.full_contact_correction);
   EXPECT_EQ(shipped.sim.limits.max_fall_g, 2.0);
   // Absent, max_substeps is 16, or substeps where a config raises substeps above it (no retry).
   EXPECT_EQ(shipped.sim.max_substeps, 16);

@@ -86,12 +86,12 @@ struct SimSettings {
   bool axis_lock = false;
   double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
   double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
-  /// How a node that has sunk into the ground is pushed back out. Off (Bullet's defaults): by
-  /// Bullet's split impulse, at most 0.1 m/s, so feet that muscles push down sink 2.5-4.9 cm into
-  /// the ground on the shipped robot's `low` (6 random gaits over 8000 steps). On: within one substep
-  /// (error reduction 1, no split impulse); the same gaits sank 0.2-2.1 cm. Off by default so that
-  /// results recorded before the option stay reproducible (docs/design.md).
-  bool full_contact_correction = false;
+  /// How a node that has sunk into the ground is pushed back out. On (the default since
+  /// 2026-12-17): within one substep (error reduction 1, no split impulse). Off (Bullet's defaults,
+  /// and softgait's before): by Bullet's split impulse, at most 0.1 m/s, so feet that muscles push
+  /// down sink into the ground, up to 9.9 cm on the shipped robot's `low` with random materials,
+  /// against 1.5 cm with it on (docs/design.md). The runs recorded before set it off in their configs.
+  bool full_contact_correction = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
   MuscleSettings muscles;
