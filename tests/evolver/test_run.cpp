@@ -68,6 +68,17 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   EXPECT_EQ(c["seed"], 99);
   EXPECT_EQ(c["bundle_hash"], bundle_hash(read_bundle(bundle).manifest));
   EXPECT_EQ(c["version"], SOFTGAIT_VERSION);
+  // ... and the contact correction it ran with, which its resume reads back. A folder written
+  // before the key existed ran under Bullet's correction and reads as that; the shipped reference
+  // run's folder is one.
+  EXPECT_EQ(c["full_contact_correction"], true);
+  EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.full_contact_correction);
+  json::Json old = c;
+  old.erase("full_contact_correction");
+  std::ofstream(t / "old.json") << old.dump();
+  EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.full_contact_correction);
+  const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference/config.json";
+  EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
 }
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {
