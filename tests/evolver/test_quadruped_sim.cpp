@@ -238,7 +238,7 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
 
 // Feet that muscles push down sink into the ground under Bullet's default contact correction;
 // with full_contact_correction they are pushed back out within a substep. Measured: this random
-// gait on `low` (default material) puts a node 4.4 cm below the ground at step 8 by default and
+// gait on `low` (default material) puts a node 4.4 cm below the ground at step 8 under Bullet's and
 // none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
 TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   const SoftBodyModel& model = quadruped_model("low");

@@ -77,6 +77,7 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   old.erase("full_contact_correction");
   std::ofstream(t / "old.json") << old.dump();
   EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.full_contact_correction);
+  EXPECT_FALSE(read_settings_file(t / "old.json").sim.full_contact_correction);  // eval --config, replays
   const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference/config.json";
   EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
 }
@@ -184,16 +185,19 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(shipped.evolution.ga.cull_fraction, 0.5);
   EXPECT_EQ(shipped.sim.steps, 8000);
   // The reference run's config is the same experiment on low only for 100 generations, with the
-  // contact correction it was recorded with (Bullet's, the default then).
+  // contact correction and fall rule it was recorded with (Bullet's correction, and every sinking
+  // a collapse: the defaults then).
   const ExperimentSettings reference = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/reference.json");
   EXPECT_EQ(reference.evolution.generations, 100);
   ASSERT_EQ(reference.evolution.schedule.size(), 1u);
   EXPECT_EQ(reference.evolution.schedule[0].density, "low");
   EXPECT_FALSE(reference.sim.full_contact_correction);
+  EXPECT_EQ(reference.sim.limits.max_fall_g, 1e9);
   ExperimentSettings same = reference;
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
   same.sim.full_contact_correction = true;
+  same.sim.limits.max_fall_g = shipped.sim.limits.max_fall_g;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
