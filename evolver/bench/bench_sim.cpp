@@ -37,7 +37,13 @@ struct Config {
   std::string name;
   SolverKind kind;
   double tolerance;
+  int substeps;  ///< 0: the run's (--substeps, default SimSettings')
 };
+
+// Bullet's untuned world runs at 4 substeps of 1/240 s, as in every earlier measurement of it
+// (docs/performance.md): the tuned solver's default has been 2 since its contact handling
+// (contact_on_solved_velocity) made that step hold; the untuned world has Bullet's contact test.
+constexpr int kUntunedSubsteps = 4;
 
 // CPU time of this (single-threaded) process, ms: steadier than wall time on a shared machine.
 double cpu_ms() {
@@ -81,7 +87,8 @@ void usage() {
                "                          [--substeps S] [--damping D] [--drift]\n"
                "  N steps (default 300) per mesh, gait and configuration;\n"
                "  divisions: voxel quadruped cells per 0.25 m (1: 56, 2: 261, 3: 712, 4: 1505 vertices), travelling wave;\n"
-               "  bundle: its densities (default low,medlow,med), K random gaits each (default 3, eval --seed 1..K)\n");
+               "  bundle: its densities (default low,medlow,med), K random gaits each (default 3, eval --seed 1..K);\n"
+               "  S: substeps of the tuned rows without their own (default SimSettings'); untuned rows run at 4\n");
 }
 
 std::vector<std::string> split(const std::string& s) {
@@ -96,10 +103,11 @@ std::vector<std::string> split(const std::string& s) {
 
 const std::vector<Config>& configs() {
   static const std::vector<Config> c{
-      {"untuned-1e-4", SolverKind::BulletReference, 1e-4},  // the facts file's untuned configuration
-      {"untuned-1e-8", SolverKind::BulletReference, 1e-8},
-      {"tuned-1e-6", SolverKind::Tuned, 1e-6},                // the default
-      {"tuned-1e-4", SolverKind::Tuned, 1e-4},
+      {"untuned-1e-4", SolverKind::BulletReference, 1e-4, kUntunedSubsteps},  // the facts file's tolerance
+      {"untuned-1e-8", SolverKind::BulletReference, 1e-8, kUntunedSubsteps},
+      {"tuned-1e-6", SolverKind::Tuned, 1e-6, 0},  // the default
+      {"tuned-1e-6-s4", SolverKind::Tuned, 1e-6, 4},  // the default at the untuned world's substeps
+      {"tuned-1e-4", SolverKind::Tuned, 1e-4, 0},
   };
   return c;
 }
@@ -121,6 +129,7 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     s.solver.kind = c.kind;
     s.solver.tolerance = c.tolerance;
     s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
+    if (c.substeps) s.substeps = c.substeps;
     double ms = 0, err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
     std::string diverged;
     for (size_t g = 0; g < gaits.size(); ++g) {

@@ -94,6 +94,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
                                std::to_string(sim.substeps) + ")");
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
+  sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
   sim.muscles.strength = o.number_in("muscle_strength", 0.0, 10.0, sim.muscles.strength);
   if (o.has("divergence")) {
     json::Object d = o.object("divergence");
@@ -146,6 +147,7 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["max_substeps"] = s.sim.max_substeps;
   o["axis_lock"] = s.sim.axis_lock;
   o["full_contact_correction"] = s.sim.full_contact_correction;
+  o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;
   o["muscle_strength"] = s.sim.muscles.strength;
   const DivergenceLimits& l = s.sim.limits;
   o["divergence"] = {{"max_extent_ratio", l.max_extent_ratio},         {"max_depth_ratio", l.max_depth_ratio},

@@ -140,9 +140,10 @@ RunConfig read_run_config(const std::string& path) {
   experiment.erase("bundle_hash");
   experiment.erase("version");
   rc.settings = parse_experiment(experiment.dump(), path);
-  // Every run folder written since the key existed names it; one without it was made before, when
-  // Bullet's contact correction was the only one: it resumes (and replays) as it ran.
+  // Every run folder written since a contact key existed names it; one without it was made before,
+  // when Bullet's behaviour was the only one: it resumes (and replays) as it ran.
   if (!root.contains("full_contact_correction")) rc.settings.sim.full_contact_correction = false;
+  if (!root.contains("contact_on_solved_velocity")) rc.settings.sim.contact_on_solved_velocity = false;
   return rc;
 }
 

@@ -21,12 +21,40 @@ double dot(const NodeVectors& a, const NodeVectors& b) {
 }  // namespace
 
 TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
-                         int max_iterations)
-    : m_model(model), m_elastic(elastic), m_tolerance(tolerance), m_max_iterations(max_iterations) {}
+                         int max_iterations, bool solved_contact, double contact_margin)
+    : m_model(model),
+      m_elastic(elastic),
+      m_tolerance(tolerance),
+      m_max_iterations(max_iterations),
+      m_solved_contact(solved_contact),
+      m_contact_margin(contact_margin) {}
+
+void TunedSolver::project(NodeVectors& y) const {
+  m_objective->project(y);
+  for (const auto& [i, n] : m_bound_normals) y[i] -= y[i].dot(n) * n;
+}
 
 void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
   m_product.apply(m_model.node_masses().data(), m_solve_dt, x, y);
-  m_objective->project(y);
+  project(y);
+}
+
+void TunedSolver::predictMotion(btScalar solverdt) {
+  btDeformableBodySolver::predictMotion(solverdt);
+  if (!m_solved_contact) return;
+  // Bullet tests each node for contact at x + dt v*, where v* carries this substep's explicit
+  // elastic impulse, most of which the damping solve then takes back: a foot pressed into the
+  // ground was predicted 4 cm above it, went untested, and sank (docs/design.md, Ground contact).
+  // Test instead at the current position, moved along the last velocity when that approaches the
+  // ground (the only obstacle, normal +y), and a tenth of the margin lower, so that a node resting
+  // on the margin stays in contact instead of flickering in and out of it.
+  btSoftBody* psb = m_softBodies[0];
+  for (int i = 0; i < psb->m_nodes.size(); ++i) {
+    btSoftBody::Node& node = psb->m_nodes[i];
+    node.m_q = node.m_x;
+    node.m_q.setY(node.m_x.getY() + std::min(node.m_vn.getY(), btScalar(0)) * solverdt - 0.1 * m_contact_margin);
+  }
+  psb->updateNodeTree(true, true);
 }
 
 void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
@@ -37,11 +65,51 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
                     m_model.vertex_count()});
   m_objective->computeResidual(solverdt, m_residual);
   m_objective->applyDynamicFriction(m_residual);
-  const int it = deflated_cg(m_dv, m_residual);
+  m_bound_normals.clear();
+  int it = deflated_cg(m_dv, m_residual);
+  if (m_solved_contact) it += bind_penetrating_contacts(solverdt);
   ++m_stats.solves;
   m_stats.iterations += it;
   if (!m_converged) ++m_stats.capped;
   updateVelocity();
+}
+
+int TunedSolver::bind_penetrating_contacts(double dt) {
+  // Bullet's contact solve runs before the damping solve and binds a contact only where the node's
+  // velocity then (v*, with the explicit impulse) approaches the ground. The damping solve can still
+  // drive an unbound contact node into it (a foot whose v* was 6 m/s up left at 2 m/s down). Bind
+  // each such node's normal at the velocity Bullet gives a bound contact (the penetration removed
+  // at its error reduction, or 0 under its split impulse) and solve again, until none is left.
+  // Tangentially a node bound here is free for this substep: Bullet's friction is decided in its
+  // contact solve.
+  constexpr int kMaxRounds = 4;
+  const auto& per_body = m_objective->m_projection.m_nodeRigidConstraints;
+  if (per_body.size() == 0) return 0;
+  const auto& contacts = per_body[0];
+  const btSoftBody* psb = m_softBodies[0];
+  m_bound.assign(m_model.vertex_count(), 0);
+  int iterations = 0;
+  for (int round = 0; round < kMaxRounds; ++round) {
+    int added = 0;
+    for (int j = 0; j < contacts.size(); ++j) {
+      const btDeformableNodeRigidContactConstraint& c = contacts[j];
+      const int i = static_cast<int>(c.m_node - &psb->m_nodes[0]);
+      if (c.m_binding || m_bound[i]) continue;
+      const btContactSolverInfo& info = *c.m_infoGlobal;
+      const double target =
+          c.m_penetration < 0 && !info.m_splitImpulse ? -c.m_penetration * info.m_deformable_erp / dt : 0.0;
+      const btVector3& normal = c.m_normal;
+      const double vn = (m_backupVelocity[i] + m_dv[i]).dot(normal);
+      if (!(vn < target)) continue;
+      m_bound[i] = 1;
+      m_bound_normals.emplace_back(i, normal);
+      m_dv[i] += (target - vn) * normal;
+      ++added;
+    }
+    if (!added) break;
+    iterations += deflated_cg(m_dv, m_residual);
+  }
+  return iterations;
 }
 
 int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
@@ -69,10 +137,10 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   // solve: measured, it saves no iterations (the stiff modes that dominate dv flip sign between
   // substeps).
   NodeVectors b = b_in;
-  m_objective->project(b);
+  project(b);
   apply_system(x, m_w);
   for (int i = 0; i < n; ++i) m_r[i] = b_in[i] - m_w[i];
-  m_objective->project(m_r);
+  project(m_r);
   const double scale = std::max(std::sqrt(dot(b, b)), std::sqrt(dot(m_r, m_r)));
   m_converged = true;
   if (!(scale > 0) || !std::isfinite(scale)) return 0;
@@ -101,7 +169,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
       w[i] = k < 3 ? e : e.cross(psb->m_nodes[i].m_x - com);
       aw[i] = w[i];  // unprojected copy, for W - W_s below
     }
-    m_objective->project(w);
+    project(w);
     for (int i = 0; i < n; ++i) {
       const btVector3 d = aw[i] - w[i];
       aw[i] = mass[i] * w[i];
@@ -118,7 +186,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
                                         b[2] * d.getX() + b[5] * d.getY() + b[8] * d.getZ());
       }
     }
-    m_objective->project(aw);
+    project(aw);
   }
   // All 36 products W_k . AW_l in one pass over the nodes (each summed in node order, as dot()).
   double wa[6][6] = {};

@@ -3,6 +3,7 @@
 #include <BulletSoftBody/btDeformableBodySolver.h>
 
 #include <array>
+#include <utility>
 #include <vector>
 
 #include "block_matvec.h"
@@ -17,7 +18,7 @@ using NodeVectors = btAlignedObjectArray<btVector3>;
 struct SolveStats {
   long solves = 0;
   long capped = 0;      ///< solves that reached the iteration cap without converging
-  long iterations = 0;  ///< total CG iterations
+  long iterations = 0;  ///< total CG iterations (a solve's repeats after binding contacts included)
 };
 
 /// Explicit-scheme, projection-contact solve of (M + dt C) dv = rhs with our own preconditioned CG:
@@ -27,21 +28,32 @@ struct SolveStats {
 ///    the iteration count, the residual has no net force or torque, so an early stop cannot push
 ///    or spin the body,
 ///  - stop when |r| <= tol * max(|b|, |r0|) (Bullet's rule, relative to |b| alone, is unreachable
-///    when a body rests and b ~ 0).
+///    when a body rests and b ~ 0),
+///  - with `solved_contact` (SimSettings::contact_on_solved_velocity), ground contacts judged on the
+///    solved velocity rather than on Bullet's explicit prediction (predictMotion and
+///    bind_penetrating_contacts below).
 class TunedSolver : public btDeformableBodySolver {
  public:
-  TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations);
+  TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations,
+              bool solved_contact, double contact_margin);
+  void predictMotion(btScalar solverdt) override;
   void solveDeformableConstraints(btScalar solverdt) override;
   const SolveStats& stats() const { return m_stats; }
 
  private:
-  void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = contact projection
+  void project(NodeVectors& y) const;  // Bullet's contact projection, then the normals bound here
+  void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = project()
   int deflated_cg(NodeVectors& x, const NodeVectors& b);
+  int bind_penetrating_contacts(double dt);
 
   const SoftBodyModel& m_model;
   const NeoHookeanForce& m_elastic;
   double m_tolerance;
   int m_max_iterations;
+  bool m_solved_contact;
+  double m_contact_margin;
+  std::vector<char> m_bound;                       ///< per node: normal bound by bind_penetrating_contacts
+  std::vector<std::pair<int, btVector3>> m_bound_normals;  ///< those nodes and their contact normals
   double m_solve_dt = 0;
   bool m_converged = true;
   SolveStats m_stats;

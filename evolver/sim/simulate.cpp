@@ -208,7 +208,8 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   std::unique_ptr<detail::NeoHookeanForce> own_elastic;
   if (tuned) {
     own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping);
-    w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations);
+    w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
+                                                     s.contact_on_solved_velocity, s.contact_margin);
   } else {
     w.solver = std::make_unique<detail::ReferenceSolver>(s.solver.tolerance, s.solver.max_iterations);
   }

@@ -199,27 +199,31 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
 // twice the substeps until it holds, and the result is bitwise a plain run at those substeps.
 TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   const SoftBodyModel& model = quadruped_model("low");
-  // Damping below half the 1/240 s substep (material.h) on a stiff body: unstable at 4 substeps,
-  // stable from 8 (measured on low: 4 inverts tets at step 12; 8, 16 and 32 run). Muscles off,
-  // because a stiff body under strong muscle pulls can also tip over, which is no numerical fault.
+  // Damping below half the 1/120 s substep (material.h) on a stiff body under muscle pulls, without
+  // gravity or ground so that only the time step is at fault: unstable at 2 substeps (a node above
+  // 100 m/s by step 2), stable at 4 (measured on low, 200 steps).
   Material stiff;
   stiff.shear_modulus = 1.0e5;
   stiff.damping = 0.0015;
   SimSettings s;
   s.steps = 200;
+  s.substeps = 2;
+  s.gravity = false;
+  s.ground = false;
   s.max_substeps = 0;
-  const auto gait = muscles_off(model);
+  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
   const SimResult plain = simulate(model, stiff, gait, s);
   ASSERT_EQ(plain.status, SimStatus::Diverged);
-  EXPECT_EQ(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
-  EXPECT_EQ(plain.substeps, 4);
+  EXPECT_NE(plain.diverged_reason.find("speed"), std::string::npos) << plain.diverged_reason;
+  EXPECT_EQ(plain.substeps, 2);
   s.max_substeps = 16;
   long restarts = 0;
   const SimResult retried = simulate(model, stiff, gait, s, [&](long step, const std::vector<Vec3>&) { restarts += step == 1; });
   ASSERT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
-  EXPECT_GT(retried.substeps, 4);
+  EXPECT_GT(retried.substeps, 2);
   EXPECT_LE(retried.substeps, 16);
-  EXPECT_EQ(restarts, retried.substeps == 8 ? 2 : 3);  // the observer sees every attempt from step 1
+  EXPECT_EQ(restarts, retried.substeps == 4 ? 2 : retried.substeps == 8 ? 3 : 4);  // every attempt from step 1
   SimSettings direct = s;
   direct.substeps = retried.substeps;
   direct.max_substeps = 0;
@@ -230,15 +234,18 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   // A body that gives way (its centre of mass sinks) is not a numerical blow-up: no retry.
   Material soft;
   soft.shear_modulus = 100.0;
-  const SimResult sinks = simulate(model, soft, muscles_off(model), s);
+  SimSettings ground;
+  ground.steps = 200;
+  const SimResult sinks = simulate(model, soft, muscles_off(model), ground);
   ASSERT_EQ(sinks.status, SimStatus::Diverged);
   EXPECT_NE(sinks.diverged_reason.find("centre of mass"), std::string::npos) << sinks.diverged_reason;
-  EXPECT_EQ(sinks.substeps, 4);
+  EXPECT_EQ(sinks.substeps, ground.substeps);
 }
 
 // Feet that muscles push down sink into the ground under Bullet's default contact correction;
-// with full_contact_correction they are pushed back out within a substep. Measured: this random
-// gait on `low` (default material) puts a node 4.4 cm below the ground at step 8 under Bullet's and
+// with full_contact_correction they are pushed back out within a substep. Measured (at 4 substeps
+// and with Bullet's contact test, the defaults when the option came): this random gait on `low`
+// (default material) puts a node 4.4 cm below the ground at step 8 under Bullet's correction and
 // none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
 TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   const SoftBodyModel& model = quadruped_model("low");
@@ -248,6 +255,8 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
     SimSettings s;
     s.steps = 60;
+    s.substeps = 4;
+    s.contact_on_solved_velocity = false;
     s.full_contact_correction = full;
     double y = 1e300;
     const SimResult r = simulate(model, Material{}, waves, s, [&](long, const std::vector<Vec3>& x) {
@@ -272,18 +281,52 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   EXPECT_NEAR(settled, SimSettings{}.contact_margin, 0.002);
 }
 
+// Bullet tests contact at a prediction that includes the explicit elastic impulse and decides it
+// before the damping solve; contact_on_solved_velocity tests near the current position and holds
+// nodes the solve drives into the ground. Measured: this first-generation genome (eval --seed 5: a
+// stiff 28 kPa material) on `low` at the default 2 substeps, with Bullet's test, drives a foot that
+// was predicted 4 cm above the ground into it and is 10.6 cm below by step 6; with the option it
+// walks, its lowest node 2.5 mm below the ground in 2000 steps.
+TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
+  const SoftBodyModel& model = quadruped_model("low");
+  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
+  const Material material = random_material(rng);
+  auto run = [&](bool solved, double& lowest) {
+    SimSettings s;
+    s.steps = 600;
+    s.max_substeps = 0;
+    s.contact_on_solved_velocity = solved;
+    lowest = 1e300;
+    return simulate(model, material, gait, s, [&](long, const std::vector<Vec3>& x) {
+      for (const Vec3& p : x) lowest = std::min(lowest, p.y);
+    });
+  };
+  double lowest_bullet = 0, lowest_solved = 0;
+  const SimResult bullet = run(false, lowest_bullet);
+  EXPECT_EQ(bullet.status, SimStatus::Diverged);
+  EXPECT_NE(bullet.diverged_reason.find("below the ground"), std::string::npos) << bullet.diverged_reason;
+  const SimResult solved = run(true, lowest_solved);
+  ASSERT_EQ(solved.status, SimStatus::Ok) << solved.diverged_reason;
+  RecordProperty("lowest_m", std::to_string(lowest_solved));
+  EXPECT_GT(lowest_solved, -0.005);
+  EXPECT_GT(solved.distance, 0.1);  // it moved, so the contact was exercised
+}
+
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
 // (the ground only pushes): it is retried. Measured: this random gait (softgait_bench_eval's
 // density batch, index 1) on `high` with the default material, under Bullet's contact correction,
 // "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at 8; bodies
-// that give way on `low` fall at up to 0.9 g. (With full_contact_correction, the default since, the
-// same gait does not blow up at 4 substeps.)
+// that give way on `low` fall at up to 0.9 g. (With full_contact_correction or
+// contact_on_solved_velocity, the defaults since, the same gait does not blow up at 4 substeps.)
 TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   const SoftBodyModel& model = quadruped_model("high");
   Rng rng(5, 0, 1, RngPurpose::EvalCommand);
   const Gait gait = random_gait(rng, model.muscles().size());
   SimSettings s;
+  s.substeps = 4;
   s.full_contact_correction = false;
+  s.contact_on_solved_velocity = false;
   s.steps = 30;
   s.max_substeps = 0;
   const SimResult plain = simulate(model, Material{}, gait, s);

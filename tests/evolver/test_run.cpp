@@ -72,14 +72,26 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   // before the key existed ran under Bullet's correction and reads as that; the shipped reference
   // run's folder is one.
   EXPECT_EQ(c["full_contact_correction"], true);
+  EXPECT_EQ(c["contact_on_solved_velocity"], true);
   EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.full_contact_correction);
+  EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.contact_on_solved_velocity);
   json::Json old = c;
   old.erase("full_contact_correction");
+  old.erase("contact_on_solved_velocity");
   std::ofstream(t / "old.json") << old.dump();
   EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.full_contact_correction);
+  EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.contact_on_solved_velocity);
   EXPECT_FALSE(read_settings_file(t / "old.json").sim.full_contact_correction);  // eval --config, replays
+  EXPECT_FALSE(read_settings_file(t / "old.json").sim.contact_on_solved_velocity);
+  // A folder from between the two keys (full correction, Bullet's contact test) reads as it ran.
+  json::Json between = c;
+  between.erase("contact_on_solved_velocity");
+  std::ofstream(t / "between.json") << between.dump();
+  EXPECT_TRUE(read_run_config(t / "between.json").settings.sim.full_contact_correction);
+  EXPECT_FALSE(read_run_config(t / "between.json").settings.sim.contact_on_solved_velocity);
   const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference/config.json";
   EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
+  EXPECT_FALSE(read_run_config(shipped).settings.sim.contact_on_solved_velocity);
 }
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {
@@ -192,11 +204,15 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   ASSERT_EQ(reference.evolution.schedule.size(), 1u);
   EXPECT_EQ(reference.evolution.schedule[0].density, "low");
   EXPECT_FALSE(reference.sim.full_contact_correction);
+  EXPECT_FALSE(reference.sim.contact_on_solved_velocity);
+  EXPECT_EQ(reference.sim.substeps, 4);
   EXPECT_EQ(reference.sim.limits.max_fall_g, 1e9);
   ExperimentSettings same = reference;
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
+  same.sim.substeps = shipped.sim.substeps;
   same.sim.full_contact_correction = true;
+  same.sim.contact_on_solved_velocity = true;
   same.sim.limits.max_fall_g = shipped.sim.limits.max_fall_g;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
   // Formatting round-trips, max_substeps too.
@@ -209,9 +225,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   plain.sim.full_contact_correction = false;
   plain.sim.limits.max_fall_g = 3.0;
   const ExperimentSettings back2 = parse_experiment(format_experiment(plain), "x");
+  plain.sim.contact_on_solved_velocity = false;
+  EXPECT_FALSE(parse_experiment(format_experiment(plain), "x").sim.contact_on_solved_velocity);
   EXPECT_FALSE(back2.sim.full_contact_correction);
   EXPECT_EQ(back2.sim.limits.max_fall_g, 3.0);
   EXPECT_TRUE(shipped.sim.full_contact_correction);
+  EXPECT_TRUE(shipped.sim.contact_on_solved_velocity);
   EXPECT_EQ(shipped.sim.limits.max_fall_g, 2.0);
   // Absent, max_substeps is 16, or substeps where a config raises substeps above it (no retry).
   EXPECT_EQ(shipped.sim.max_substeps, 16);

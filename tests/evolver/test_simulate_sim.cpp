@@ -197,9 +197,14 @@ TEST(Simulate, DivergenceIsData) {
     EXPECT_LE(r.steps_done, 50);
   }
   {
+    // Stiff and damped below half the substep (material.h): explicit elasticity blows up (measured:
+    // a node 0.48 m below the ground at step 4). Far stiffer is no surer: at 1e10 Pa Bullet's
+    // velocity clamps hold every node below the speed limit and the run ends "ok".
     Material stiff;
-    stiff.shear_modulus = 1e10;
+    stiff.shear_modulus = 1e6;
+    stiff.damping = 0.0015;
     SimSettings s = voxel_settings();
+    s.max_substeps = 0;
     s.steps = 100;
     const SimResult r = simulate(model, stiff, gait, s);
     EXPECT_EQ(r.status, SimStatus::Diverged) << "distance " << r.distance;

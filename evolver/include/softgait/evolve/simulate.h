@@ -71,7 +71,7 @@ struct DivergenceLimits {
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
-  int substeps = 4;        ///< Bullet steps per step (4 x 1/240 s by default)
+  int substeps = 2;        ///< Bullet steps per step (2 x 1/120 s by default; 4 before 2026-12-17)
   /// Numerical blow-ups: when a run diverges for a numerical reason (anything but the centre of
   /// mass sinking, which is a body collapsing, unless it fell faster than limits.max_fall_g), run
   /// it again from the start with twice the substeps, up to this many; the result says which
@@ -92,6 +92,12 @@ struct SimSettings {
   /// down sink into the ground, up to 9.9 cm on the shipped robot's `low` with random materials,
   /// against 1.5 cm with it on (docs/design.md). The runs recorded before set it off in their configs.
   bool full_contact_correction = true;
+  /// Which nodes the ground holds. On (the default since 2026-12-17; the tuned solver only): each
+  /// substep tests nodes for contact near where they are, and a contact node that the damping solve
+  /// drives into the ground is held and the solve repeated. Off (Bullet's, and softgait's before):
+  /// contact is tested at Bullet's explicit prediction and decided before the damping solve, which
+  /// misses feet that stiff materials press into the ground (docs/design.md, Ground contact).
+  bool contact_on_solved_velocity = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
   MuscleSettings muscles;
