@@ -4,8 +4,9 @@
 // quadruped at several densities walking the travelling-wave gait, or (--bundle) on a bundle's
 // densities walking random gaits (as evolution's generation 0 does), on the ground.
 //
-// For each configuration it prints CPU milliseconds per evaluation, steps per second and the speed
-// ratio against the first (untuned) one, with correctness next to speed:
+// For each configuration it prints CPU milliseconds per evaluation, steps simulated per CPU second
+// (a run that diverges stops early) and the speed ratio against the first (untuned) one, per
+// evaluation (ratio) and per simulated step (r/step), with correctness next to speed:
 //   err_mm   RMS node-position difference after the run from a converged reference (tuned, 1e-12),
 //   dist_m   distance travelled, iters / capped: CG iterations per solve, fraction of capped solves,
 //   zg_mm/deg (with --drift) zero g, no ground, the same gait: centre-of-mass drift and the
@@ -123,7 +124,7 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     ref_settings.solver.max_iterations = 5000;
     reference.push_back(simulate(model, material, gait, ref_settings));
   }
-  double first_ms = 0;
+  double first_ms = 0, first_rate = 0;
   for (const Config& c : configs()) {
     SimSettings s = base;
     s.solver.kind = c.kind;
@@ -131,11 +132,13 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
     if (c.substeps) s.substeps = c.substeps;
     double ms = 0, err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
+    long steps_done = 0;  // a run that diverges stops early: its steps, not base.steps, were paid for
     std::string diverged;
     for (size_t g = 0; g < gaits.size(); ++g) {
       const double t0 = cpu_ms();
       const SimResult r = simulate(model, material, gaits[g], s);
       ms += cpu_ms() - t0;
+      steps_done += r.steps_done;
       err += rms_mm(r.final_positions, reference[g].final_positions) / double(gaits.size());
       dist += r.distance / double(gaits.size());
       iters += r.mean_iterations / double(gaits.size());
@@ -154,16 +157,20 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
       }
     }
     const double per_eval = ms / double(gaits.size());
-    if (first_ms == 0) first_ms = per_eval;
+    const double rate = 1000.0 * double(steps_done) / ms;  // steps simulated per CPU second
+    if (first_ms == 0) {
+      first_ms = per_eval;
+      first_rate = rate;
+    }
     std::string zg = "-";
     if (drift) {
       char buf[48];
       std::snprintf(buf, sizeof buf, "%.3f/%.2f", zg_mm, zg_deg);
       zg = buf;
     }
-    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %9.3f %8.4f %7.1f %7.3f %14s%s\n", label.c_str(),
-                model.vertex_count(), model.tet_count(), c.name.c_str(), per_eval,
-                1000.0 * double(base.steps) / per_eval, first_ms / per_eval, err, dist, iters, capped, zg.c_str(),
+    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %7.2f %9.3f %8.4f %7.1f %7.3f %14s%s\n", label.c_str(),
+                model.vertex_count(), model.tet_count(), c.name.c_str(), per_eval, rate, first_ms / per_eval,
+                rate / first_rate, err, dist, iters, capped, zg.c_str(),
                 diverged.c_str());
     std::fflush(stdout);
   }
@@ -207,8 +214,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets", "config", "ms/eval",
-                "steps/s", "ratio", "err_mm", "dist_m", "iters", "capped", "zg_mm/deg");
+    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %7s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets", "config",
+                "ms/eval", "steps/s", "ratio", "r/step", "err_mm", "dist_m", "iters", "capped", "zg_mm/deg");
     SimSettings base;
     base.steps = steps;
     base.substeps = substeps;

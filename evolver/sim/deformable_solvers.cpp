@@ -40,17 +40,33 @@ void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
 }
 
 void TunedSolver::predictMotion(btScalar solverdt) {
-  btDeformableBodySolver::predictMotion(solverdt);
-  if (!m_solved_contact) return;
-  // Bullet tests each node for contact at x + dt v*, where v* carries this substep's explicit
-  // elastic impulse, most of which the damping solve then takes back: a foot pressed into the
-  // ground was predicted 4 cm above it, went untested, and sank (docs/design.md, Ground contact).
-  // Test instead at the current position, moved along the last velocity when that approaches the
-  // ground (the only obstacle, normal +y), and a tenth of the margin lower, so that a node resting
-  // on the margin stays in contact instead of flickering in and out of it.
+  if (!m_solved_contact) {
+    btDeformableBodySolver::predictMotion(solverdt);
+    return;
+  }
+  // Bullet's predictMotion for the explicit scheme (the only one configured), with two changes.
+  // First, the explicit velocity v* is kept: predictDeformableMotion scales a node faster than the
+  // body's size per substep back to that speed, but v* carries the explicit elastic impulse that
+  // the damping solve takes back, and the clamp took momentum with it (a node above 163 m/s on
+  // medlow at 2 substeps: 3.4 mm of zero-g drift in 300 steps; docs/performance.md).
+  applyExplicitForce();
   btSoftBody* psb = m_softBodies[0];
-  for (int i = 0; i < psb->m_nodes.size(); ++i) {
+  const int n = psb->m_nodes.size();
+  m_explicit_v.resize(n);
+  for (int i = 0; i < n; ++i) m_explicit_v[i] = psb->m_nodes[i].m_v;
+  psb->m_nodeRigidContacts.resize(0);
+  psb->m_faceRigidContacts.resize(0);
+  psb->m_faceNodeContacts.resize(0);
+  psb->m_faceNodeContactsCCD.resize(0);
+  predictDeformableMotion(psb, solverdt);
+  // Second, the contact test. Bullet tests each node at x + dt v*, most of which the damping solve
+  // takes back: a foot pressed into the ground was tested 4 cm above it, found free, and sank
+  // (docs/design.md, Ground contact). Test instead at the current position, moved along the last
+  // velocity when that approaches the ground (the only obstacle, normal +y), and a tenth of the
+  // margin lower, so that a node resting on the margin does not flicker in and out of contact.
+  for (int i = 0; i < n; ++i) {
     btSoftBody::Node& node = psb->m_nodes[i];
+    node.m_v = m_explicit_v[i];
     node.m_q = node.m_x;
     node.m_q.setY(node.m_x.getY() + std::min(node.m_vn.getY(), btScalar(0)) * solverdt - 0.1 * m_contact_margin);
   }

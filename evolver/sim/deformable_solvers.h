@@ -59,7 +59,7 @@ class TunedSolver : public btDeformableBodySolver {
   SolveStats m_stats;
   MassDampingProduct m_product;
   std::vector<double> m_inv_diag;
-  NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed;
+  NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed, m_explicit_v;
   std::array<NodeVectors, 6> m_basis, m_abasis;
 };
 

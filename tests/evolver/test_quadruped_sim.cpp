@@ -61,8 +61,10 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
 
 // Random genomes (gait and properties drawn uniformly within the evolution's bounds, as in a first
 // generation) are simulable with the default settings: at most one in eight diverges on low and on
-// medlow. At 4 substeps without retries two of the eight blow up on medlow (calibrated muscles pull
-// up to 2.2x harder on coarse meshes); the default max_substeps (16) retries them.
+// medlow. Under Bullet's contact test, at 4 substeps without retries, two of the eight blew up on
+// medlow (calibrated muscles pull up to 2.2x harder on coarse meshes) and the default max_substeps
+// (16) retried them; with the defaults since 2026-12-17 (2 substeps, contact on the solved
+// velocity) none of the sixteen blows up even without retries.
 TEST(QuadrupedSim, RandomGenomesWithinBoundsRarelyDiverge) {
   for (const char* density : {"low", "medlow"}) {
     const SoftBodyModel& model = quadruped_model(density);
@@ -311,6 +313,36 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
   RecordProperty("lowest_m", std::to_string(lowest_solved));
   EXPECT_GT(lowest_solved, -0.005);
   EXPECT_GT(solved.distance, 0.1);  // it moved, so the contact was exercised
+}
+
+// Bullet scales a node faster than the body's size per substep back to that speed before its
+// contact test, though that velocity still carries the explicit impulse the damping solve takes
+// back: the clamp removed momentum. Measured: this random gait (eval --seed 3's) on medlow at 2
+// substeps and tolerance 1e-4 passes the clamp once and drifted 3.4 mm in zero gravity in 300
+// steps; with the explicit velocity kept (contact_on_solved_velocity) it drifts nothing.
+TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
+  const SoftBodyModel& model = quadruped_model("medlow");
+  Rng rng(3, 0, 0, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
+  SimSettings s;
+  s.steps = 300;
+  s.substeps = 2;
+  s.max_substeps = 0;
+  s.gravity = false;
+  s.ground = false;
+  s.solver.tolerance = 1e-4;
+  const SimResult r = simulate(model, Material{}, gait, s);
+  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+  RecordProperty("drift_m", std::to_string(norm(r.com_end - r.com_start)));
+  EXPECT_LT(norm(r.com_end - r.com_start), 1e-9);
+  double moved = 0;  // the muscles did deform the body, so the check means something
+  for (int i = 0; i < model.vertex_count(); ++i)
+    moved = std::max(moved, norm(r.final_positions[i] - model.rest_positions()[i]));
+  EXPECT_GT(moved, 0.01);
+  // Bullet's prediction, clamp included, loses momentum on this gait.
+  s.contact_on_solved_velocity = false;
+  const SimResult bullet = simulate(model, Material{}, gait, s);
+  EXPECT_GT(norm(bullet.com_end - bullet.com_start), 1e-3);
 }
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way

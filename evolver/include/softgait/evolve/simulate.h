@@ -94,9 +94,10 @@ struct SimSettings {
   bool full_contact_correction = true;
   /// Which nodes the ground holds. On (the default since 2026-12-17; the tuned solver only): each
   /// substep tests nodes for contact near where they are, and a contact node that the damping solve
-  /// drives into the ground is held and the solve repeated. Off (Bullet's, and softgait's before):
-  /// contact is tested at Bullet's explicit prediction and decided before the damping solve, which
-  /// misses feet that stiff materials press into the ground (docs/design.md, Ground contact).
+  /// drives into the ground is held and the solve repeated; Bullet's clamp of fast explicit
+  /// velocities, which lost momentum, is skipped. Off (Bullet's, and softgait's before): contact is
+  /// tested at Bullet's explicit prediction and decided before the damping solve, which misses feet
+  /// that stiff materials press into the ground (docs/design.md, Ground contact).
   bool contact_on_solved_velocity = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
