@@ -64,13 +64,15 @@ void TunedSolver::predictMotion(btScalar solverdt) {
   // (docs/design.md, Ground contact). Test instead at the current position, moved along the last
   // velocity when that approaches the ground (the only obstacle, normal +y), and a tenth of the
   // margin lower, so that a node resting on the margin does not flicker in and out of contact.
+  // The node tree's boxes span x to x + dt v: for the update, v is the move to the test position.
   for (int i = 0; i < n; ++i) {
     btSoftBody::Node& node = psb->m_nodes[i];
-    node.m_v = m_explicit_v[i];
     node.m_q = node.m_x;
     node.m_q.setY(node.m_x.getY() + std::min(node.m_vn.getY(), btScalar(0)) * solverdt - 0.1 * m_contact_margin);
+    node.m_v = (node.m_q - node.m_x) / solverdt;
   }
   psb->updateNodeTree(true, true);
+  for (int i = 0; i < n; ++i) psb->m_nodes[i].m_v = m_explicit_v[i];  // (drag is 0: simulate.cpp)
 }
 
 void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
@@ -94,10 +96,11 @@ int TunedSolver::bind_penetrating_contacts(double dt) {
   // Bullet's contact solve runs before the damping solve and binds a contact only where the node's
   // velocity then (v*, with the explicit impulse) approaches the ground. The damping solve can still
   // drive an unbound contact node into it (a foot whose v* was 6 m/s up left at 2 m/s down). Bind
-  // each such node's normal at the velocity Bullet gives a bound contact (the penetration removed
-  // at its error reduction, or 0 under its split impulse) and solve again, until none is left.
-  // Tangentially a node bound here is free for this substep: Bullet's friction is decided in its
-  // contact solve.
+  // each such node's normal at the velocity Bullet's contact solve gives a bound contact and solve
+  // again, until none is left. With the penetration p (the distance beyond the margin, negative
+  // inside): the normal velocity -(max(p, 0) + (split impulse ? 0 : erp p)) / dt, i.e. a node
+  // above the margin may close the gap, one inside is pushed out. Tangentially a node bound here
+  // is free for this substep: Bullet's friction is decided in its contact solve.
   constexpr int kMaxRounds = 4;
   const auto& per_body = m_objective->m_projection.m_nodeRigidConstraints;
   if (per_body.size() == 0) return 0;
@@ -112,8 +115,8 @@ int TunedSolver::bind_penetrating_contacts(double dt) {
       const int i = static_cast<int>(c.m_node - &psb->m_nodes[0]);
       if (c.m_binding || m_bound[i]) continue;
       const btContactSolverInfo& info = *c.m_infoGlobal;
-      const double target =
-          c.m_penetration < 0 && !info.m_splitImpulse ? -c.m_penetration * info.m_deformable_erp / dt : 0.0;
+      const double p = c.m_penetration;
+      const double target = -(std::max(p, 0.0) + (info.m_splitImpulse ? 0.0 : p * info.m_deformable_erp)) / dt;
       const btVector3& normal = c.m_normal;
       const double vn = (m_backupVelocity[i] + m_dv[i]).dot(normal);
       if (!(vn < target)) continue;

@@ -197,9 +197,9 @@ TEST(Simulate, DivergenceIsData) {
     EXPECT_LE(r.steps_done, 50);
   }
   {
-    // Stiff and damped below half the substep (material.h): explicit elasticity blows up (measured:
-    // a node 0.48 m below the ground at step 4). Far stiffer is no surer: at 1e10 Pa Bullet's
-    // velocity clamps hold every node below the speed limit and the run ends "ok".
+    // Stiff and damped below half the substep (material.h): explicit elasticity blows up. (Until
+    // 2026-12-17 this block used 1e10 Pa at the default damping, which no longer blows up at 2
+    // substeps.)
     Material stiff;
     stiff.shear_modulus = 1e6;
     stiff.damping = 0.0015;
