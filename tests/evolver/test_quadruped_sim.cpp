@@ -315,6 +315,33 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
   EXPECT_GT(solved.distance, 0.1);  // it moved, so the contact was exercised
 }
 
+// The same under Bullet's split impulse (full_contact_correction off), where a bound contact's
+// target ignores the penetration and the split impulse pushes the node out. Measured on `low` at 2
+// substeps, 600 steps, random genomes eval --seed 1..10: with Bullet's test 5 of 10 diverge (nodes
+// 11-18 cm below the ground); with the option none does, the lowest node 4.6 mm below the ground.
+// This one (seed 7) diverges at step 54 under Bullet's test; with the option its lowest node stays
+// 0.7 mm above the ground.
+TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
+  const SoftBodyModel& model = quadruped_model("low");
+  Rng rng(7, 0, 0, RngPurpose::EvalCommand);
+  const Gait gait = random_gait(rng, model.muscles().size());
+  const Material material = random_material(rng);
+  SimSettings s;
+  s.steps = 600;
+  s.max_substeps = 0;
+  s.full_contact_correction = false;
+  s.contact_on_solved_velocity = false;
+  EXPECT_EQ(simulate(model, material, gait, s).status, SimStatus::Diverged);
+  s.contact_on_solved_velocity = true;
+  double lowest = 1e300;
+  const SimResult r = simulate(model, material, gait, s, [&](long, const std::vector<Vec3>& x) {
+    for (const Vec3& p : x) lowest = std::min(lowest, p.y);
+  });
+  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+  RecordProperty("lowest_m", std::to_string(lowest));
+  EXPECT_GT(lowest, -0.005);
+}
+
 // Bullet scales a node faster than the body's size per substep back to that speed before its
 // contact test, though that velocity still carries the explicit impulse the damping solve takes
 // back: the clamp removed momentum. Measured: this random gait (eval --seed 3's) on medlow at 2
