@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,28 @@ using namespace softgait::evolve::test;
 namespace {
 
 std::vector<MuscleWave> muscles_off(const SoftBodyModel& m) { return std::vector<MuscleWave>(m.muscles().size(), {1.0, 0.0, 0.0}); }
+
+// simulate(), also giving the lowest node height (m) seen after any step.
+SimResult simulate_lowest(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                          const SimSettings& s, double& lowest) {
+  lowest = 1e300;
+  return simulate(model, material, waves, s, [&](long, const std::vector<Vec3>& x) {
+    for (const Vec3& p : x) lowest = std::min(lowest, p.y);
+  });
+}
+
+// The random gait and material of `eval --seed seed` (a first-generation genome).
+struct Genome0 {
+  Gait gait;
+  Material material;
+};
+Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
+  Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
+  Genome0 g;
+  g.gait = random_gait(rng, model.muscles().size());
+  g.material = random_material(rng);
+  return g;
+}
 
 }  // namespace
 
@@ -72,10 +95,8 @@ TEST(QuadrupedSim, RandomGenomesWithinBoundsRarelyDiverge) {
     s.steps = 600;
     int diverged = 0;
     for (int seed = 1; seed <= 8; ++seed) {
-      Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
-      const Gait gait = random_gait(rng, model.muscles().size());
-      const Material material = random_material(rng);
-      const SimResult r = simulate(model, material, gait, s);
+      const Genome0 g = eval_seed_genome(model, static_cast<std::uint64_t>(seed));
+      const SimResult r = simulate(model, g.material, g.gait, s);
       RecordProperty(std::string(density) + "_seed_" + std::to_string(seed),
                      r.status == SimStatus::Ok ? std::to_string(r.distance) : r.diverged_reason);
       if (r.status != SimStatus::Ok) ++diverged;
@@ -213,8 +234,7 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   s.gravity = false;
   s.ground = false;
   s.max_substeps = 0;
-  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
+  const Gait gait = eval_seed_genome(model, 5).gait;
   const SimResult plain = simulate(model, stiff, gait, s);
   ASSERT_EQ(plain.status, SimStatus::Diverged);
   EXPECT_EQ(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
@@ -251,8 +271,7 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
 // none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
 TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
   const SoftBodyModel& model = quadruped_model("low");
-  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
+  const Gait gait = eval_seed_genome(model, 5).gait;
   double settled = 0;  // the lowest node at the end of the last run
   auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
     SimSettings s;
@@ -260,10 +279,8 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
     s.substeps = 4;
     s.contact_on_solved_velocity = false;
     s.full_contact_correction = full;
-    double y = 1e300;
-    const SimResult r = simulate(model, Material{}, waves, s, [&](long, const std::vector<Vec3>& x) {
-      for (const Vec3& p : x) y = std::min(y, p.y);
-    });
+    double y = 0;
+    const SimResult r = simulate_lowest(model, Material{}, waves, s, y);
     EXPECT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
     settled = 1e300;
     for (const Vec3& p : r.final_positions) settled = std::min(settled, p.y);
@@ -291,18 +308,13 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
 // walks, its lowest node 2.6 mm below the ground in 2000 steps (this test runs 600).
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
   const SoftBodyModel& model = quadruped_model("low");
-  Rng rng(5, 0, 0, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
-  const Material material = random_material(rng);
+  const Genome0 g = eval_seed_genome(model, 5);
   auto run = [&](bool solved, double& lowest) {
     SimSettings s;
     s.steps = 600;
     s.max_substeps = 0;
     s.contact_on_solved_velocity = solved;
-    lowest = 1e300;
-    return simulate(model, material, gait, s, [&](long, const std::vector<Vec3>& x) {
-      for (const Vec3& p : x) lowest = std::min(lowest, p.y);
-    });
+    return simulate_lowest(model, g.material, g.gait, s, lowest);
   };
   double lowest_bullet = 0, lowest_solved = 0;
   const SimResult bullet = run(false, lowest_bullet);
@@ -323,20 +335,16 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
 // 0.7 mm above the ground.
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
   const SoftBodyModel& model = quadruped_model("low");
-  Rng rng(7, 0, 0, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
-  const Material material = random_material(rng);
+  const Genome0 g = eval_seed_genome(model, 7);
   SimSettings s;
   s.steps = 600;
   s.max_substeps = 0;
   s.full_contact_correction = false;
   s.contact_on_solved_velocity = false;
-  EXPECT_EQ(simulate(model, material, gait, s).status, SimStatus::Diverged);
+  EXPECT_EQ(simulate(model, g.material, g.gait, s).status, SimStatus::Diverged);
   s.contact_on_solved_velocity = true;
-  double lowest = 1e300;
-  const SimResult r = simulate(model, material, gait, s, [&](long, const std::vector<Vec3>& x) {
-    for (const Vec3& p : x) lowest = std::min(lowest, p.y);
-  });
+  double lowest = 0;
+  const SimResult r = simulate_lowest(model, g.material, g.gait, s, lowest);
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("lowest_m", std::to_string(lowest));
   EXPECT_GT(lowest, -0.005);
@@ -349,8 +357,7 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
 // steps; with the explicit velocity kept (contact_on_solved_velocity) it drifts nothing.
 TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
   const SoftBodyModel& model = quadruped_model("medlow");
-  Rng rng(3, 0, 0, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
+  const Gait gait = eval_seed_genome(model, 3).gait;
   SimSettings s;
   s.steps = 300;
   s.substeps = 2;

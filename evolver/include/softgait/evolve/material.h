@@ -21,8 +21,8 @@ struct Range {
 /// ~dt/2 of the substep is unstable with explicit elasticity (0.002 s at 1/240 s, 0.004 s at the
 /// default 1/120 s), hence the lower bound (2.4x that limit at 1/240 s, now 1.2x; at 1/120 s the
 /// bounds were checked only by 16 random genomes, none of which blew up: docs/evolution.md).
-/// Poisson ratios near 0.5 make the explicit volume term too stiff. Above ~3e4 Pa shear modulus or ~0.05 s damping, muscle pulls drive nodes through
-/// the ground contact (Bullet's projection contact under a stiff implicit solve): at 1e5 Pa every
+/// Poisson ratios near 0.5 make the explicit volume term too stiff. Above ~3e4 Pa shear modulus or
+/// ~0.05 s damping, muscle pulls drive nodes through the ground contact (Bullet's projection contact under a stiff implicit solve): at 1e5 Pa every
 /// random gait tried diverged within 2-200 steps, at 5e4 one in five (docs/evolution.md). Studies of
 /// stiffer bodies raise `substeps` (16 substeps simulate 1e5 Pa) and edit these bounds. Finer meshes
 /// need shorter steps at the stiff, lightly damped corner of these bounds (genomes evolved there

@@ -75,8 +75,9 @@ struct SimSettings {
   /// Numerical blow-ups: when a run diverges for a numerical reason (anything but the centre of
   /// mass sinking, which is a body collapsing, unless it fell faster than limits.max_fall_g), run
   /// it again from the start with twice the substeps, up to this many; the result says which
-  /// substeps it used. 0 (or anything below 2 x substeps): no retry. A stiff material can need a shorter step on a fine mesh than on a
-  /// coarse one, and a calibrated muscle pulls harder on a coarse mesh (Muscle::strength_scale).
+  /// substeps it used. 0 (or anything below 2 x substeps): no retry. A stiff material can need a
+  /// shorter step on a fine mesh than on a coarse one, and a calibrated muscle pulls harder on a
+  /// coarse mesh (Muscle::strength_scale).
   int max_substeps = 16;
   long steps = 8000;
   bool gravity = true;
