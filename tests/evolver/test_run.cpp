@@ -69,8 +69,8 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   EXPECT_EQ(c["bundle_hash"], bundle_hash(read_bundle(bundle).manifest));
   EXPECT_EQ(c["version"], SOFTGAIT_VERSION);
   // ... and the contact correction it ran with, which its resume reads back. A folder written
-  // before the key existed ran under Bullet's correction and reads as that; the shipped reference
-  // run's folder is one.
+  // before the key existed ran under Bullet's correction and reads as that; the reference run of
+  // 2026-12-15 kept in docs/results is one.
   EXPECT_EQ(c["full_contact_correction"], true);
   EXPECT_EQ(c["contact_on_solved_velocity"], true);
   EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.full_contact_correction);
@@ -89,7 +89,7 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   std::ofstream(t / "between.json") << between.dump();
   EXPECT_TRUE(read_run_config(t / "between.json").settings.sim.full_contact_correction);
   EXPECT_FALSE(read_run_config(t / "between.json").settings.sim.contact_on_solved_velocity);
-  const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference/config.json";
+  const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/config.json";
   EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
   EXPECT_FALSE(read_run_config(shipped).settings.sim.contact_on_solved_velocity);
 }
@@ -196,25 +196,30 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(shipped.evolution.generations_per_phase, 10);
   EXPECT_EQ(shipped.evolution.ga.cull_fraction, 0.5);
   EXPECT_EQ(shipped.sim.steps, 8000);
-  // The reference run's config is the same experiment on low only for 100 generations, with the
-  // contact correction and fall rule it was recorded with (Bullet's correction, and every sinking
-  // a collapse: the defaults then).
+  // The reference run's config is the same experiment on low only for 100 generations.
   const ExperimentSettings reference = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/reference.json");
   EXPECT_EQ(reference.evolution.generations, 100);
   ASSERT_EQ(reference.evolution.schedule.size(), 1u);
   EXPECT_EQ(reference.evolution.schedule[0].density, "low");
-  EXPECT_FALSE(reference.sim.full_contact_correction);
-  EXPECT_FALSE(reference.sim.contact_on_solved_velocity);
-  EXPECT_EQ(reference.sim.substeps, 4);
-  EXPECT_EQ(reference.sim.limits.max_fall_g, 1e9);
   ExperimentSettings same = reference;
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
-  same.sim.substeps = shipped.sim.substeps;
+  EXPECT_EQ(format_experiment(same), format_experiment(shipped));
+  // The reference run of 2026-12-15 is kept with the experiment file that reproduces it: the time
+  // step, contact and fall rule of that day (4 substeps, Bullet's correction and contact test,
+  // every sinking a collapse).
+  const ExperimentSettings old_reference =
+      read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/experiment.json");
+  EXPECT_FALSE(old_reference.sim.full_contact_correction);
+  EXPECT_FALSE(old_reference.sim.contact_on_solved_velocity);
+  EXPECT_EQ(old_reference.sim.substeps, 4);
+  EXPECT_EQ(old_reference.sim.limits.max_fall_g, 1e9);
+  same = old_reference;
+  same.sim.substeps = reference.sim.substeps;
   same.sim.full_contact_correction = true;
   same.sim.contact_on_solved_velocity = true;
-  same.sim.limits.max_fall_g = shipped.sim.limits.max_fall_g;
-  EXPECT_EQ(format_experiment(same), format_experiment(shipped));
+  same.sim.limits.max_fall_g = reference.sim.limits.max_fall_g;
+  EXPECT_EQ(format_experiment(same), format_experiment(reference));
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));
