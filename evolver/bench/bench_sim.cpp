@@ -107,7 +107,7 @@ const std::vector<Config>& configs() {
       {"untuned-1e-4", SolverKind::BulletReference, 1e-4, kUntunedSubsteps},  // the facts file's tolerance
       {"untuned-1e-8", SolverKind::BulletReference, 1e-8, kUntunedSubsteps},
       {"tuned-1e-6", SolverKind::Tuned, 1e-6, 0},  // the default
-      {"tuned-1e-6-s4", SolverKind::Tuned, 1e-6, kUntunedSubsteps},  // the default at the untuned world's
+      {"tuned-1e-6-s4", SolverKind::Tuned, 1e-6, kUntunedSubsteps},  // the default, at the untuned substeps
       {"tuned-1e-4", SolverKind::Tuned, 1e-4, 0},
   };
   return c;

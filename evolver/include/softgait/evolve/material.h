@@ -24,8 +24,8 @@ struct Range {
 /// diverged), but evolution drives genomes to the stiff, lightly damped corner, where a third of
 /// them blow up at 2 substeps and are retried at 4 (docs/evolution.md, docs/results.md).
 /// Poisson ratios near 0.5 make the explicit volume term too stiff. Above ~3e4 Pa shear modulus or
-/// ~0.05 s damping, muscle pulls drive nodes through the ground contact (Bullet's projection contact under a stiff implicit solve): at 1e5 Pa every
-/// random gait tried diverged within 2-200 steps, at 5e4 one in five (docs/evolution.md). Studies of
+/// ~0.05 s damping, muscle pulls drive nodes through the ground contact (Bullet's projection
+/// contact under a stiff implicit solve): at 1e5 Pa every random gait tried diverged within 2-200 steps, at 5e4 one in five (docs/evolution.md). Studies of
 /// stiffer bodies raise `substeps` (16 substeps simulate 1e5 Pa) and edit these bounds. Finer meshes
 /// need shorter steps at the stiff, lightly damped corner of these bounds (genomes evolved there
 /// blow up on med at 4 substeps and hold at 8): SimSettings::max_substeps retries them.
