@@ -157,13 +157,15 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     rec.events.push_back(e.dump());
   }
 
+  // The generation's simulations: on the old mesh at a mesh switch, then on this generation's.
+  std::vector<std::pair<long long, Evaluation>> old_mesh_runs, new_mesh_runs;
   if (!state.density.empty() && rec.density != state.density) {
     // Re-evaluate the population on both meshes: the transfer ratio compares the bests, the rank
     // correlation says whether the old mesh ranked the population as the new one does.
     Population before = pop;
-    const long on_old_mesh = evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache);
+    const long on_old_mesh = evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache, &old_mesh_runs);
     rec.evaluations += on_old_mesh;
-    rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache);
+    rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &new_mesh_runs);
     std::vector<double> fa, fb;
     for (size_t i = 0; i < pop.members.size(); ++i) {
       fa.push_back(before.members[i].fitness);
@@ -184,8 +186,11 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     state.best = BestGenome{};  // fitness on different meshes is not comparable
   }
 
+  std::vector<std::pair<long long, Evaluation>> runs;
+  rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &runs);
   std::vector<std::pair<long long, std::string>> diverged;
-  rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &diverged);
+  for (const auto& [id, e] : runs)
+    if (e.diverged) diverged.emplace_back(id, e.reason);
   sort_population(pop);
   rec.best = pop.members.front().fitness;
   double sum = 0;
@@ -214,6 +219,37 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     e["ids"] = ids;
     e["reasons"] = reasons;
     rec.events.push_back(e.dump());
+  }
+  {
+    // The simulations of this generation (the mesh switch's included) that blew up numerically at
+    // the configured substeps and were run again with more: what they ran at and the steps lost.
+    json::Json ids = json::Json::array(), densities = json::Json::array(), substeps = json::Json::array(),
+               discarded = json::Json::array();
+    long long lost = 0;
+    auto add = [&](const std::vector<std::pair<long long, Evaluation>>& list, const std::string& density) {
+      for (const auto& [id, e] : list) {
+        if (e.substeps <= m_problem.sim().substeps) continue;
+        ids.push_back(id);
+        densities.push_back(density);
+        substeps.push_back(e.substeps);
+        discarded.push_back(static_cast<long long>(e.discarded_steps));
+        lost += e.discarded_steps;
+      }
+    };
+    add(old_mesh_runs, state.density);
+    add(new_mesh_runs, rec.density);
+    add(runs, rec.density);
+    if (!ids.empty()) {
+      json::Json e = event("retried");
+      e["population"] = to_string(pop.genes);
+      e["count"] = static_cast<long long>(ids.size());
+      e["ids"] = ids;
+      e["densities"] = densities;
+      e["substeps"] = substeps;
+      e["discarded_steps"] = discarded;
+      e["discarded_steps_total"] = lost;
+      rec.events.push_back(e.dump());
+    }
   }
 
   const Candidate best = candidate_of(pop.best, pop.genes, state.partner);

@@ -25,7 +25,7 @@ Candidate candidate_of(const Individual& individual, GeneSet genes, const Candid
 
 long evaluate(Population& population, const Candidate& partner, const std::string& density, const Problem& problem,
               Evaluator& evaluator, FitnessCache& cache,
-              std::vector<std::pair<long long, std::string>>* diverged) {
+              std::vector<std::pair<long long, Evaluation>>* simulated) {
   std::vector<Candidate> batch;
   std::vector<std::string> keys;
   std::vector<size_t> owner;  // first member index of each batch entry
@@ -44,7 +44,7 @@ long evaluate(Population& population, const Candidate& partner, const std::strin
     if (results.size() != batch.size()) throw Error("evaluator returned the wrong number of results");
     for (size_t j = 0; j < batch.size(); ++j) {
       cache[keys[j]] = results[j];
-      if (diverged && results[j].diverged) diverged->emplace_back(population.members[owner[j]].id, results[j].reason);
+      if (simulated) simulated->emplace_back(population.members[owner[j]].id, results[j]);
     }
   }
   for (size_t i = 0; i < population.members.size(); ++i) {

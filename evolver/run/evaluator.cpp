@@ -53,6 +53,8 @@ Evaluation Problem::evaluate(const std::string& density, const Candidate& candid
   e.distance = r.distance;
   e.diverged = r.status == SimStatus::Diverged;
   e.reason = r.diverged_reason;
+  e.substeps = r.substeps;
+  e.discarded_steps = r.discarded_steps;
   return e;
 }
 

@@ -123,6 +123,8 @@ std::vector<char> encode(std::uint64_t index, const Evaluation& e) {
   w.put(e.distance);
   w.put(static_cast<std::uint8_t>(e.diverged));
   w.put_string(e.reason);
+  w.put(static_cast<std::int64_t>(e.substeps));
+  w.put(static_cast<std::int64_t>(e.discarded_steps));
   return w.bytes();
 }
 Evaluation decode_evaluation(const std::vector<char>& bytes, std::uint64_t* index) {
@@ -133,6 +135,8 @@ Evaluation decode_evaluation(const std::vector<char>& bytes, std::uint64_t* inde
   e.distance = r.get<double>();
   e.diverged = r.get<std::uint8_t>() != 0;
   e.reason = r.get_string();
+  e.substeps = static_cast<int>(r.get<std::int64_t>());
+  e.discarded_steps = static_cast<long>(r.get<std::int64_t>());
   return e;
 }
 

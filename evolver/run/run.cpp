@@ -290,6 +290,7 @@ EvalReport evaluate_genome(const EvalOptions& options) {
   report.reason = e.diverged_reason;
   report.substeps = e.substeps;
   report.retried = e.substeps != sim.substeps;
+  report.discarded_steps = e.discarded_steps;
   return report;
 }
 
@@ -304,6 +305,7 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
     if (!r.reason.empty()) o["reason"] = r.reason;
     o["seconds"] = r.seconds;
     o["substeps"] = r.substeps;
+    o["discarded_steps"] = r.discarded_steps;
     return o.dump() + "\n";
   }
   char b[256];
@@ -311,7 +313,9 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
                 r.steps, r.fitness, r.distance, r.status.c_str(), r.seconds);
   std::string out = b;
   if (!r.reason.empty()) out += " (" + r.reason + ")";
-  if (r.retried) out += ", retried at " + std::to_string(r.substeps) + " substeps";
+  if (r.retried)
+    out += ", retried at " + std::to_string(r.substeps) + " substeps (" + std::to_string(r.discarded_steps) +
+           " steps of blown-up attempts discarded)";
   return out + "\n";
 }
 

@@ -377,10 +377,15 @@ SimResult simulate(const SoftBodyModel& model, const Material& material, const s
   validate(material);
   validate(settings, waves, model);
   SimSettings s = settings;
+  long discarded = 0;
   for (;;) {
     bool collapsed = false;
     SimResult r = simulate_once(model, material, waves, s, on_step, collapsed);
-    if (r.status == SimStatus::Ok || collapsed || s.substeps * 2 > s.max_substeps) return r;
+    if (r.status == SimStatus::Ok || collapsed || s.substeps * 2 > s.max_substeps) {
+      r.discarded_steps = discarded;
+      return r;
+    }
+    discarded += r.steps_done;
     s.substeps *= 2;
   }
 }

@@ -31,10 +31,12 @@ namespace fs = std::filesystem;
 namespace {
 
 // Two phases and a mesh switch, so that every kind of batch (both populations, the re-evaluation
-// at the switch) crosses the back end.
+// at the switch) crosses the back end. One substep with the stiffest, least damped starting
+// material blows up, so that retries at more substeps (events.jsonl) cross it too.
 const char* kConfig = R"({
   "mode": "coevolution", "population": 6, "generations": 6, "generations_per_phase": 2,
-  "cull_fraction": 0.5, "steps": 20,
+  "cull_fraction": 0.5, "steps": 20, "substeps": 1, "max_substeps": 8,
+  "initial_properties": {"shear_modulus": 30000, "poisson_ratio": 0.45, "damping": 0.005, "friction": 0.8},
   "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
 })";
 
@@ -103,6 +105,7 @@ TEST(Mpi, SerialThreadsAndMpiRanksGiveTheSameRun) {
     EXPECT_EQ(text(t / "serial/best.json"), text(t / run + "/best.json")) << run;
     EXPECT_EQ(text(t / "serial/events.jsonl"), text(t / run + "/events.jsonl")) << run;
   }
+  EXPECT_NE(text(t / "serial/events.jsonl").find(R"("event":"retried")"), std::string::npos);
   // Rank 0 alone reports: the progress lines and one summary line.
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 7) << out;
 }

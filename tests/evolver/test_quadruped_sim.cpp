@@ -244,6 +244,9 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   const SimResult retried = simulate(model, stiff, gait, s, [&](long step, const std::vector<Vec3>&) { restarts += step == 1; });
   ASSERT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
   EXPECT_EQ(retried.substeps, 4);
+  // The failed attempt's steps are reported as discarded.
+  EXPECT_EQ(plain.discarded_steps, 0);
+  EXPECT_EQ(retried.discarded_steps, plain.steps_done);
   // The observer sees every attempt from step 1 on; a check fails before the step is observed.
   EXPECT_EQ(restarts, 1 + (plain.steps_done > 1 ? 1 : 0));
   SimSettings direct = s;

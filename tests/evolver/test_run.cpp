@@ -289,6 +289,24 @@ TEST(Run, EvalOfBestReproducesItsFitnessAndGenomeErrorsNameTheElement) {
   std::ofstream(t / "stiff.json") << g.dump();
   e.genome = t / "stiff.json";
   EXPECT_EQ(error_of([&] { evaluate_genome(e); }).rfind(t / "stiff.json" + ": properties.damping: 5 is out of bounds", 0), 0u);
+  // The stiffest, least damped material at one substep blows up; eval reports the retry and the
+  // steps of the attempt it discarded, which a plain run without retries ends at.
+  g = best;
+  g["properties"] = {{"shear_modulus", 3.0e4}, {"poisson_ratio", 0.45}, {"damping", 0.005}, {"friction", 0.8}};
+  std::ofstream(t / "corner.json") << g.dump();
+  e.genome = t / "corner.json";
+  e.config = write_config(t, R"({"steps": 30, "substeps": 1, "max_substeps": 8})", "one_substep.json");
+  const EvalReport retried = evaluate_genome(e);
+  EXPECT_EQ(retried.status, "ok") << retried.reason;
+  EXPECT_TRUE(retried.retried);
+  EXPECT_GT(retried.substeps, 1);
+  e.config = write_config(t, R"({"steps": 30, "substeps": 1, "max_substeps": 0})", "no_retry.json");
+  const EvalReport plain = evaluate_genome(e);
+  ASSERT_EQ(plain.status, "diverged");
+  EXPECT_EQ(plain.discarded_steps, 0);
+  EXPECT_EQ(retried.discarded_steps, std::stol(plain.reason.substr(5))) << plain.reason;  // "step N: ..."
+  EXPECT_NE(format_eval_report(retried, true).find("\"discarded_steps\":" + std::to_string(retried.discarded_steps)),
+            std::string::npos);
 }
 
 TEST(Run, CommandLineErrorsAreOneLine) {

@@ -28,6 +28,8 @@ struct Evaluation {
   double distance = 0;  ///< m
   bool diverged = false;
   std::string reason;   ///< why it diverged (empty when ok)
+  int substeps = 0;     ///< substeps the simulation ran at (more than configured after a retry)
+  long discarded_steps = 0;  ///< steps of the attempts that blew up before the retry that counts
 };
 
 /// The compiled mesh densities of one experiment and the simulation settings. Immutable once

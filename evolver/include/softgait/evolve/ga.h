@@ -48,11 +48,11 @@ using FitnessCache = std::map<std::string, Evaluation>;
 Candidate candidate_of(const Individual& individual, GeneSet genes, const Candidate& partner);
 
 /// Evaluate every member on `density` with `partner`, simulating only genomes missing from
-/// `cache`. Returns the number of simulations run; `diverged` (optional) receives the id and the
-/// reason of each newly simulated member that diverged.
+/// `cache`. Returns the number of simulations run; `simulated` (optional) receives, in member
+/// order, the id and the evaluation of each member whose genome was simulated now.
 long evaluate(Population& population, const Candidate& partner, const std::string& density, const Problem& problem,
               Evaluator& evaluator, FitnessCache& cache,
-              std::vector<std::pair<long long, std::string>>* diverged = nullptr);
+              std::vector<std::pair<long long, Evaluation>>* simulated = nullptr);
 
 /// Sort members by fitness, best first, ties by ascending id; sets population.best.
 void sort_population(Population& population);

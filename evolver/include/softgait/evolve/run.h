@@ -89,6 +89,7 @@ struct EvalReport {
   double seconds = 0;  ///< wall time of the simulation
   int substeps = 0;    ///< substeps of the run reported (more than configured after a retry)
   bool retried = false;
+  long discarded_steps = 0;  ///< steps of the attempts that blew up before the retry
 };
 
 EvalReport evaluate_genome(const EvalOptions& options);

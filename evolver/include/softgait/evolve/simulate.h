@@ -122,6 +122,7 @@ struct SimResult {
   Vec3 com_start{}, com_end{};  ///< m, mass-weighted centres of mass
   long steps_done = 0;
   int substeps = 0;             ///< substeps of the run this result is from (more than asked after a retry)
+  long discarded_steps = 0;     ///< steps of the attempts that blew up and were started again (0 without a retry)
   long solves = 0;              ///< linear solves (one per Bullet step)
   double cap_fraction = 0;      ///< fraction of solves that hit max_iterations
   double mean_iterations = 0;   ///< CG iterations per solve
