@@ -6,6 +6,7 @@ add_library(softgait_evolve STATIC
   sim/voxel_robot.cpp
   sim/bullet_forces.cpp
   sim/block_matvec.cpp
+  sim/block_cholesky.cpp
   sim/deformable_solvers.cpp
   sim/reference_solver.cpp
   sim/simulate.cpp

@@ -24,7 +24,23 @@ Phase parse_phase(json::Object& o, const std::string& key, Phase fallback) {
   o.fail(key, "is \"" + s + "\", expected \"gait\" or \"properties\"");
 }
 
+LinearSolve parse_linear_solve(json::Object& o, const std::string& key, LinearSolve fallback) {
+  if (!o.has(key)) return fallback;
+  const std::string s = o.string(key);
+  for (LinearSolve l : {LinearSolve::Auto, LinearSolve::Cg, LinearSolve::Direct})
+    if (to_string(l) == s) return l;
+  o.fail(key, "is \"" + s + "\", expected \"auto\", \"cg\" or \"direct\"");
+}
+
 }  // namespace
+
+std::string to_string(LinearSolve l) {
+  switch (l) {
+    case LinearSolve::Cg: return "cg";
+    case LinearSolve::Direct: return "direct";
+    default: return "auto";
+  }
+}
 
 ExperimentSettings parse_experiment(const std::string& text, const std::string& file) {
   const json::Json root = json::parse(text, file);
@@ -92,6 +108,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   if (sim.max_substeps != 0 && sim.max_substeps < sim.substeps)
     o.fail("max_substeps", "is " + std::to_string(sim.max_substeps) + ", expected 0 (no retry) or at least substeps (" +
                                std::to_string(sim.substeps) + ")");
+  sim.solver.linear = parse_linear_solve(o, "linear_solver", sim.solver.linear);
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
   sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
@@ -145,6 +162,7 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["dt"] = s.sim.dt;
   o["substeps"] = s.sim.substeps;
   o["max_substeps"] = s.sim.max_substeps;
+  o["linear_solver"] = to_string(s.sim.solver.linear);
   o["axis_lock"] = s.sim.axis_lock;
   o["full_contact_correction"] = s.sim.full_contact_correction;
   o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;

@@ -144,6 +144,8 @@ RunConfig read_run_config(const std::string& path) {
   // when Bullet's behaviour was the only one: it resumes (and replays) as it ran.
   if (!root.contains("full_contact_correction")) rc.settings.sim.full_contact_correction = false;
   if (!root.contains("contact_on_solved_velocity")) rc.settings.sim.contact_on_solved_velocity = false;
+  // Likewise the linear solve (2026-12-18): before it, every damping system was iterated.
+  if (!root.contains("linear_solver")) rc.settings.sim.solver.linear = LinearSolve::Cg;
   return rc;
 }
 

@@ -12,6 +12,12 @@ namespace {
 // 12 vector passes per iteration: off.
 constexpr bool kDeflateEachIteration = false;
 
+// LinearSolve::Auto factors when one factorisation takes at most this many 3x3 block updates per
+// block of the matrix: a CG iteration costs one product (one pass over the blocks), and a solve
+// takes 35-100 of them. Measured on the shipped robot (eval --seed 1, 2026-12-18): `low` (3.4
+// updates per block) and `medlow` (6.1) ran 3.0x and 2.8x faster factored, `med` (38.6) 0.87x.
+constexpr long kDirectMaxUpdatesPerBlock = 12;
+
 double dot(const NodeVectors& a, const NodeVectors& b) {
   double s = 0;
   for (int i = 0; i < a.size(); ++i) s += a[i].dot(b[i]);
@@ -21,13 +27,18 @@ double dot(const NodeVectors& a, const NodeVectors& b) {
 }  // namespace
 
 TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
-                         int max_iterations, bool solved_contact, double contact_margin)
+                         int max_iterations, LinearSolve linear, bool solved_contact, double contact_margin)
     : m_model(model),
       m_elastic(elastic),
       m_tolerance(tolerance),
       m_max_iterations(max_iterations),
       m_solved_contact(solved_contact),
-      m_contact_margin(contact_margin) {}
+      m_contact_margin(contact_margin) {
+  if (linear == LinearSolve::Cg) return;
+  m_cholesky.analyze(model.vertex_count(), model.adjacency_offsets().data(), model.adjacency().data());
+  m_direct = linear == LinearSolve::Direct ||
+             m_cholesky.factor_updates() <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size());
+}
 
 void TunedSolver::project(NodeVectors& y) const {
   m_objective->project(y);
@@ -84,7 +95,7 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   m_objective->computeResidual(solverdt, m_residual);
   m_objective->applyDynamicFriction(m_residual);
   m_bound_normals.clear();
-  int it = deflated_cg(m_dv, m_residual);
+  int it = solve_system(m_dv, m_residual);
   if (m_solved_contact) it += bind_penetrating_contacts(solverdt);
   ++m_stats.solves;
   m_stats.iterations += it;
@@ -126,9 +137,78 @@ int TunedSolver::bind_penetrating_contacts(double dt) {
       ++added;
     }
     if (!added) break;
-    iterations += deflated_cg(m_dv, m_residual);
+    iterations += solve_system(m_dv, m_residual);
   }
   return iterations;
+}
+
+int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
+  const int n = m_model.vertex_count();
+  const auto& mass = m_model.node_masses();
+  const auto& off = m_model.adjacency_offsets();
+  const auto& adj = m_model.adjacency();
+  const auto& blocks = m_elastic.damping_blocks();
+  // S_i: the projection applied to the unit vectors.
+  m_projectors.resize(n);
+  for (int c = 0; c < 3; ++c) {
+    m_w.resize(n);
+    for (int i = 0; i < n; ++i) {
+      m_w[i].setZero();
+      m_w[i][c] = 1.0;
+    }
+    project(m_w);
+    for (int i = 0; i < n; ++i)
+      for (int r = 0; r < 3; ++r) m_projectors[i][3 * r + c] = m_w[i][r];
+  }
+  m_system.resize(adj.size());
+  m_free.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const Block& si = m_projectors[i];
+    m_free[i] = si[0] == 1 && si[4] == 1 && si[8] == 1 && si[1] == 0 && si[2] == 0 && si[3] == 0 && si[5] == 0 &&
+                si[6] == 0 && si[7] == 0;
+  }
+  const double dt = m_solve_dt;
+  for (int i = 0; i < n; ++i) {
+    const Block& si = m_projectors[i];
+    for (int k = off[i]; k < off[i + 1]; ++k) {
+      const int j = adj[k];
+      const Block& sj = m_projectors[j];
+      Block a;
+      for (int q = 0; q < 9; ++q) a[q] = dt * blocks[k][q];
+      if (j == i) {
+        a[0] += mass[i];
+        a[4] += mass[i];
+        a[8] += mass[i];
+      }
+      if (m_free[i] && m_free[j]) {
+        m_system[k] = a;
+        continue;
+      }
+      Block t{}, out{};
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) t[3 * r + c] = si[3 * r] * a[c] + si[3 * r + 1] * a[3 + c] + si[3 * r + 2] * a[6 + c];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) out[3 * r + c] = t[3 * r] * sj[c] + t[3 * r + 1] * sj[3 + c] + t[3 * r + 2] * sj[6 + c];
+      if (j == i)
+        for (int q = 0; q < 9; ++q) out[q] += (q % 4 == 0 ? 1.0 : 0.0) - si[q];
+      m_system[k] = out;
+    }
+  }
+  if (!m_cholesky.factor(m_system)) return deflated_cg(x, b);
+  // r = S (b - A x), delta = (S A S + I - S)^-1 r, x += S delta.
+  apply_system(x, m_w);
+  NodeVectors bp = b;
+  project(bp);
+  m_rhs.resize(3 * static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) m_rhs[3 * i + c] = bp[i][c] - m_w[i][c];
+  m_cholesky.solve(m_rhs, m_sol);
+  m_delta.resize(n);
+  for (int i = 0; i < n; ++i) m_delta[i] = btVector3(m_sol[3 * i], m_sol[3 * i + 1], m_sol[3 * i + 2]);
+  project(m_delta);
+  for (int i = 0; i < n; ++i) x[i] += m_delta[i];
+  m_converged = true;
+  return 0;
 }
 
 int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {

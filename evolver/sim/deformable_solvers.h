@@ -6,8 +6,10 @@
 #include <utility>
 #include <vector>
 
+#include "block_cholesky.h"
 #include "block_matvec.h"
 #include "bullet_forces.h"
+#include "softgait/evolve/simulate.h"
 #include "softgait/evolve/soft_body_model.h"
 
 namespace softgait::evolve::detail {
@@ -35,7 +37,9 @@ struct SolveStats {
 class TunedSolver : public btDeformableBodySolver {
  public:
   TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations,
-              bool solved_contact, double contact_margin);
+              LinearSolve linear, bool solved_contact, double contact_margin);
+  /// True when the damping systems are factored rather than iterated (LinearSolve).
+  bool direct() const { return m_direct; }
   void predictMotion(btScalar solverdt) override;
   void solveDeformableConstraints(btScalar solverdt) override;
   const SolveStats& stats() const { return m_stats; }
@@ -44,6 +48,8 @@ class TunedSolver : public btDeformableBodySolver {
   void project(NodeVectors& y) const;  // Bullet's contact projection, then the normals bound here
   void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = project()
   int deflated_cg(NodeVectors& x, const NodeVectors& b);
+  int direct_solve(NodeVectors& x, const NodeVectors& b);  // the same system, factored; returns 0
+  int solve_system(NodeVectors& x, const NodeVectors& b) { return m_direct ? direct_solve(x, b) : deflated_cg(x, b); }
   int bind_penetrating_contacts(double dt);
 
   const SoftBodyModel& m_model;
@@ -61,6 +67,12 @@ class TunedSolver : public btDeformableBodySolver {
   std::vector<double> m_inv_diag;
   NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed, m_explicit_v;
   std::array<NodeVectors, 6> m_basis, m_abasis;
+  bool m_direct = false;
+  BlockCholesky m_cholesky;
+  std::vector<Block> m_system;        ///< S (M + dt C) S + I - S in the adjacency's layout
+  std::vector<Block> m_projectors;    ///< per node S_i
+  std::vector<char> m_free;           ///< per node: S_i = I
+  std::vector<double> m_rhs, m_sol;
 };
 
 /// Bullet's own solve (its CG, its stop rule and cap), counting iterations: the benchmark baseline.

@@ -209,7 +209,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   if (tuned) {
     own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping);
     w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
-                                                     s.contact_on_solved_velocity, s.contact_margin);
+                                                     s.solver.linear, s.contact_on_solved_velocity, s.contact_margin);
   } else {
     w.solver = std::make_unique<detail::ReferenceSolver>(s.solver.tolerance, s.solver.max_iterations);
   }
@@ -360,6 +360,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   const detail::SolveStats stats = tuned ? static_cast<detail::TunedSolver&>(*w.solver).stats()
                                          : static_cast<detail::ReferenceSolver&>(*w.solver).stats();
   result.solves = stats.solves;
+  result.direct = tuned && static_cast<detail::TunedSolver&>(*w.solver).direct();
   result.cap_fraction = stats.solves ? double(stats.capped) / double(stats.solves) : 0.0;
   result.mean_iterations = stats.solves ? double(stats.iterations) / double(stats.solves) : 0.0;
   const double dx = result.com_end.x - result.com_start.x, dz = result.com_end.z - result.com_start.z;

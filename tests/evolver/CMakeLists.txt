@@ -6,7 +6,7 @@ softgait_add_test(test_walk_sim SOURCES test_walk_sim.cpp LIBS softgait::evolve 
 # Viewing tools (evolver/viz): replays, fitness plots, HTML reports.
 softgait_add_test(test_replay SOURCES test_replay.cpp LIBS softgait::evolve softgait::render softgait_stb Eigen3::Eigen)
 # White-box test of the internal Bullet forces (evolver/sim is its include directory).
-softgait_add_test(test_bullet_forces_sim SOURCES test_bullet_forces_sim.cpp LIBS softgait::evolve PkgConfig::BULLET)
+softgait_add_test(test_bullet_forces_sim SOURCES test_bullet_forces_sim.cpp LIBS softgait::evolve PkgConfig::BULLET Eigen3::Eigen)
 target_include_directories(test_bullet_forces_sim PRIVATE ${PROJECT_SOURCE_DIR}/evolver/sim)
 # Genome, GA, co-evolution and run folder (evolver/ga, evolver/run, the softgait-evolve CLI).
 softgait_add_test(test_genome SOURCES test_genome.cpp LIBS softgait::evolve)

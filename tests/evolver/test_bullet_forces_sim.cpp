@@ -6,10 +6,14 @@
 #include <BulletSoftBody/btDeformableNeoHookeanForce.h>
 #include <BulletSoftBody/btSoftBody.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
 
+#include <Eigen/Dense>
+
+#include "block_cholesky.h"
 #include "block_matvec.h"
 #include "bullet_forces.h"
 #include "softgait/evolve/voxel_robot.h"
@@ -176,6 +180,56 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][3 * a + b], blocks[kt][3 * b + a], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
     }
+}
+
+// The damping system's factorisation against a dense solve: M + dt C of the deformed voxel robot,
+// with some nodes' rows and columns projected as the ground contact projects them.
+TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
+  Fixture f;
+  NeoHookeanForce nh(f.model, 9000.0, 20000.0, 0.01);
+  nh.addSoftBody(f.body.get());
+  nh.assemble_damping();
+  const auto& off = f.model.adjacency_offsets();
+  const auto& adj = f.model.adjacency();
+  const double dt = 1.0 / 120;
+  // S_i: identity, a plane (normal n removed), or zero (a node held still).
+  std::vector<Eigen::Matrix3d> proj(f.n, Eigen::Matrix3d::Identity());
+  const Eigen::Vector3d normal = Eigen::Vector3d(0.2, 1.0, -0.1).normalized();
+  for (int i = 0; i < f.n; i += 7) proj[i] -= normal * normal.transpose();
+  for (int i = 3; i < f.n; i += 11) proj[i].setZero();
+  std::vector<Block> a(adj.size());
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(3 * f.n, 3 * f.n);
+  for (int i = 0; i < f.n; ++i)
+    for (int k = off[i]; k < off[i + 1]; ++k) {
+      const int j = adj[k];
+      Eigen::Matrix3d b = dt * Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(nh.damping_blocks()[k].data());
+      if (i == j) b += f.model.node_masses()[i] * Eigen::Matrix3d::Identity();
+      Eigen::Matrix3d sys = proj[i] * b * proj[j];
+      if (i == j) sys += Eigen::Matrix3d::Identity() - proj[i];
+      dense.block<3, 3>(3 * i, 3 * j) = sys;
+      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(a[k].data()) = sys;
+    }
+  BlockCholesky chol;
+  chol.analyze(f.n, off.data(), adj.data());
+  EXPECT_GE(chol.factor_blocks(), static_cast<long>(adj.size() - f.n) / 2);  // at least the matrix's lower triangle
+  ASSERT_TRUE(chol.factor(a));
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> r(-1, 1);
+  std::vector<double> b(3 * f.n), x;
+  for (double& v : b) v = r(rng);
+  chol.solve(b, x);
+  const Eigen::VectorXd want = dense.llt().solve(Eigen::Map<const Eigen::VectorXd>(b.data(), b.size()));
+  ASSERT_EQ(x.size(), b.size());
+  for (size_t q = 0; q < x.size(); ++q) EXPECT_NEAR(x[q], want[q], 1e-10 * (std::abs(want[q]) + 1)) << q;
+  // The same inputs give the same bits; a matrix that is not positive definite is refused.
+  std::vector<double> again;
+  ASSERT_TRUE(chol.factor(a));
+  chol.solve(b, again);
+  EXPECT_EQ(again, x);
+  const auto self = std::find(adj.begin() + off[5], adj.begin() + off[6], 5);  // node 5's diagonal block
+  ASSERT_NE(self, adj.begin() + off[6]);
+  a[self - adj.begin()][0] = -1.0;
+  EXPECT_FALSE(chol.factor(a));
 }
 
 TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -368,6 +369,7 @@ TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
   s.gravity = false;
   s.ground = false;
   s.solver.tolerance = 1e-4;
+  s.solver.linear = LinearSolve::Cg;  // the CG's early stop is what let the clamp's loss through
   const SimResult r = simulate(model, Material{}, gait, s);
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("drift_m", std::to_string(norm(r.com_end - r.com_start)));
@@ -398,6 +400,7 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   s.contact_on_solved_velocity = false;
   s.steps = 30;
   s.max_substeps = 0;
+  s.solver.linear = LinearSolve::Cg;  // as measured (the default on `high`; a factorisation there is dear)
   const SimResult plain = simulate(model, Material{}, gait, s);
   ASSERT_EQ(plain.status, SimStatus::Diverged);
   EXPECT_NE(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
@@ -412,4 +415,43 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   ASSERT_EQ(unchecked.status, SimStatus::Diverged);
   EXPECT_EQ(unchecked.substeps, 4);
   EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
+}
+
+// The damping systems are factored where that is cheaper (`low`, `medlow`) and iterated elsewhere
+// (`med`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
+// 1e-12 and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps).
+TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
+  for (const char* density : {"low", "medlow", "med"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    SimSettings s;
+    s.steps = 2;
+    const SimResult r = simulate(model, Material{}, muscles_off(model), s);
+    EXPECT_EQ(r.direct, std::string(density) != "med") << density;
+    EXPECT_EQ(r.mean_iterations == 0, r.direct) << density;
+  }
+  const SoftBodyModel& model = quadruped_model("low");
+  const Genome0 g = eval_seed_genome(model, 1);
+  SimSettings s;
+  s.steps = 300;
+  s.max_substeps = 0;
+  s.solver.linear = LinearSolve::Direct;
+  const SimResult direct = simulate(model, g.material, g.gait, s);
+  s.solver.linear = LinearSolve::Cg;
+  s.solver.tolerance = 1e-12;
+  s.solver.max_iterations = 5000;
+  const SimResult cg = simulate(model, g.material, g.gait, s);
+  ASSERT_EQ(direct.status, SimStatus::Ok) << direct.diverged_reason;
+  ASSERT_EQ(cg.status, SimStatus::Ok) << cg.diverged_reason;
+  EXPECT_TRUE(direct.direct);
+  EXPECT_FALSE(cg.direct);
+  double worst = 0, moved = 0;
+  for (int i = 0; i < model.vertex_count(); ++i) {
+    worst = std::max(worst, norm(direct.final_positions[i] - cg.final_positions[i]));
+    moved = std::max(moved, norm(direct.final_positions[i] - model.rest_positions()[i]));
+  }
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", worst);
+  RecordProperty("max_difference_m", text);
+  EXPECT_LT(worst, 1e-8);
+  EXPECT_GT(moved, 0.01);  // the gait moved the body
 }

@@ -188,6 +188,7 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
             f + ": schedule[0].when: unknown key");
   EXPECT_EQ(err(R"({"initial_properties": {"friction": 9}})").rfind(f + ": initial_properties.friction: expected a number in", 0), 0u);
   EXPECT_EQ(err(R"({"steps": 10.5})"), f + ": steps: expected an integer");
+  EXPECT_EQ(err(R"({"linear_solver": "lu"})"), f + ": linear_solver: is \"lu\", expected \"auto\", \"cg\" or \"direct\"");
   EXPECT_EQ(err(R"({"substeps": 4, "max_substeps": 2})"),
             f + ": max_substeps: is 2, expected 0 (no retry) or at least substeps (4)");
   // The shipped config is valid and holds the thesis's parameters.
@@ -214,12 +215,23 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_FALSE(old_reference.sim.contact_on_solved_velocity);
   EXPECT_EQ(old_reference.sim.substeps, 4);
   EXPECT_EQ(old_reference.sim.limits.max_fall_g, 1e9);
+  EXPECT_EQ(old_reference.sim.solver.linear, LinearSolve::Cg);
   same = old_reference;
   same.sim.substeps = reference.sim.substeps;
   same.sim.full_contact_correction = true;
   same.sim.contact_on_solved_velocity = true;
   same.sim.limits.max_fall_g = reference.sim.limits.max_fall_g;
+  same.sim.solver.linear = reference.sim.solver.linear;
   EXPECT_EQ(format_experiment(same), format_experiment(reference));
+  // So is the run of 2026-12-17, made before the damping systems were factored: all iterated.
+  const ExperimentSettings cg_reference =
+      read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-17/experiment.json");
+  EXPECT_EQ(cg_reference.sim.solver.linear, LinearSolve::Cg);
+  EXPECT_EQ(reference.sim.solver.linear, LinearSolve::Auto);
+  same = cg_reference;
+  same.sim.solver.linear = LinearSolve::Auto;
+  EXPECT_EQ(format_experiment(same), format_experiment(reference));
+  EXPECT_EQ(parse_experiment(R"({"linear_solver": "direct"})", "x").sim.solver.linear, LinearSolve::Direct);
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));

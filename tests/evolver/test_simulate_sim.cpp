@@ -49,26 +49,35 @@ TEST(Simulate, MuscleWaveIsASquareWave) {
 // Zero gravity, no ground, every muscle firing (the travelling wave): muscle forces and the
 // current-frame damping are internal, so the centre of mass must stay and the body must not spin.
 TEST(Simulate, MomentumIsConservedUnderMuscles) {
-  const SoftBodyModel& model = quadruped(1);
-  SimSettings s = voxel_settings();
-  s.gravity = false;
-  s.ground = false;
-  s.steps = 2400;
-  double max_angle = 0;
-  const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s,
-                               [&](long, const std::vector<Vec3>& x) { max_angle = std::max(max_angle, rotation_angle_deg(model, x)); });
-  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
-  const double drift = norm(r.com_end - r.com_start);
-  RecordProperty("com_drift_m", std::to_string(drift));
-  RecordProperty("max_rotation_deg", std::to_string(max_angle));
-  EXPECT_LT(drift, 0.01);
-  EXPECT_LT(max_angle, 3.0);
-  EXPECT_EQ(r.cap_fraction, 0.0);
-  // The muscles did deform the body (the check is not vacuous).
-  double max_change = 0;
-  for (int k = 0; k < 8; ++k)
-    max_change = std::max(max_change, std::abs(muscle_length(model, k, r.final_positions) - model.muscles()[k].rest_length));
-  EXPECT_GT(max_change, 0.005);
+  for (const LinearSolve linear : {LinearSolve::Direct, LinearSolve::Cg}) {
+    const std::string name = linear == LinearSolve::Cg ? "cg" : "direct";
+    SCOPED_TRACE(name);
+    const SoftBodyModel& model = quadruped(1);
+    SimSettings s = voxel_settings();
+    s.gravity = false;
+    s.ground = false;
+    s.steps = 2400;
+    s.solver.linear = linear;
+    double max_angle = 0;
+    const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s, [&](long, const std::vector<Vec3>& x) {
+      max_angle = std::max(max_angle, rotation_angle_deg(model, x));
+    });
+    ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+    const double drift = norm(r.com_end - r.com_start);
+    RecordProperty(name + "_com_drift_m", std::to_string(drift));
+    RecordProperty(name + "_max_rotation_deg", std::to_string(max_angle));
+    EXPECT_LT(drift, 0.01);
+    EXPECT_LT(max_angle, 3.0);
+    EXPECT_EQ(r.cap_fraction, 0.0);
+    // The muscles did deform the body (the check is not vacuous).
+    double max_change = 0;
+    for (int k = 0; k < 8; ++k) {
+      const double change = muscle_length(model, k, r.final_positions) - model.muscles()[k].rest_length;
+      max_change = std::max(max_change, std::abs(change));
+    }
+    EXPECT_GT(max_change, 0.005);
+    EXPECT_EQ(r.direct, linear == LinearSolve::Direct);
+  }
 }
 
 // Resting on the ground with muscles off for 8000 steps, the body must not creep.
@@ -126,23 +135,27 @@ TEST(Simulate, DensityInvariance) {
 }
 
 TEST(Simulate, DeterministicInOneProcessAndAcrossThreads) {
-  const SoftBodyModel& model = quadruped(1);
-  const auto gait = quadruped_travelling_wave(0.5);
-  SimSettings s = voxel_settings();
-  s.steps = 300;
-  const std::uint64_t first = result_hash(simulate(model, Material{}, gait, s));
-  EXPECT_EQ(result_hash(simulate(model, Material{}, gait, s)), first);
-  std::uint64_t hashes[2] = {0, 0};
-  std::thread a([&] { hashes[0] = result_hash(simulate(model, Material{}, gait, s)); });
-  std::thread b([&] { hashes[1] = result_hash(simulate(model, Material{}, gait, s)); });
-  a.join();
-  b.join();
-  EXPECT_EQ(hashes[0], first);
-  EXPECT_EQ(hashes[1], first);
-  // A different input gives a different result (the hash sees the state).
-  SimSettings nudged = s;
-  nudged.start_offset = {1e-6, 0, 0};
-  EXPECT_NE(result_hash(simulate(model, Material{}, gait, nudged)), first);
+  for (const LinearSolve linear : {LinearSolve::Direct, LinearSolve::Cg}) {
+    SCOPED_TRACE(linear == LinearSolve::Cg ? "cg" : "direct");
+    const SoftBodyModel& model = quadruped(1);
+    const auto gait = quadruped_travelling_wave(0.5);
+    SimSettings s = voxel_settings();
+    s.steps = 300;
+    s.solver.linear = linear;
+    const std::uint64_t first = result_hash(simulate(model, Material{}, gait, s));
+    EXPECT_EQ(result_hash(simulate(model, Material{}, gait, s)), first);
+    std::uint64_t hashes[2] = {0, 0};
+    std::thread a([&] { hashes[0] = result_hash(simulate(model, Material{}, gait, s)); });
+    std::thread b([&] { hashes[1] = result_hash(simulate(model, Material{}, gait, s)); });
+    a.join();
+    b.join();
+    EXPECT_EQ(hashes[0], first);
+    EXPECT_EQ(hashes[1], first);
+    // A different input gives a different result (the hash sees the state).
+    SimSettings nudged = s;
+    nudged.start_offset = {1e-6, 0, 0};
+    EXPECT_NE(result_hash(simulate(model, Material{}, gait, nudged)), first);
+  }
 }
 
 namespace {

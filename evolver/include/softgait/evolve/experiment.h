@@ -15,6 +15,8 @@ struct ExperimentSettings {
 
 /// Parse experiment JSON; unknown keys and out-of-range values throw Error naming `file` and key.
 ExperimentSettings parse_experiment(const std::string& text, const std::string& file);
+/// "auto", "cg" or "direct": the experiment key linear_solver.
+std::string to_string(LinearSolve linear);
 /// read_file + parse_experiment.
 ExperimentSettings read_experiment(const std::string& path);
 /// The settings as experiment JSON (parse_experiment(format_experiment(s)) == s). `extra` (a JSON

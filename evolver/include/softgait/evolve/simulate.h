@@ -38,11 +38,21 @@ enum class SolverKind {
   BulletReference,  ///< Bullet's btDeformableNeoHookeanForce and its own CG (benchmark baseline)
 };
 
+/// How the tuned solver solves each substep's damping system (M + dt C, contacts projected).
+enum class LinearSolve {
+  /// Direct where a factorisation costs less than the iterations (the mesh decides: `low` and
+  /// `medlow` of the shipped robot), the CG elsewhere. The default since 2026-12-18.
+  Auto,
+  Cg,      ///< the deflated, Jacobi-preconditioned CG to `tolerance` (the only one before 2026-12-18)
+  Direct,  ///< a block Cholesky factorisation of the projected system, every solve
+};
+
 struct SolverSettings {
   SolverKind kind = SolverKind::Tuned;
   /// Tuned: stop when |r| <= tolerance * max(|b|, |r0|). BulletReference: Bullet's own rule.
   double tolerance = 1e-6;
   int max_iterations = 400;  ///< per solve; a solve that reaches it counts as capped
+  LinearSolve linear = LinearSolve::Auto;  ///< Tuned only
 };
 
 /// When a run counts as diverged (checked after every step).
@@ -124,6 +134,7 @@ struct SimResult {
   int substeps = 0;             ///< substeps of the run this result is from (more than asked after a retry)
   long discarded_steps = 0;     ///< steps of the attempts that blew up and were started again (0 without a retry)
   long solves = 0;              ///< linear solves (one per Bullet step)
+  bool direct = false;          ///< the solves were factored (LinearSolve), not iterated
   double cap_fraction = 0;      ///< fraction of solves that hit max_iterations
   double mean_iterations = 0;   ///< CG iterations per solve
   std::vector<Vec3> final_positions;  ///< #V x 3 node positions at the end

@@ -1,0 +1,51 @@
+#pragma once
+// Internal: a direct solve of the damping system on 3x3 blocks. Not a public header.
+#include <array>
+#include <vector>
+
+namespace softgait::evolve::detail {
+
+using Block = std::array<double, 9>;  ///< 3x3, row-major
+
+/// Cholesky factorisation L L^T of a symmetric positive definite block matrix on a fixed node
+/// adjacency (compressed rows, every node its own neighbour, symmetric pattern), in a
+/// fill-reducing node order computed once. The factor's pattern, and the order of every floating-
+/// point operation, depend on the adjacency alone, so equal inputs give equal bits.
+class BlockCholesky {
+ public:
+  /// Order the nodes (approximate minimum degree) and lay out the factor's pattern.
+  void analyze(int nodes, const int* offsets, const int* adjacency);
+  bool analyzed() const { return m_n > 0; }
+  /// Blocks of the factor below the diagonal (the fill).
+  long factor_blocks() const { return static_cast<long>(m_rows.size()); }
+  /// 3x3 block updates (L_ij -= L_ik L_jk^T) of one factorisation: its cost.
+  long factor_updates() const { return m_updates; }
+
+  /// Factor A, given in the adjacency's layout (a[k] is the block of row i, column adjacency[k],
+  /// for k in [offsets[i], offsets[i+1])); only the diagonal and the blocks whose row comes after
+  /// the column in the elimination order are read (A is symmetric). Returns false when A is not
+  /// positive definite (a pivot block is not).
+  bool factor(const std::vector<Block>& a);
+  /// x = A^-1 b for the last successful factor(), node vectors of 3 doubles each.
+  void solve(const std::vector<double>& b, std::vector<double>& x) const;
+
+ private:
+  void plan();  // the update lists, before the first factor()
+  int slot(int row, int col) const;  // index in m_rows of (row, col), -1 if not in the pattern
+
+  static constexpr int kIgnored = -(1 << 30);
+  long m_updates = 0;
+  int m_n = 0;
+  std::vector<int> m_order;   ///< elimination position -> node
+  std::vector<int> m_pos;     ///< node -> elimination position
+  std::vector<int> m_col;     ///< per position the start of its column in m_rows
+  std::vector<int> m_rows;    ///< rows (positions) below the diagonal, ascending per column
+  std::vector<int> m_source;  ///< per adjacency entry: the factor slot it fills, -1 if none
+  // The Schur updates of one factorisation: L_dest -= L_a L_b^T (dest -1 - p: diagonal of p).
+  std::vector<int> m_update_start;  ///< per position the start of its updates
+  std::vector<int> m_update_dest, m_update_a, m_update_b;
+  std::vector<Block> m_l;     ///< off-diagonal blocks of L (by slot)
+  std::vector<Block> m_d;     ///< lower Cholesky factors of the pivots (by position)
+};
+
+}  // namespace softgait::evolve::detail
