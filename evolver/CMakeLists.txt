@@ -18,7 +18,7 @@ target_link_libraries(softgait_evolve
   PRIVATE softgait_warnings PkgConfig::BULLET Eigen3::Eigen)
 
 # The damping product's two code paths must round alike: no fused multiply-adds in either.
-set_source_files_properties(sim/block_matvec.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+set_source_files_properties(sim/block_matvec.cpp sim/block_cholesky.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 # Bullet's CG template code warns (maybe-uninitialized) when inlined into the baseline solver.
 set_source_files_properties(sim/reference_solver.cpp PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized")
 

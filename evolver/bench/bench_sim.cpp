@@ -1,14 +1,16 @@
 // Simulation benchmark: Bullet's untuned deformable configuration (btDeformableNeoHookeanForce,
 // Bullet's CG and stop rule, rest-frame damping) against the tuned one (our Neo-Hookean with
-// current-frame damping, assembled damping matrix, Jacobi + rigid-mode-deflated CG), on the voxel
-// quadruped at several densities walking the travelling-wave gait, or (--bundle) on a bundle's
-// densities walking random gaits (as evolution's generation 0 does), on the ground.
+// current-frame damping, assembled damping matrix, factored where that pays and else solved by a
+// Jacobi + rigid-mode-deflated CG), on the voxel quadruped at several densities walking the
+// travelling-wave gait, or (--bundle) on a bundle's densities walking random gaits (as evolution's
+// generation 0 does), on the ground.
 //
 // For each configuration it prints CPU milliseconds per evaluation, steps simulated per CPU second
 // (a run that diverges stops early) and the speed ratio against the first (untuned) one, per
 // evaluation (ratio) and per simulated step (r/step), with correctness next to speed:
-//   err_mm   RMS node-position difference after the run from a converged reference (tuned, 1e-12),
-//   dist_m   distance travelled, iters / capped: CG iterations per solve, fraction of capped solves,
+//   err_mm   RMS node-position difference after the run from a converged reference (tuned CG, 1e-12),
+//   dist_m   distance travelled, iters / capped: CG iterations per solve (0 when factored), fraction
+//            of capped solves,
 //   zg_mm/deg (with --drift) zero g, no ground, the same gait: centre-of-mass drift and the
 //            largest best-fit rotation of the body during the run.
 #include <time.h>
@@ -39,6 +41,7 @@ struct Config {
   SolverKind kind;
   double tolerance;
   int substeps;  ///< 0: the run's (--substeps, default SimSettings')
+  LinearSolve linear = LinearSolve::Auto;  ///< tuned only
 };
 
 // Bullet's untuned world runs at 4 substeps of 1/240 s, as in every earlier measurement of it
@@ -106,9 +109,10 @@ const std::vector<Config>& configs() {
   static const std::vector<Config> c{
       {"untuned-1e-4", SolverKind::BulletReference, 1e-4, kUntunedSubsteps},  // the facts file's tolerance
       {"untuned-1e-8", SolverKind::BulletReference, 1e-8, kUntunedSubsteps},
-      {"tuned-1e-6", SolverKind::Tuned, 1e-6, 0},  // the default
-      {"tuned-1e-6-s4", SolverKind::Tuned, 1e-6, kUntunedSubsteps},  // the default, at the untuned substeps
-      {"tuned-1e-4", SolverKind::Tuned, 1e-4, 0},
+      {"tuned", SolverKind::Tuned, 1e-6, 0},  // the default (factored where that pays, else CG to 1e-6)
+      {"tuned-s4", SolverKind::Tuned, 1e-6, kUntunedSubsteps},  // the default, at the untuned substeps
+      {"tuned-cg-1e-6", SolverKind::Tuned, 1e-6, 0, LinearSolve::Cg},  // the default before 2026-12-18
+      {"tuned-cg-1e-4", SolverKind::Tuned, 1e-4, 0, LinearSolve::Cg},
   };
   return c;
 }
@@ -122,6 +126,7 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     SimSettings ref_settings = base;
     ref_settings.solver.tolerance = 1e-12;
     ref_settings.solver.max_iterations = 5000;
+    ref_settings.solver.linear = LinearSolve::Cg;
     reference.push_back(simulate(model, material, gait, ref_settings));
   }
   double first_ms = 0, first_rate = 0;
@@ -129,6 +134,7 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     SimSettings s = base;
     s.solver.kind = c.kind;
     s.solver.tolerance = c.tolerance;
+    s.solver.linear = c.linear;
     s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
     if (c.substeps) s.substeps = c.substeps;
     double ms = 0, err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;

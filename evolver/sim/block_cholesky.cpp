@@ -4,44 +4,96 @@
 #include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace softgait::evolve::detail {
 namespace {
 
-// d -= a b^T for 3x3 row-major blocks (a and b read into registers first: they may be d).
-inline void sub_abt(Block& d, const Block& a_in, const Block& b_in) {
-  const Block a = a_in, b = b_in;
-  Block r;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) r[3 * i + j] = a[3 * i] * b[3 * j] + a[3 * i + 1] * b[3 * j + 1] + a[3 * i + 2] * b[3 * j + 2];
-  for (int q = 0; q < 9; ++q) d[q] -= r[q];
+// The factor keeps its blocks column-major with each column padded to 4 doubles (entry (i, j) at
+// 4 j + i), so that a column is one 4-wide vector. Both code paths below do the same multiplies,
+// adds and divides in the same order, so they give the same bits; this file is compiled with
+// -ffp-contract=off (evolver/CMakeLists.txt), so neither is fused into multiply-adds.
+constexpr int kStride = 12;
+
+// d -= a b^T: column j of d loses (a_0 b_j0 + a_1 b_j1) + a_2 b_j2, a_k being a's columns.
+void update_portable(double* d, const double* a, const double* b) {
+  double r[kStride];
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) r[4 * j + i] = a[i] * b[j] + a[4 + i] * b[4 + j] + a[8 + i] * b[8 + j];
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) d[4 * j + i] -= r[4 * j + i];
 }
 
-// Lower Cholesky factor of a symmetric 3x3 block (its lower triangle read); false if not SPD.
-inline bool chol3(const Block& a, Block& l) {
-  l.fill(0.0);
-  const double l00s = a[0];
-  if (!(l00s > 0)) return false;
-  l[0] = std::sqrt(l00s);
-  l[3] = a[3] / l[0];
-  l[6] = a[6] / l[0];
-  const double l11s = a[4] - l[3] * l[3];
+// a = a d^-T (d lower triangular): solves x d^T = a, column by column.
+void right_solve_portable(double* a, const double* d) {
+  for (int i = 0; i < 3; ++i) {
+    a[i] = a[i] / d[0];
+    a[4 + i] = (a[4 + i] - a[i] * d[1]) / d[5];
+    a[8 + i] = (a[8 + i] - a[i] * d[2] - a[4 + i] * d[6]) / d[10];
+  }
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+#define SOFTGAIT_HAVE_AVX_PATH 1
+typedef double v4d __attribute__((vector_size(32)));
+
+__attribute__((target("avx"))) inline v4d load(const double* p) {
+  v4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((target("avx"))) inline void store(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
+
+__attribute__((target("avx"))) void update_avx(double* d, const double* a, const double* b) {
+  const v4d a0 = load(a), a1 = load(a + 4), a2 = load(a + 8);
+  for (int j = 0; j < 3; ++j) {
+    v4d r = a0 * b[j];
+    r = r + a1 * b[4 + j];
+    r = r + a2 * b[8 + j];
+    store(d + 4 * j, load(d + 4 * j) - r);
+  }
+}
+
+__attribute__((target("avx"))) void right_solve_avx(double* a, const double* d) {
+  const v4d c0 = load(a) / d[0];
+  const v4d c1 = (load(a + 4) - c0 * d[1]) / d[5];
+  const v4d c2 = (load(a + 8) - c0 * d[2] - c1 * d[6]) / d[10];
+  store(a, c0);
+  store(a + 4, c1);
+  store(a + 8, c2);
+}
+
+bool avx_available() {
+  static const bool avx = __builtin_cpu_supports("avx");
+  return avx;
+}
+#else
+bool avx_available() { return false; }
+#endif
+
+// Lower Cholesky factor of a symmetric 3x3 pivot (its lower triangle read), both padded column-
+// major; false if the pivot is not positive definite.
+bool pivot_factor(const double* a, double* l) {
+  std::fill(l, l + kStride, 0.0);
+  if (!(a[0] > 0)) return false;
+  l[0] = std::sqrt(a[0]);
+  l[1] = a[1] / l[0];
+  l[2] = a[2] / l[0];
+  const double l11s = a[5] - l[1] * l[1];
   if (!(l11s > 0)) return false;
-  l[4] = std::sqrt(l11s);
-  l[7] = (a[7] - l[6] * l[3]) / l[4];
-  const double l22s = a[8] - l[6] * l[6] - l[7] * l[7];
+  l[5] = std::sqrt(l11s);
+  l[6] = (a[6] - l[2] * l[1]) / l[5];
+  const double l22s = a[10] - l[2] * l[2] - l[6] * l[6];
   if (!(l22s > 0)) return false;
-  l[8] = std::sqrt(l22s);
+  l[10] = std::sqrt(l22s);
   return true;
 }
 
-// x = a d^-T in place (d lower triangular): solves x d^T = a row by row.
-inline void right_solve_lt(Block& a, const Block& d) {
-  for (int i = 0; i < 3; ++i) {
-    double* r = &a[3 * i];
-    r[0] = r[0] / d[0];
-    r[1] = (r[1] - r[0] * d[3]) / d[4];
-    r[2] = (r[2] - r[0] * d[6] - r[1] * d[7]) / d[8];
+// A row-major input block into the padded column-major layout.
+void put(double* dst, const Block& b) {
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) dst[4 * j + i] = b[3 * i + j];
+    dst[4 * j + 3] = 0.0;
   }
 }
 
@@ -103,19 +155,20 @@ void BlockCholesky::analyze(int nodes, const int* offsets, const int* adjacency)
 
 void BlockCholesky::plan() {
   // The updates of each column: for its slots s >= t (rows r_s >= r_t), L(r_s, r_t) -= L_s L_t^T.
+  // Each is kept as offsets into m_l and m_d (a diagonal destination in m_d is marked negative).
   m_update_start.assign(m_n + 1, 0);
   for (int k = 0; k < m_n; ++k) {
     m_update_start[k] = static_cast<int>(m_update_dest.size());
     for (int t = m_col[k]; t < m_col[k + 1]; ++t)
       for (int s = t; s < m_col[k + 1]; ++s) {
-        m_update_dest.push_back(s == t ? -1 - m_rows[t] : slot(m_rows[s], m_rows[t]));
-        m_update_a.push_back(s);
-        m_update_b.push_back(t);
+        m_update_dest.push_back(s == t ? -1 - kStride * m_rows[t] : kStride * slot(m_rows[s], m_rows[t]));
+        m_update_a.push_back(kStride * s);
+        m_update_b.push_back(kStride * t);
       }
   }
   m_update_start[m_n] = static_cast<int>(m_update_dest.size());
-  m_l.assign(m_rows.size(), Block{});
-  m_d.assign(m_n, Block{});
+  m_l.assign(kStride * m_rows.size(), 0.0);
+  m_d.assign(kStride * static_cast<size_t>(m_n), 0.0);
 }
 
 int BlockCholesky::slot(int row, int col) const {
@@ -124,25 +177,47 @@ int BlockCholesky::slot(int row, int col) const {
   return (it != e && *it == row) ? static_cast<int>(it - m_rows.begin()) : -1;
 }
 
-bool BlockCholesky::factor(const std::vector<Block>& a) {
+bool BlockCholesky::factor(const std::vector<Block>& a, bool allow_simd) {
   if (m_update_start.empty()) plan();
-  for (Block& b : m_l) b.fill(0.0);
-  for (Block& b : m_d) b.fill(0.0);
+  std::fill(m_l.begin(), m_l.end(), 0.0);
+  std::fill(m_d.begin(), m_d.end(), 0.0);
   for (size_t k = 0; k < m_source.size(); ++k) {
     const int s = m_source[k];
-    if (s >= 0) m_l[s] = a[k];
-    else if (s != kIgnored) m_d[-1 - s] = a[k];
+    if (s >= 0) put(&m_l[kStride * static_cast<size_t>(s)], a[k]);
+    else if (s != kIgnored) put(&m_d[kStride * static_cast<size_t>(-1 - s)], a[k]);
   }
+  const bool avx = allow_simd && avx_available();
+  double* l = m_l.data();
+  double* dg = m_d.data();
   for (int k = 0; k < m_n; ++k) {
-    Block pivot;
-    if (!chol3(m_d[k], pivot)) return false;
-    m_d[k] = pivot;
-    for (int s = m_col[k]; s < m_col[k + 1]; ++s) right_solve_lt(m_l[s], pivot);
-    for (int u = m_update_start[k]; u < m_update_start[k + 1]; ++u) {
+    double pivot[kStride];
+    if (!pivot_factor(dg + kStride * k, pivot)) return false;
+    std::copy(pivot, pivot + kStride, dg + kStride * k);
+    for (int s = m_col[k]; s < m_col[k + 1]; ++s) {
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+      if (avx) {
+        right_solve_avx(l + kStride * s, pivot);
+        continue;
+      }
+#endif
+      right_solve_portable(l + kStride * s, pivot);
+    }
+    const int u0 = m_update_start[k], u1 = m_update_start[k + 1];
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+    if (avx) {
+      for (int u = u0; u < u1; ++u) {
+        const int dest = m_update_dest[u];
+        update_avx(dest >= 0 ? l + dest : dg + (-1 - dest), l + m_update_a[u], l + m_update_b[u]);
+      }
+      continue;
+    }
+#endif
+    for (int u = u0; u < u1; ++u) {
       const int dest = m_update_dest[u];
-      sub_abt(dest >= 0 ? m_l[dest] : m_d[-1 - dest], m_l[m_update_a[u]], m_l[m_update_b[u]]);
+      update_portable(dest >= 0 ? l + dest : dg + (-1 - dest), l + m_update_a[u], l + m_update_b[u]);
     }
   }
+  (void)avx;
   return true;
 }
 
@@ -152,36 +227,38 @@ void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) 
   for (int k = 0; k < m_n; ++k)
     for (int c = 0; c < 3; ++c) y[3 * k + c] = b[3 * static_cast<size_t>(m_order[k]) + c];
   for (int k = 0; k < m_n; ++k) {
-    const Block& d = m_d[k];
+    const double* d = &m_d[kStride * static_cast<size_t>(k)];
     double* v = &y[3 * k];
     v[0] = v[0] / d[0];
-    v[1] = (v[1] - d[3] * v[0]) / d[4];
-    v[2] = (v[2] - d[6] * v[0] - d[7] * v[1]) / d[8];
+    v[1] = (v[1] - d[1] * v[0]) / d[5];
+    v[2] = (v[2] - d[2] * v[0] - d[6] * v[1]) / d[10];
     for (int s = m_col[k]; s < m_col[k + 1]; ++s) {
-      const Block& l = m_l[s];
+      const double* l = &m_l[kStride * static_cast<size_t>(s)];
       double* w = &y[3 * m_rows[s]];
-      w[0] -= l[0] * v[0] + l[1] * v[1] + l[2] * v[2];
-      w[1] -= l[3] * v[0] + l[4] * v[1] + l[5] * v[2];
-      w[2] -= l[6] * v[0] + l[7] * v[1] + l[8] * v[2];
+      w[0] -= l[0] * v[0] + l[4] * v[1] + l[8] * v[2];
+      w[1] -= l[1] * v[0] + l[5] * v[1] + l[9] * v[2];
+      w[2] -= l[2] * v[0] + l[6] * v[1] + l[10] * v[2];
     }
   }
   for (int k = m_n - 1; k >= 0; --k) {
     double* v = &y[3 * k];
     for (int s = m_col[k]; s < m_col[k + 1]; ++s) {
-      const Block& l = m_l[s];
+      const double* l = &m_l[kStride * static_cast<size_t>(s)];
       const double* w = &y[3 * m_rows[s]];
-      v[0] -= l[0] * w[0] + l[3] * w[1] + l[6] * w[2];
-      v[1] -= l[1] * w[0] + l[4] * w[1] + l[7] * w[2];
-      v[2] -= l[2] * w[0] + l[5] * w[1] + l[8] * w[2];
+      v[0] -= l[0] * w[0] + l[1] * w[1] + l[2] * w[2];
+      v[1] -= l[4] * w[0] + l[5] * w[1] + l[6] * w[2];
+      v[2] -= l[8] * w[0] + l[9] * w[1] + l[10] * w[2];
     }
-    const Block& d = m_d[k];
-    v[2] = v[2] / d[8];
-    v[1] = (v[1] - d[7] * v[2]) / d[4];
-    v[0] = (v[0] - d[3] * v[1] - d[6] * v[2]) / d[0];
+    const double* d = &m_d[kStride * static_cast<size_t>(k)];
+    v[2] = v[2] / d[10];
+    v[1] = (v[1] - d[6] * v[2]) / d[5];
+    v[0] = (v[0] - d[1] * v[1] - d[2] * v[2]) / d[0];
   }
   x.resize(y.size());
   for (int k = 0; k < m_n; ++k)
     for (int c = 0; c < 3; ++c) x[3 * static_cast<size_t>(m_order[k]) + c] = y[3 * k + c];
 }
+
+bool BlockCholesky::simd_available() { return avx_available(); }
 
 }  // namespace softgait::evolve::detail

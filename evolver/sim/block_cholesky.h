@@ -25,9 +25,11 @@ class BlockCholesky {
   /// for k in [offsets[i], offsets[i+1])); only the diagonal and the blocks whose row comes after
   /// the column in the elimination order are read (A is symmetric). Returns false when A is not
   /// positive definite (a pivot block is not).
-  bool factor(const std::vector<Block>& a);
+  bool factor(const std::vector<Block>& a, bool allow_simd = true);
   /// x = A^-1 b for the last successful factor(), node vectors of 3 doubles each.
   void solve(const std::vector<double>& b, std::vector<double>& x) const;
+  /// True when factor() takes its AVX path on this CPU (the same bits as the portable one).
+  static bool simd_available();
 
  private:
   void plan();  // the update lists, before the first factor()
@@ -41,11 +43,12 @@ class BlockCholesky {
   std::vector<int> m_col;     ///< per position the start of its column in m_rows
   std::vector<int> m_rows;    ///< rows (positions) below the diagonal, ascending per column
   std::vector<int> m_source;  ///< per adjacency entry: the factor slot it fills, -1 if none
-  // The Schur updates of one factorisation: L_dest -= L_a L_b^T (dest -1 - p: diagonal of p).
+  // The Schur updates of one factorisation, L_dest -= L_a L_b^T, as offsets into m_l (a negative
+  // destination -1 - o is offset o into m_d, a pivot).
   std::vector<int> m_update_start;  ///< per position the start of its updates
   std::vector<int> m_update_dest, m_update_a, m_update_b;
-  std::vector<Block> m_l;     ///< off-diagonal blocks of L (by slot)
-  std::vector<Block> m_d;     ///< lower Cholesky factors of the pivots (by position)
+  std::vector<double> m_l;    ///< off-diagonal blocks of L (by slot), 12 doubles each (the .cpp's layout)
+  std::vector<double> m_d;    ///< lower Cholesky factors of the pivots (by position), likewise
 };
 
 }  // namespace softgait::evolve::detail

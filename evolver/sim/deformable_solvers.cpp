@@ -14,9 +14,10 @@ constexpr bool kDeflateEachIteration = false;
 
 // LinearSolve::Auto factors when one factorisation takes at most this many 3x3 block updates per
 // block of the matrix: a CG iteration costs one product (one pass over the blocks), and a solve
-// takes 35-100 of them. Measured on the shipped robot (eval --seed 1, 2026-12-18): `low` (3.4
-// updates per block) and `medlow` (6.1) ran 3.0x and 2.8x faster factored, `med` (38.6) 0.87x.
-constexpr long kDirectMaxUpdatesPerBlock = 12;
+// takes 35-100 of them. Measured on the shipped robot (eval --seed 1, CPU time, 2026-12-18):
+// factored, `low` (3.4 updates per block) ran 3.9x faster over 2000 steps, `med` (38.6) 1.6x
+// faster over 300, and `high` (211) 1.9x slower over 20 (and took 2.4x the memory).
+constexpr long kDirectMaxUpdatesPerBlock = 64;
 
 double dot(const NodeVectors& a, const NodeVectors& b) {
   double s = 0;

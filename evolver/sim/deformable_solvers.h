@@ -23,7 +23,9 @@ struct SolveStats {
   long iterations = 0;  ///< total CG iterations (a solve's repeats after binding contacts included)
 };
 
-/// Explicit-scheme, projection-contact solve of (M + dt C) dv = rhs with our own preconditioned CG:
+/// Explicit-scheme, projection-contact solve of (M + dt C) dv = rhs, either factored (a block
+/// Cholesky of S (M + dt C) S + I - S, S the contact projection: exact, so it needs no deflation) or
+/// with our own preconditioned CG (SimSettings::solver.linear picks; `auto` by the mesh):
 ///  - C is NeoHookeanForce's assembled damping matrix (one fused block mat-vec per iteration),
 ///  - Jacobi preconditioner 1 / (m_i + dt tr(C_ii) / 3),
 ///  - deflation of the six rigid-body modes (translations and rotations about the COM): whatever

@@ -221,11 +221,15 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
   const Eigen::VectorXd want = dense.llt().solve(Eigen::Map<const Eigen::VectorXd>(b.data(), b.size()));
   ASSERT_EQ(x.size(), b.size());
   for (size_t q = 0; q < x.size(); ++q) EXPECT_NEAR(x[q], want[q], 1e-10 * (std::abs(want[q]) + 1)) << q;
-  // The same inputs give the same bits; a matrix that is not positive definite is refused.
-  std::vector<double> again;
+  // The same inputs give the same bits, on the vector path and the portable one; a matrix that is
+  // not positive definite is refused.
+  std::vector<double> again, portable;
   ASSERT_TRUE(chol.factor(a));
   chol.solve(b, again);
   EXPECT_EQ(again, x);
+  ASSERT_TRUE(chol.factor(a, false));
+  chol.solve(b, portable);
+  EXPECT_EQ(portable, x);
   const auto self = std::find(adj.begin() + off[5], adj.begin() + off[6], 5);  // node 5's diagonal block
   ASSERT_NE(self, adj.begin() + off[6]);
   a[self - adj.begin()][0] = -1.0;

@@ -417,16 +417,16 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
 }
 
-// The damping systems are factored where that is cheaper (`low`, `medlow`) and iterated elsewhere
-// (`med`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
+// The damping systems are factored where that is cheaper (`low` to `med`) and iterated elsewhere
+// (`high`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
 // 1e-12 and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps).
 TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
-  for (const char* density : {"low", "medlow", "med"}) {
+  for (const char* density : {"low", "medlow", "med", "high"}) {
     const SoftBodyModel& model = quadruped_model(density);
     SimSettings s;
-    s.steps = 2;
+    s.steps = 1;
     const SimResult r = simulate(model, Material{}, muscles_off(model), s);
-    EXPECT_EQ(r.direct, std::string(density) != "med") << density;
+    EXPECT_EQ(r.direct, std::string(density) != "high") << density;
     EXPECT_EQ(r.mean_iterations == 0, r.direct) << density;
   }
   const SoftBodyModel& model = quadruped_model("low");
