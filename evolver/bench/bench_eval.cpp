@@ -267,6 +267,9 @@ int main(int argc, char** argv) {
             const Evaluation e = problem.evaluate(d, c);
             t.push_back(thread_cpu_s() - t0);
             if (e.diverged) std::printf("  (density %s: a default-material genome diverged: %s)\n", d.c_str(), e.reason.c_str());
+            if (e.substeps > problem.sim().substeps)
+              std::printf("  (density %s: a default-material genome ran at %d substeps, after %ld steps of blown-up attempts)\n",
+                          d.c_str(), e.substeps, e.discarded_steps);
           }
         const int v = problem.model(d).vertex_count();
         std::printf("density %-8s %6d vertices %7d tets: %9.1f ms CPU per evaluation (median of %zu), %.3f ms per step\n",

@@ -3,6 +3,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <string>
+
+#include "softgait/error.h"
 
 namespace softgait::evolve::detail {
 namespace {
@@ -14,10 +17,14 @@ constexpr bool kDeflateEachIteration = false;
 
 // LinearSolve::Auto factors when one factorisation takes at most this many 3x3 block updates per
 // block of the matrix: a CG iteration costs one product (one pass over the blocks), and a solve
-// takes 35-100 of them. Measured on the shipped robot (eval --seed 1, CPU time, 2026-12-18):
-// factored, `low` (3.4 updates per block) ran 3.9x faster over 2000 steps, `med` (38.6) 1.6x
-// faster over 300, and `high` (211) 1.9x slower over 20 (and took 2.4x the memory).
+// takes 35-100 of them. Measured on the shipped robot (eval, CPU time, 2026-12-18,
+// docs/performance.md): factored, `low` (3.4 updates per block) ran 1.4-3.3x faster over 2000
+// steps (seeds 1-3), `med` (38.6) 1.7x faster over 300, and `high` (211) 1.4-1.7x slower over 20
+// (and took 2.4x the memory).
 constexpr long kDirectMaxUpdatesPerBlock = 64;
+// LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this: its plan
+// keeps three ints per update (240 MB here), and each factorisation would take seconds.
+constexpr long kDirectMaxUpdates = 20000000;
 
 double dot(const NodeVectors& a, const NodeVectors& b) {
   double s = 0;
@@ -37,8 +44,12 @@ TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elas
       m_contact_margin(contact_margin) {
   if (linear == LinearSolve::Cg) return;
   m_cholesky.analyze(model.vertex_count(), model.adjacency_offsets().data(), model.adjacency().data());
-  m_direct = linear == LinearSolve::Direct ||
-             m_cholesky.factor_updates() <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size());
+  const long updates = m_cholesky.factor_updates();
+  if (linear == LinearSolve::Direct && updates > kDirectMaxUpdates)
+    throw Error("simulation settings: linear_solver \"direct\": factoring this " + std::to_string(model.vertex_count()) +
+                "-vertex mesh takes " + std::to_string(updates) + " block updates, expected at most " +
+                std::to_string(kDirectMaxUpdates) + " (use \"auto\" or \"cg\")");
+  m_direct = linear == LinearSolve::Direct || updates <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size());
 }
 
 void TunedSolver::project(NodeVectors& y) const {

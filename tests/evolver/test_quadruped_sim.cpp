@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sim_test_util.h"
+#include "softgait/error.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/rng.h"
 #include "softgait/evolve/simulate.h"
@@ -428,6 +429,19 @@ TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
     const SimResult r = simulate(model, Material{}, muscles_off(model), s);
     EXPECT_EQ(r.direct, std::string(density) != "high") << density;
     EXPECT_EQ(r.mean_iterations == 0, r.direct) << density;
+  }
+  // Asked to factor the densest mesh (138 million block updates), the simulation refuses.
+  {
+    const SoftBodyModel& max = quadruped_model("max");
+    SimSettings s;
+    s.steps = 1;
+    s.solver.linear = LinearSolve::Direct;
+    try {
+      simulate(max, Material{}, muscles_off(max), s);
+      ADD_FAILURE() << "expected an error";
+    } catch (const softgait::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("linear_solver \"direct\""), std::string::npos) << e.what();
+    }
   }
   const SoftBodyModel& model = quadruped_model("low");
   const Genome0 g = eval_seed_genome(model, 1);
