@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 
 namespace softgait::evolve::detail {
 namespace {
@@ -140,7 +142,7 @@ void BlockCholesky::analyze(int nodes, const int* offsets, const int* adjacency)
     for (int k = offsets[i]; k < offsets[i + 1]; ++k) {
       const int pi = m_pos[i], pj = m_pos[adjacency[k]];
       if (pi == pj) m_source[k] = -1 - pi;
-      else if (pi > pj) m_source[k] = slot(pi, pj);
+      else if (pi > pj) m_source[k] = checked_slot(pi, pj);
     }
   m_updates = 0;
   for (int k = 0; k < nodes; ++k) {
@@ -161,7 +163,7 @@ void BlockCholesky::plan() {
     m_update_start[k] = static_cast<int>(m_update_dest.size());
     for (int t = m_col[k]; t < m_col[k + 1]; ++t)
       for (int s = t; s < m_col[k + 1]; ++s) {
-        m_update_dest.push_back(s == t ? -1 - kStride * m_rows[t] : kStride * slot(m_rows[s], m_rows[t]));
+        m_update_dest.push_back(s == t ? -1 - kStride * m_rows[t] : kStride * checked_slot(m_rows[s], m_rows[t]));
         m_update_a.push_back(kStride * s);
         m_update_b.push_back(kStride * t);
       }
@@ -169,6 +171,14 @@ void BlockCholesky::plan() {
   m_update_start[m_n] = static_cast<int>(m_update_dest.size());
   m_l.assign(kStride * m_rows.size(), 0.0);
   m_d.assign(kStride * static_cast<size_t>(m_n), 0.0);
+}
+
+int BlockCholesky::checked_slot(int row, int col) const {
+  // The symbolic elimination puts every such block in the pattern; a miss would be a bug there,
+  // and -1 would alias a pivot's code below.
+  const int s = slot(row, col);
+  if (s < 0) throw std::logic_error("BlockCholesky: block (" + std::to_string(row) + ", " + std::to_string(col) + ") missing from the pattern");
+  return s;
 }
 
 int BlockCholesky::slot(int row, int col) const {

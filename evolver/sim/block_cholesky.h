@@ -34,6 +34,7 @@ class BlockCholesky {
  private:
   void plan();  // the update lists, before the first factor()
   int slot(int row, int col) const;  // index in m_rows of (row, col), -1 if not in the pattern
+  int checked_slot(int row, int col) const;  // slot(), throwing std::logic_error where it is -1
 
   static constexpr int kIgnored = -(1 << 30);
   long m_updates = 0;

@@ -22,8 +22,9 @@ constexpr bool kDeflateEachIteration = false;
 // steps (seeds 1-3), `med` (38.6) 1.7x faster over 300, and `high` (211) 1.4-1.7x slower over 20
 // (and took 2.4x the memory).
 constexpr long kDirectMaxUpdatesPerBlock = 64;
-// LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this: its plan
-// keeps three ints per update (240 MB here), and each factorisation would take seconds.
+// LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this, and Auto
+// iterates there: the plan keeps three ints per update (240 MB here, per simulation running), and
+// each factorisation would take seconds.
 constexpr long kDirectMaxUpdates = 20000000;
 
 double dot(const NodeVectors& a, const NodeVectors& b) {
@@ -49,7 +50,8 @@ TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elas
     throw Error("simulation settings: linear_solver \"direct\": factoring this " + std::to_string(model.vertex_count()) +
                 "-vertex mesh takes " + std::to_string(updates) + " block updates, expected at most " +
                 std::to_string(kDirectMaxUpdates) + " (use \"auto\" or \"cg\")");
-  m_direct = linear == LinearSolve::Direct || updates <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size());
+  m_direct = linear == LinearSolve::Direct ||
+             (updates <= kDirectMaxUpdates && updates <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size()));
 }
 
 void TunedSolver::project(NodeVectors& y) const {
