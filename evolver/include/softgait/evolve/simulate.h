@@ -40,8 +40,8 @@ enum class SolverKind {
 
 /// How the tuned solver solves each substep's damping system (M + dt C, contacts projected).
 enum class LinearSolve {
-  /// Direct where a factorisation costs less than the iterations (the mesh decides: `low`,
-  /// `medlow` and `med` of the shipped robot), the CG elsewhere (`high`, `max`). The default since
+  /// Direct where a factorisation costs less than the iterations (the mesh decides: `low` and
+  /// `medlow` of the shipped robot), the CG elsewhere (`med`, `high`, `max`). The default since
   /// 2026-12-18.
   Auto,
   Cg,      ///< the deflated, Jacobi-preconditioned CG to `tolerance` (the only one before 2026-12-18)
