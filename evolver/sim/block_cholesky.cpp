@@ -233,7 +233,8 @@ bool BlockCholesky::factor(const std::vector<Block>& a, bool allow_simd) {
 
 void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) const {
   // y = L^-1 P b, then z = L^-T y, x = P^T z; work in elimination positions.
-  std::vector<double> y(3 * static_cast<size_t>(m_n));
+  std::vector<double>& y = m_work;
+  y.resize(3 * static_cast<size_t>(m_n));
   for (int k = 0; k < m_n; ++k)
     for (int c = 0; c < 3; ++c) y[3 * k + c] = b[3 * static_cast<size_t>(m_order[k]) + c];
   for (int k = 0; k < m_n; ++k) {

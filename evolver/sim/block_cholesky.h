@@ -50,6 +50,7 @@ class BlockCholesky {
   std::vector<int> m_update_dest, m_update_a, m_update_b;
   std::vector<double> m_l;    ///< off-diagonal blocks of L (by slot), 12 doubles each (the .cpp's layout)
   std::vector<double> m_d;    ///< lower Cholesky factors of the pivots (by position), likewise
+  mutable std::vector<double> m_work;  ///< solve()'s vector in elimination order (kept, not reallocated)
 };
 
 }  // namespace softgait::evolve::detail

@@ -213,11 +213,11 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
   if (!m_cholesky.factor(m_system)) return deflated_cg(x, b);
   // r = S (b - A x), delta = (S A S + I - S)^-1 r, x += S delta.
   apply_system(x, m_w);
-  NodeVectors bp = b;
-  project(bp);
+  m_r = b;  // the CG's residual buffer, free here: S b without a new allocation each solve
+  project(m_r);
   m_rhs.resize(3 * static_cast<size_t>(n));
   for (int i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) m_rhs[3 * i + c] = bp[i][c] - m_w[i][c];
+    for (int c = 0; c < 3; ++c) m_rhs[3 * i + c] = m_r[i][c] - m_w[i][c];
   m_cholesky.solve(m_rhs, m_sol);
   m_delta.resize(n);
   for (int i = 0; i < n; ++i) m_delta[i] = btVector3(m_sol[3 * i], m_sol[3 * i + 1], m_sol[3 * i + 2]);
