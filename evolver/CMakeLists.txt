@@ -17,8 +17,11 @@ target_link_libraries(softgait_evolve
   PUBLIC softgait::bundle
   PRIVATE softgait_warnings PkgConfig::BULLET Eigen3::Eigen)
 
-# The damping product's two code paths must round alike: no fused multiply-adds in either.
+# The damping product's and factorisation's two code paths must round alike: no fused multiply-adds.
 set_source_files_properties(sim/block_matvec.cpp sim/block_cholesky.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The damping assembly too; its per-tet kernel is a template inlined into scalar and AVX code, so
+# the AVX argument-passing ABI (-Wpsabi) never applies.
+set_source_files_properties(sim/bullet_forces.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-psabi")
 # Bullet's CG template code warns (maybe-uninitialized) when inlined into the baseline solver.
 set_source_files_properties(sim/reference_solver.cpp PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized")
 

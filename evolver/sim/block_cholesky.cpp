@@ -1,5 +1,7 @@
 #include "block_cholesky.h"
 
+#include "simd.h"
+
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCore>
 #include <algorithm>
@@ -35,40 +37,106 @@ void right_solve_portable(double* a, const double* d) {
   }
 }
 
-#if defined(__x86_64__) || defined(__i386__)
-#define SOFTGAIT_HAVE_AVX_PATH 1
-typedef double v4d __attribute__((vector_size(32)));
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+using simd::load;
+using simd::store;
+using simd::v4d;
 
-__attribute__((target("avx"))) inline v4d load(const double* p) {
-  v4d v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
+// The numeric factorisation's column loop, portable or AVX (the same operations in the same order).
+// For column k: factor its pivot, solve its blocks against it, then for each block t (rows r_t)
+// apply L(r_s, r_t) -= L_s L_t^T for s >= t. `dest` lists those destinations in that order (a
+// negative entry -1 - o is offset o into the pivots). Each destination receives one update per
+// column, so the order within a column does not change any sum: L_t's entries are broadcast once
+// per t and reused for every s.
+bool pivot_factor(const double* a, double* l);
+
+bool factor_columns_portable(int n, const int* col, const int* dest, double* l, double* dg) {
+  for (int k = 0; k < n; ++k) {
+    double pivot[kStride];
+    if (!pivot_factor(dg + kStride * k, pivot)) return false;
+    std::copy(pivot, pivot + kStride, dg + kStride * k);
+    for (int s = col[k]; s < col[k + 1]; ++s) right_solve_portable(l + kStride * s, pivot);
+    for (int t = col[k]; t < col[k + 1]; ++t)
+      for (int s = t; s < col[k + 1]; ++s, ++dest) {
+        const int d = *dest;
+        update_portable(d >= 0 ? l + d : dg + (-1 - d), l + kStride * s, l + kStride * t);
+      }
+  }
+  return true;
 }
-__attribute__((target("avx"))) inline void store(double* p, v4d v) { std::memcpy(p, &v, sizeof v); }
 
-__attribute__((target("avx"))) void update_avx(double* d, const double* a, const double* b) {
-  const v4d a0 = load(a), a1 = load(a + 4), a2 = load(a + 8);
-  for (int j = 0; j < 3; ++j) {
-    v4d r = a0 * b[j];
-    r = r + a1 * b[4 + j];
-    r = r + a2 * b[8 + j];
-    store(d + 4 * j, load(d + 4 * j) - r);
+__attribute__((target("avx"))) bool factor_columns_avx(int n, const int* col, const int* dest, double* l,
+                                                        double* dg) {
+  for (int k = 0; k < n; ++k) {
+    double pivot[kStride];
+    if (!pivot_factor(dg + kStride * k, pivot)) return false;
+    std::copy(pivot, pivot + kStride, dg + kStride * k);
+    const double p0 = pivot[0], p1 = pivot[1], p2 = pivot[2], p5 = pivot[5], p6 = pivot[6], p10 = pivot[10];
+    for (int s = col[k]; s < col[k + 1]; ++s) {
+      // right_solve_portable's operations, a column of the block per vector
+      double* a = l + kStride * s;
+      const v4d c0 = load(a) / p0;
+      const v4d c1 = (load(a + 4) - c0 * p1) / p5;
+      const v4d c2 = (load(a + 8) - c0 * p2 - c1 * p6) / p10;
+      store(a, c0);
+      store(a + 4, c1);
+      store(a + 8, c2);
+    }
+    for (int t = col[k]; t < col[k + 1]; ++t) {
+      const double* b = l + kStride * t;
+      const double b0 = b[0], b1 = b[1], b2 = b[2], b4 = b[4], b5 = b[5], b6 = b[6], b8 = b[8], b9 = b[9],
+                   b10 = b[10];
+      for (int s = t; s < col[k + 1]; ++s, ++dest) {
+        // update_portable's operations: column j of d loses (a_0 b_j0 + a_1 b_j1) + a_2 b_j2
+        const double* a = l + kStride * s;
+        const int o = *dest;
+        double* d = o >= 0 ? l + o : dg + (-1 - o);
+        const v4d a0 = load(a), a1 = load(a + 4), a2 = load(a + 8);
+        store(d, load(d) - ((a0 * b0 + a1 * b4) + a2 * b8));
+        store(d + 4, load(d + 4) - ((a0 * b1 + a1 * b5) + a2 * b9));
+        store(d + 8, load(d + 8) - ((a0 * b2 + a1 * b6) + a2 * b10));
+      }
+    }
+  }
+  return true;
+}
+
+// BlockCholesky::solve's two sweeps with a node's three values in one vector (work: 4 doubles per
+// position, lane 3 unused): the forward sweep subtracts L_s v as (c_0 v_0 + c_1 v_1) + c_2 v_2 from
+// L_s's columns c, the backward one L_s^T w as (r_0 w_0 + r_1 w_1) + r_2 w_2 from its rows r (lt:
+// the blocks transposed, the same layout), the portable code's operations in its order.
+__attribute__((target("avx"))) void solve_sweeps_avx(int n, const int* col, const int* rows, const double* l,
+                                                     const double* lt, const double* dg, double* work) {
+  for (int k = 0; k < n; ++k) {
+    const double* d = dg + kStride * k;
+    double* v = work + 4 * k;
+    v[0] = v[0] / d[0];
+    v[1] = (v[1] - d[1] * v[0]) / d[5];
+    v[2] = (v[2] - d[2] * v[0] - d[6] * v[1]) / d[10];
+    const double v0 = v[0], v1 = v[1], v2 = v[2];
+    for (int s = col[k]; s < col[k + 1]; ++s) {
+      const double* c = l + kStride * s;
+      double* w = work + 4 * rows[s];
+      store(w, load(w) - ((load(c) * v0 + load(c + 4) * v1) + load(c + 8) * v2));
+    }
+  }
+  for (int k = n - 1; k >= 0; --k) {
+    double* v = work + 4 * k;
+    v4d acc = load(v);
+    for (int s = col[k]; s < col[k + 1]; ++s) {
+      const double* r = lt + kStride * s;
+      const double* w = work + 4 * rows[s];
+      acc = acc - ((load(r) * w[0] + load(r + 4) * w[1]) + load(r + 8) * w[2]);
+    }
+    store(v, acc);
+    const double* d = dg + kStride * k;
+    v[2] = v[2] / d[10];
+    v[1] = (v[1] - d[6] * v[2]) / d[5];
+    v[0] = (v[0] - d[1] * v[1] - d[2] * v[2]) / d[0];
   }
 }
 
-__attribute__((target("avx"))) void right_solve_avx(double* a, const double* d) {
-  const v4d c0 = load(a) / d[0];
-  const v4d c1 = (load(a + 4) - c0 * d[1]) / d[5];
-  const v4d c2 = (load(a + 8) - c0 * d[2] - c1 * d[6]) / d[10];
-  store(a, c0);
-  store(a + 4, c1);
-  store(a + 8, c2);
-}
-
-bool avx_available() {
-  static const bool avx = __builtin_cpu_supports("avx");
-  return avx;
-}
+bool avx_available() { return simd::avx_available(); }
 #else
 bool avx_available() { return false; }
 #endif
@@ -149,28 +217,26 @@ void BlockCholesky::analyze(int nodes, const int* offsets, const int* adjacency)
     const long c = m_col[k + 1] - m_col[k];
     m_updates += c * (c + 1) / 2;
   }
-  m_update_start.clear();
   m_update_dest.clear();
-  m_update_a.clear();
-  m_update_b.clear();
+  m_planned = false;
 }
 
 void BlockCholesky::plan() {
-  // The updates of each column: for its slots s >= t (rows r_s >= r_t), L(r_s, r_t) -= L_s L_t^T.
-  // Each is kept as offsets into m_l and m_d (a diagonal destination in m_d is marked negative).
-  m_update_start.assign(m_n + 1, 0);
-  for (int k = 0; k < m_n; ++k) {
-    m_update_start[k] = static_cast<int>(m_update_dest.size());
+  // The updates of each column: for its slots t and s >= t (rows r_s >= r_t), L(r_s, r_t) -= L_s L_t^T,
+  // destinations kept as offsets into m_l (a diagonal destination in m_d is marked negative).
+  for (int k = 0; k < m_n; ++k)
     for (int t = m_col[k]; t < m_col[k + 1]; ++t)
-      for (int s = t; s < m_col[k + 1]; ++s) {
+      for (int s = t; s < m_col[k + 1]; ++s)
         m_update_dest.push_back(s == t ? -1 - kStride * m_rows[t] : kStride * checked_slot(m_rows[s], m_rows[t]));
-        m_update_a.push_back(kStride * s);
-        m_update_b.push_back(kStride * t);
-      }
-  }
-  m_update_start[m_n] = static_cast<int>(m_update_dest.size());
   m_l.assign(kStride * m_rows.size(), 0.0);
   m_d.assign(kStride * static_cast<size_t>(m_n), 0.0);
+  std::vector<char> filled(m_rows.size(), 0);
+  for (const int s : m_source)
+    if (s >= 0) filled[static_cast<size_t>(s)] = 1;
+  m_fill_slots.clear();
+  for (size_t s = 0; s < filled.size(); ++s)
+    if (!filled[s]) m_fill_slots.push_back(static_cast<int>(s));
+  m_planned = true;
 }
 
 int BlockCholesky::checked_slot(int row, int col) const {
@@ -188,51 +254,50 @@ int BlockCholesky::slot(int row, int col) const {
 }
 
 bool BlockCholesky::factor(const std::vector<Block>& a, bool allow_simd) {
-  if (m_update_start.empty()) plan();
-  std::fill(m_l.begin(), m_l.end(), 0.0);
-  std::fill(m_d.begin(), m_d.end(), 0.0);
+  if (!m_planned) plan();
+  // Every pivot and every slot the input fills is overwritten below; only the fill-in starts at 0.
+  for (const int s : m_fill_slots) std::fill_n(&m_l[kStride * static_cast<size_t>(s)], kStride, 0.0);
   for (size_t k = 0; k < m_source.size(); ++k) {
     const int s = m_source[k];
     if (s >= 0) put(&m_l[kStride * static_cast<size_t>(s)], a[k]);
     else if (s != kIgnored) put(&m_d[kStride * static_cast<size_t>(-1 - s)], a[k]);
   }
-  const bool avx = allow_simd && avx_available();
-  double* l = m_l.data();
-  double* dg = m_d.data();
-  for (int k = 0; k < m_n; ++k) {
-    double pivot[kStride];
-    if (!pivot_factor(dg + kStride * k, pivot)) return false;
-    std::copy(pivot, pivot + kStride, dg + kStride * k);
-    for (int s = m_col[k]; s < m_col[k + 1]; ++s) {
+  const int* dest = m_update_dest.data();
+  m_simd = allow_simd && avx_available();
 #ifdef SOFTGAIT_HAVE_AVX_PATH
-      if (avx) {
-        right_solve_avx(l + kStride * s, pivot);
-        continue;
+  if (m_simd) {
+    if (!factor_columns_avx(m_n, m_col.data(), dest, m_l.data(), m_d.data())) return false;
+    // The blocks transposed, for solve()'s backward sweep.
+    m_lt.resize(m_l.size());
+    for (size_t s = 0; s < m_rows.size(); ++s) {
+      const double* b = &m_l[kStride * s];
+      double* t = &m_lt[kStride * s];
+      for (int j = 0; j < 3; ++j) {
+        for (int i = 0; i < 3; ++i) t[4 * j + i] = b[4 * i + j];
+        t[4 * j + 3] = 0.0;
       }
-#endif
-      right_solve_portable(l + kStride * s, pivot);
     }
-    const int u0 = m_update_start[k], u1 = m_update_start[k + 1];
-#ifdef SOFTGAIT_HAVE_AVX_PATH
-    if (avx) {
-      for (int u = u0; u < u1; ++u) {
-        const int dest = m_update_dest[u];
-        update_avx(dest >= 0 ? l + dest : dg + (-1 - dest), l + m_update_a[u], l + m_update_b[u]);
-      }
-      continue;
-    }
-#endif
-    for (int u = u0; u < u1; ++u) {
-      const int dest = m_update_dest[u];
-      update_portable(dest >= 0 ? l + dest : dg + (-1 - dest), l + m_update_a[u], l + m_update_b[u]);
-    }
+    return true;
   }
-  (void)avx;
-  return true;
+#endif
+  return factor_columns_portable(m_n, m_col.data(), dest, m_l.data(), m_d.data());
 }
 
 void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) const {
   // y = L^-1 P b, then z = L^-T y, x = P^T z; work in elimination positions.
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+  if (m_simd) {
+    std::vector<double>& w = m_work;
+    w.assign(4 * static_cast<size_t>(m_n), 0.0);
+    for (int k = 0; k < m_n; ++k)
+      for (int c = 0; c < 3; ++c) w[4 * static_cast<size_t>(k) + c] = b[3 * static_cast<size_t>(m_order[k]) + c];
+    solve_sweeps_avx(m_n, m_col.data(), m_rows.data(), m_l.data(), m_lt.data(), m_d.data(), w.data());
+    x.resize(3 * static_cast<size_t>(m_n));
+    for (int k = 0; k < m_n; ++k)
+      for (int c = 0; c < 3; ++c) x[3 * static_cast<size_t>(m_order[k]) + c] = w[4 * static_cast<size_t>(k) + c];
+    return;
+  }
+#endif
   std::vector<double>& y = m_work;
   y.resize(3 * static_cast<size_t>(m_n));
   for (int k = 0; k < m_n; ++k)

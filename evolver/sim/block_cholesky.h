@@ -1,6 +1,7 @@
 #pragma once
 // Internal: a direct solve of the damping system on 3x3 blocks. Not a public header.
 #include <array>
+#include <cstddef>
 #include <vector>
 
 namespace softgait::evolve::detail {
@@ -26,6 +27,9 @@ class BlockCholesky {
   /// the column in the elimination order are read (A is symmetric). Returns false when A is not
   /// positive definite (a pivot block is not).
   bool factor(const std::vector<Block>& a, bool allow_simd = true);
+  /// Whether factor() reads block k of the adjacency's layout (the diagonal, and the blocks below
+  /// it in the elimination order); the others need not be filled in.
+  bool reads(int k) const { return m_source[static_cast<std::size_t>(k)] != kIgnored; }
   /// x = A^-1 b for the last successful factor(), node vectors of 3 doubles each.
   void solve(const std::vector<double>& b, std::vector<double>& x) const;
   /// True when factor() takes its AVX path on this CPU (the same bits as the portable one).
@@ -44,12 +48,15 @@ class BlockCholesky {
   std::vector<int> m_col;     ///< per position the start of its column in m_rows
   std::vector<int> m_rows;    ///< rows (positions) below the diagonal, ascending per column
   std::vector<int> m_source;  ///< per adjacency entry: the factor slot it fills, -1 if none
-  // The Schur updates of one factorisation, L_dest -= L_a L_b^T, as offsets into m_l (a negative
-  // destination -1 - o is offset o into m_d, a pivot).
-  std::vector<int> m_update_start;  ///< per position the start of its updates
-  std::vector<int> m_update_dest, m_update_a, m_update_b;
+  // The destinations of one factorisation's Schur updates, in the order plan() describes, as
+  // offsets into m_l (a negative destination -1 - o is offset o into m_d, a pivot).
+  std::vector<int> m_update_dest;
+  std::vector<int> m_fill_slots;  ///< slots of L no input block fills (zeroed before each factor)
+  bool m_planned = false;
   std::vector<double> m_l;    ///< off-diagonal blocks of L (by slot), 12 doubles each (the .cpp's layout)
   std::vector<double> m_d;    ///< lower Cholesky factors of the pivots (by position), likewise
+  std::vector<double> m_lt;   ///< m_l's blocks transposed (the AVX solve's backward sweep)
+  bool m_simd = false;        ///< the last factor() took the AVX path, and solve() does
   mutable std::vector<double> m_work;  ///< solve()'s vector in elimination order (kept, not reallocated)
 };
 

@@ -1,5 +1,7 @@
 #include "block_matvec.h"
 
+#include "simd.h"
+
 #include <cstring>
 
 namespace softgait::evolve::detail {
@@ -23,13 +25,12 @@ void apply_portable(const BlockRows& rows, const double* mass, double dt, const 
   }
 }
 
-#if defined(__x86_64__) || defined(__i386__)
-#define SOFTGAIT_HAVE_AVX_PATH 1
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+using simd::v4d;
 // The same sums with the three rows in the lanes of one 4-wide vector (lane 3 is padding): a
 // separate multiply and add per operation, as above, so every lane rounds exactly like the
 // portable code. This file is compiled with -ffp-contract=off (evolver/CMakeLists.txt), so neither
 // path is fused into multiply-adds even when the build enables FMA.
-typedef double v4d __attribute__((vector_size(32)));
 
 __attribute__((target("avx"))) void apply_avx(const BlockRows& rows, const double* columns, const double* mass,
                                               double dt, const btAlignedObjectArray<btVector3>& x,
@@ -38,10 +39,7 @@ __attribute__((target("avx"))) void apply_avx(const BlockRows& rows, const doubl
     v4d s = {0, 0, 0, 0};
     for (int k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k) {
       const double* c = columns + 12 * k;
-      v4d c0, c1, c2;
-      std::memcpy(&c0, c, sizeof c0);
-      std::memcpy(&c1, c + 4, sizeof c1);
-      std::memcpy(&c2, c + 8, sizeof c2);
+      const v4d c0 = simd::load(c), c1 = simd::load(c + 4), c2 = simd::load(c + 8);
       const btVector3& v = x[rows.adjacency[k]];
       v4d t = c0 * v.getX();
       t = t + c1 * v.getY();
@@ -58,8 +56,7 @@ __attribute__((target("avx"))) void apply_avx(const BlockRows& rows, const doubl
 
 bool MassDampingProduct::simd_available() {
 #ifdef SOFTGAIT_HAVE_AVX_PATH
-  static const bool avx = __builtin_cpu_supports("avx");
-  return avx;
+  return simd::avx_available();
 #else
   return false;
 #endif

@@ -1,6 +1,10 @@
 #include "bullet_forces.h"
 
+#include "simd.h"
+
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace softgait::evolve::detail {
 namespace {
@@ -30,6 +34,167 @@ inline void rest_gradients(const std::array<double, 9>& B, V3 g[4]) {
 // P g for P given by its columns p[0..2].
 inline V3 apply_columns(const V3 p[3], V3 g) { return g.x * p[0] + g.y * p[1] + g.z * p[2]; }
 
+// The damping blocks of one tet, written once for a scalar (double) and for four tets in the lanes
+// of an AVX vector (v4d): the same operations in the same order, so every lane rounds as the
+// scalar code does (this file is compiled with -ffp-contract=off, evolver/CMakeLists.txt).
+//   x: the tet's node positions; rest: Dm^-1 row-major; vol0: rest volume; out k[p][9]: pair p of
+//   (0,0) (0,1) .. (3,3), K_ab = v [mu_d (g_a . g_b) I + mu_d g_b g_a^T + lambda_d g_a g_b^T].
+template <class T>
+struct P3 {
+  T x, y, z;
+};
+template <class T>
+__attribute__((always_inline)) inline P3<T> sub(P3<T> a, P3<T> b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+template <class T>
+__attribute__((always_inline)) inline P3<T> cross(P3<T> a, P3<T> b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+template <class T, class M>
+__attribute__((always_inline)) inline T pick(M m, T a, T b) {
+  return m ? a : b;  // per lane for vectors
+}
+
+template <class T>
+__attribute__((always_inline)) inline void tet_damping_blocks(const P3<T> x[4], const T rest[9], T vol0, double mu_d,
+                                                              double lambda_d, T k[10][9]) {
+  const P3<T> e1 = sub(x[1], x[0]), e2 = sub(x[2], x[0]), e3 = sub(x[3], x[0]);
+  const P3<T> r1 = cross(e2, e3), r2 = cross(e3, e1), r3 = cross(e1, e2);
+  const T det = e1.x * r1.x + e1.y * r1.y + e1.z * r1.z;
+  // Current-frame gradients (rows of Ds^-1) where the tet has a usable current frame; a nearly
+  // flat or inverted tet is damped on its rest shape (bounded, still positive semi-definite).
+  const auto current = det > 0.05 * 6.0 * vol0;
+  const T inv_det = 1.0 / det;
+  const P3<T> rc[3] = {r1, r2, r3};
+  T g[4][3];
+  for (int a = 0; a < 3; ++a) {
+    g[a + 1][0] = pick(current, inv_det * rc[a].x, rest[3 * a]);
+    g[a + 1][1] = pick(current, inv_det * rc[a].y, rest[3 * a + 1]);
+    g[a + 1][2] = pick(current, inv_det * rc[a].z, rest[3 * a + 2]);
+  }
+  for (int c = 0; c < 3; ++c) g[0][c] = -1.0 * ((g[1][c] + g[2][c]) + g[3][c]);
+  const T v = pick(current, det / 6.0, vol0);
+  const T md = v * mu_d, ld = v * lambda_d;
+  for (int a = 0, p = 0; a < 4; ++a)
+    for (int b = a; b < 4; ++b, ++p) {
+      const T gg = md * (g[a][0] * g[b][0] + g[a][1] * g[b][1] + g[a][2] * g[b][2]);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) k[p][3 * i + j] = md * g[b][i] * g[a][j] + ld * g[a][i] * g[b][j];
+      k[p][0] = k[p][0] + gg;
+      k[p][4] = k[p][4] + gg;
+      k[p][8] = k[p][8] + gg;
+    }
+}
+
+// The elastic forces on one tet's nodes (out f[a], already scaled by -scale * rest volume), written
+// once for a scalar and for four tets in AVX lanes, like tet_damping_blocks.
+template <class T>
+__attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], const T rest[9], T vol0, double mu,
+                                                              double lambda, double scale, T f_out[4][3]) {
+  const P3<T> e[3] = {sub(x[1], x[0]), sub(x[2], x[0]), sub(x[3], x[0])};
+  P3<T> f[3];  // columns of F = Ds Dm^-1
+  for (int j = 0; j < 3; ++j)
+    f[j] = {(rest[j] * e[0].x + rest[3 + j] * e[1].x) + rest[6 + j] * e[2].x,
+            (rest[j] * e[0].y + rest[3 + j] * e[1].y) + rest[6 + j] * e[2].y,
+            (rest[j] * e[0].z + rest[3 + j] * e[1].z) + rest[6 + j] * e[2].z};
+  const P3<T> c[3] = {cross(f[1], f[2]), cross(f[2], f[0]), cross(f[0], f[1])};  // cofactor columns
+  const T J = f[0].x * c[0].x + f[0].y * c[0].y + f[0].z * c[0].z;
+  const T ic = (f[0].x * f[0].x + f[0].y * f[0].y + f[0].z * f[0].z) +
+               (f[1].x * f[1].x + f[1].y * f[1].y + f[1].z * f[1].z) +
+               (f[2].x * f[2].x + f[2].y * f[2].y + f[2].z * f[2].z);
+  const T c1 = mu * (1.0 - 1.0 / (ic + 1.0));
+  const T c2 = lambda * (J - 1.0) - 0.75 * mu;
+  P3<T> p[3];
+  for (int j = 0; j < 3; ++j) p[j] = {c1 * f[j].x + c2 * c[j].x, c1 * f[j].y + c2 * c[j].y, c1 * f[j].z + c2 * c[j].z};
+  T g[4][3];
+  for (int a = 0; a < 3; ++a)
+    for (int q = 0; q < 3; ++q) g[a + 1][q] = rest[3 * a + q];
+  for (int q = 0; q < 3; ++q) g[0][q] = -1.0 * ((g[1][q] + g[2][q]) + g[3][q]);
+  const T sc = -scale * vol0;
+  for (int a = 0; a < 4; ++a) {
+    // P g_a = (g_x p_0 + g_y p_1) + g_z p_2, then scaled
+    f_out[a][0] = sc * ((g[a][0] * p[0].x + g[a][1] * p[1].x) + g[a][2] * p[2].x);
+    f_out[a][1] = sc * ((g[a][0] * p[0].y + g[a][1] * p[1].y) + g[a][2] * p[2].y);
+    f_out[a][2] = sc * ((g[a][0] * p[0].z + g[a][1] * p[1].z) + g[a][2] * p[2].z);
+  }
+}
+
+// Adds one tet's pair blocks (k(p, q): entry q of pair p) to the damping matrix, each pair once, in
+// the block whose row node has the lower index (NeoHookeanForce's constructor).
+template <class K>
+__attribute__((always_inline)) inline void add_pairs(const DampingPairSlots& slots, K k, std::array<double, 9>* damp) {
+  for (int p = 0; p < 10; ++p) {
+    const int slot = slots.slot[p];
+    if (slot >= 0) {
+      double* out = damp[slot].data();
+      for (int q = 0; q < 9; ++q) out[q] += k(p, q);
+    } else {
+      double* out = damp[-1 - slot].data();
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) out[3 * i + j] += k(p, 3 * j + i);
+    }
+  }
+}
+
+inline P3<double> node_x(const btSoftBody* psb, int i) {
+  const btVector3& v = psb->m_nodes[i].m_x;
+  return {v.getX(), v.getY(), v.getZ()};
+}
+
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+using simd::avx_available;
+using simd::v4d;
+
+// Four tets' node positions and rest data (Dm^-1 and the rest volume: NeoHookeanForce's
+// constructor) in the lanes of vectors.
+__attribute__((target("avx"))) inline void load_group(const btSoftBody* psb, const std::array<int, 4>* tet,
+                                                      const double* rest, P3<v4d> x[4], v4d r[10]) {
+  for (int a = 0; a < 4; ++a) {
+    const P3<double> p0 = node_x(psb, tet[0][a]), p1 = node_x(psb, tet[1][a]), p2 = node_x(psb, tet[2][a]),
+                     p3 = node_x(psb, tet[3][a]);
+    x[a] = {v4d{p0.x, p1.x, p2.x, p3.x}, v4d{p0.y, p1.y, p2.y, p3.y}, v4d{p0.z, p1.z, p2.z, p3.z}};
+  }
+  for (int q = 0; q < 10; ++q) r[q] = simd::load(rest + 4 * q);
+}
+
+// Tets [0, 4 * groups) four at a time, in order; rest holds per group 9 vectors of Dm^-1 entries
+// and one of rest volumes (NeoHookeanForce's constructor).
+__attribute__((target("avx"))) void assemble_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
+                                                        const double* rest, size_t groups, double mu_d, double lambda_d,
+                                                        const DampingPairSlots* slots, std::array<double, 9>* damp) {
+  for (size_t grp = 0; grp < groups; ++grp) {
+    const std::array<int, 4>* tet = tets + 4 * grp;
+    P3<v4d> x[4];
+    v4d r[10];
+    load_group(psb, tet, rest + 40 * grp, x, r);
+    v4d k[10][9];
+    tet_damping_blocks(x, r, r[9], mu_d, lambda_d, k);
+    for (int l = 0; l < 4; ++l) add_pairs(slots[4 * grp + l], [&](int p, int q) { return k[p][q][l]; }, damp);
+  }
+}
+
+// add_elastic for tets [0, 4 * groups), four at a time, in order (rest as for assemble_groups_avx).
+__attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
+                                                       const double* rest, size_t groups, double mu, double lambda,
+                                                       double scale, btVector3* force) {
+  for (size_t grp = 0; grp < groups; ++grp) {
+    const std::array<int, 4>* tet = tets + 4 * grp;
+    P3<v4d> x[4];
+    v4d r[10];
+    load_group(psb, tet, rest + 40 * grp, x, r);
+    v4d f[4][3];
+    tet_elastic_forces(x, r, r[9], mu, lambda, scale, f);
+    for (int l = 0; l < 4; ++l)
+      for (int a = 0; a < 4; ++a) {
+        btVector3& out = force[tet[l][a]];
+        out.setValue(out.getX() + f[a][0][l], out.getY() + f[a][1][l], out.getZ() + f[a][2][l]);
+      }
+  }
+}
+
+#endif
+
 }  // namespace
 
 NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping)
@@ -38,30 +203,58 @@ NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double l
       m_lambda(lambda),
       m_mu_damp(damping * mu),
       m_lambda_damp(damping * lambda),
-      m_damp(model.adjacency().size()) {}
+      m_damp(model.adjacency().size()) {
+  // assemble_damping's layout: per tet and local pair a <= b, the block of the pair's lower node
+  // index as row (-1 - slot where that is K_ba, added transposed); then each block below the
+  // diagonal with its mirror above it.
+  const auto& tets = model.tets();
+  const auto& blocks = model.tet_blocks();
+  m_pair_slots.resize(tets.size());
+  for (size_t t = 0; t < tets.size(); ++t)
+    for (int a = 0, p = 0; a < 4; ++a)
+      for (int b = a; b < 4; ++b, ++p)
+        m_pair_slots[t].slot[p] = tets[t][a] <= tets[t][b] ? blocks[t][4 * a + b] : -1 - blocks[t][4 * b + a];
+  // For the AVX path: per group of four tets, the 9 entries of Dm^-1 and the rest volume, by lane.
+  const size_t groups = tets.size() / 4;
+  m_rest_lanes.assign(groups * 10 * 4, 0.0);
+  for (size_t t = 0; t < 4 * groups; ++t) {
+    double* g = &m_rest_lanes[(t / 4) * 40 + t % 4];
+    for (int q = 0; q < 9; ++q) g[4 * q] = model.tet_rest_inverse()[t][q];
+    g[36] = model.tet_rest_volumes()[t];
+  }
+  const auto& off = model.adjacency_offsets();
+  const auto& adj = model.adjacency();
+  for (int i = 0; i < model.vertex_count(); ++i)
+    for (int k = off[i]; k < off[i + 1]; ++k) {
+      const int j = adj[k];
+      if (j >= i) continue;
+      const int upper = static_cast<int>(std::lower_bound(adj.begin() + off[j], adj.begin() + off[j + 1], i) - adj.begin());
+      m_mirror.emplace_back(k, upper);
+    }
+}
 
 void NeoHookeanForce::add_elastic(double scale, TVStack& force) const {
   const btSoftBody* psb = m_softBodies[0];
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
   const auto& vol = m_model.tet_rest_volumes();
-  for (size_t t = 0; t < tets.size(); ++t) {
-    const auto& tet = tets[t];
-    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
-    const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
-                     from_bt(psb->m_nodes[tet[3]].m_x) - x0};
-    V3 f[3];
-    deformation_columns(e, inv[t], f);
-    const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};  // cofactor columns
-    const double J = dot3(f[0], c[0]);
-    const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-    const double c1 = m_mu * (1.0 - 1.0 / (ic + 1.0));
-    const double c2 = m_lambda * (J - 1.0) - 0.75 * m_mu;
-    const V3 p[3] = {c1 * f[0] + c2 * c[0], c1 * f[1] + c2 * c[1], c1 * f[2] + c2 * c[2]};
-    V3 g[4];
-    rest_gradients(inv[t], g);
-    const double s = -scale * vol[t];
-    for (int a = 0; a < 4; ++a) add_to(force[tet[a]], s, apply_columns(p, g[a]));
+  size_t t = 0;
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+  if (m_simd && avx_available()) {
+    const size_t groups = tets.size() / 4;
+    elastic_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, m_mu, m_lambda, scale, &force[0]);
+    t = 4 * groups;
+  }
+#endif
+  for (; t < tets.size(); ++t) {
+    P3<double> x[4];
+    for (int a = 0; a < 4; ++a) x[a] = node_x(psb, tets[t][a]);
+    double f[4][3];
+    tet_elastic_forces(x, inv[t].data(), vol[t], m_mu, m_lambda, scale, f);
+    for (int a = 0; a < 4; ++a) {
+      btVector3& out = force[tets[t][a]];
+      out.setValue(out.getX() + f[a][0], out.getY() + f[a][1], out.getZ() + f[a][2]);
+    }
   }
 }
 
@@ -133,58 +326,34 @@ void NeoHookeanForce::reinitialize(bool) {
 void NeoHookeanForce::assemble_damping() {
   for (auto& b : m_damp) b.fill(0.0);
   if (m_mu_damp == 0 && m_lambda_damp == 0) return;
+  // Each tet's pairs are added once, to the block whose row node has the lower index (K_ab or,
+  // transposed, K_ba); the blocks below the diagonal are copied from there afterwards, the same
+  // bits as adding K_ba to them (every block sums its tets' terms in tet order either way).
   const btSoftBody* psb = m_softBodies[0];
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
   const auto& vol0 = m_model.tet_rest_volumes();
-  const auto& slots = m_model.tet_blocks();
-  for (size_t t = 0; t < tets.size(); ++t) {
-    const auto& tet = tets[t];
-    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
-    const V3 e1 = from_bt(psb->m_nodes[tet[1]].m_x) - x0, e2 = from_bt(psb->m_nodes[tet[2]].m_x) - x0,
-             e3 = from_bt(psb->m_nodes[tet[3]].m_x) - x0;
-    const V3 r1 = cross3(e2, e3), r2 = cross3(e3, e1), r3 = cross3(e1, e2);
-    const double det = dot3(e1, r1);
-    V3 g[4];
-    double v;
-    if (det > 0.05 * 6.0 * vol0[t]) {
-      // Current-frame gradients: rows of Ds^-1.
-      g[1] = (1.0 / det) * r1;
-      g[2] = (1.0 / det) * r2;
-      g[3] = (1.0 / det) * r3;
-      g[0] = -1.0 * (g[1] + g[2] + g[3]);
-      v = det / 6.0;
-    } else {
-      // A nearly flat or inverted tet has no usable current frame: damp it on its rest shape
-      // (bounded, still positive semi-definite).
-      rest_gradients(inv[t], g);
-      v = vol0[t];
-    }
-    // K_ab = v [mu_d (g_a . g_b) I + mu_d g_b g_a^T + lambda_d g_a g_b^T]; K_ba = K_ab^T.
-    double ga[4][3];
-    for (int a = 0; a < 4; ++a) {
-      ga[a][0] = g[a].x;
-      ga[a][1] = g[a].y;
-      ga[a][2] = g[a].z;
-    }
-    const double md = v * m_mu_damp, ld = v * m_lambda_damp;
-    for (int a = 0; a < 4; ++a)
-      for (int b = a; b < 4; ++b) {
-        const double gg = md * (ga[a][0] * ga[b][0] + ga[a][1] * ga[b][1] + ga[a][2] * ga[b][2]);
-        double k[9];
-        for (int i = 0; i < 3; ++i)
-          for (int j = 0; j < 3; ++j) k[3 * i + j] = md * ga[b][i] * ga[a][j] + ld * ga[a][i] * ga[b][j];
-        k[0] += gg;
-        k[4] += gg;
-        k[8] += gg;
-        auto& ab = m_damp[slots[t][4 * a + b]];
-        for (int q = 0; q < 9; ++q) ab[q] += k[q];
-        if (b != a) {
-          auto& ba = m_damp[slots[t][4 * b + a]];
-          for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j) ba[3 * i + j] += k[3 * j + i];
-        }
-      }
+  size_t t = 0;
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+  if (m_simd && avx_available()) {
+    const size_t groups = tets.size() / 4;
+    assemble_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, m_mu_damp, m_lambda_damp, m_pair_slots.data(),
+                        m_damp.data());
+    t = 4 * groups;
+  }
+#endif
+  for (; t < tets.size(); ++t) {
+    P3<double> x[4];
+    for (int a = 0; a < 4; ++a) x[a] = node_x(psb, tets[t][a]);
+    double k[10][9];
+    tet_damping_blocks(x, inv[t].data(), vol0[t], m_mu_damp, m_lambda_damp, k);
+    add_pairs(m_pair_slots[t], [&](int p, int q) { return k[p][q]; }, m_damp.data());
+  }
+  for (const auto& [lower, upper] : m_mirror) {
+    const auto& u = m_damp[upper];
+    auto& l = m_damp[lower];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) l[3 * i + j] = u[3 * j + i];
   }
 }
 

@@ -4,6 +4,7 @@
 #include <BulletSoftBody/btDeformableLagrangianForce.h>
 
 #include <array>
+#include <utility>
 #include <vector>
 
 #include "softgait/evolve/soft_body_model.h"
@@ -14,6 +15,12 @@ namespace softgait::evolve::detail {
 inline constexpr int kNeoHookeanForceType = 100;
 inline constexpr int kMuscleForceType = 101;
 inline constexpr int kAxisLockForceType = 102;
+
+/// Per tet and local node pair (0,0) (0,1) .. (3,3): the damping block a pair is added to
+/// (-1 - slot when added transposed). NeoHookeanForce's assembly layout.
+struct DampingPairSlots {
+  std::array<int, 10> slot;
+};
 
 /// Stable Neo-Hookean elasticity (Smith et al. 2018, Bullet's energy) on the model's rest data,
 /// plus a viscous damping stress 2 mu_d sym(L) + lambda_d tr(L) I of the velocity gradient L taken
@@ -41,12 +48,19 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   const std::vector<std::array<double, 9>>& damping_blocks() const { return m_damp; }
   /// Assemble C at the nodes' current positions m_x.
   void assemble_damping();
+  /// Whether the assembly and the elastic force take their AVX path where the CPU has it (default;
+  /// the same bits as the portable path, which tests compare it with).
+  void set_simd(bool allow) { m_simd = allow; }
 
  private:
   void add_elastic(double scale, TVStack& force) const;
   const SoftBodyModel& m_model;
   double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
   std::vector<std::array<double, 9>> m_damp;
+  std::vector<DampingPairSlots> m_pair_slots;
+  std::vector<double> m_rest_lanes;
+  bool m_simd = true;  ///< per group of 4 tets: Dm^-1 entries and rest volume by lane
+  std::vector<std::pair<int, int>> m_mirror;  ///< (block below the diagonal, its transpose above)
 };
 
 /// Muscles: while active, a muscle pulls its two ends together with equal and opposite forces of

@@ -187,6 +187,7 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
   for (int i = 0; i < n; ++i) {
     const Block& si = m_projectors[i];
     for (int k = off[i]; k < off[i + 1]; ++k) {
+      if (!m_cholesky.reads(k)) continue;  // the upper triangle in elimination order
       const int j = adj[k];
       const Block& sj = m_projectors[j];
       Block a;

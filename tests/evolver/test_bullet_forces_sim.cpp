@@ -236,6 +236,44 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
   EXPECT_FALSE(chol.factor(a));
 }
 
+// The damping assembly and the elastic force compute four tets at a time in AVX lanes: the same
+// bits as one at a time, also for tets flattened or inverted (damped on their rest shape).
+TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
+  Fixture f;
+  // Flatten a few tets: move one node of every 9th tet onto the plane of the other three.
+  const auto& tets = f.model.tets();
+  for (size_t t = 0; t < tets.size(); t += 9) {
+    const btVector3 a = f.body->m_nodes[tets[t][1]].m_x, b = f.body->m_nodes[tets[t][2]].m_x,
+                    c = f.body->m_nodes[tets[t][3]].m_x;
+    f.body->m_nodes[tets[t][0]].m_x = (a + b + c) / 3.0 + 1e-4 * (b - a).cross(c - a);
+  }
+  int flat = 0;
+  for (size_t t = 0; t < tets.size(); ++t) {
+    const btVector3 x0 = f.body->m_nodes[tets[t][0]].m_x;
+    const btVector3 e1 = f.body->m_nodes[tets[t][1]].m_x - x0, e2 = f.body->m_nodes[tets[t][2]].m_x - x0,
+                    e3 = f.body->m_nodes[tets[t][3]].m_x - x0;
+    if (!(e1.dot(e2.cross(e3)) > 0.05 * 6.0 * f.model.tet_rest_volumes()[t])) ++flat;
+  }
+  ASSERT_GT(flat, 0);
+  ASSERT_LT(flat, static_cast<int>(tets.size()));
+  NeoHookeanForce vector(f.model, 9000.0, 20000.0, 0.01), portable(f.model, 9000.0, 20000.0, 0.01);
+  portable.set_simd(false);
+  for (NeoHookeanForce* nh : {&vector, &portable}) {
+    nh->addSoftBody(f.body.get());
+    nh->assemble_damping();
+  }
+  ASSERT_EQ(vector.damping_blocks().size(), portable.damping_blocks().size());
+  for (size_t k = 0; k < vector.damping_blocks().size(); ++k)
+    for (int q = 0; q < 9; ++q) ASSERT_EQ(vector.damping_blocks()[k][q], portable.damping_blocks()[k][q]) << k << " " << q;
+  TV fv = f.zeros(), fp = f.zeros();
+  vector.addScaledExplicitForce(0.7, fv);
+  portable.addScaledExplicitForce(0.7, fp);
+  for (int i = 0; i < f.n; ++i)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(fv[i][c], fp[i][c]) << i << " " << c;
+  EXPECT_GT(max_abs(fv), 0);
+  if (!MassDampingProduct::simd_available()) GTEST_SKIP() << "no AVX on this CPU: only the portable path ran";
+}
+
 TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {
   Fixture f;
   NeoHookeanForce nh(f.model, 9000.0, 20000.0, 0.01);
