@@ -6,8 +6,10 @@
 // generation 0 does), on the ground.
 //
 // For each configuration it prints CPU milliseconds per evaluation, steps simulated per CPU second
-// (a run that diverges stops early) and the speed ratio against the first (untuned) one, per
-// evaluation (ratio) and per simulated step (r/step), with correctness next to speed:
+// (a run that diverges stops early) and the speed ratio against the first (untuned, 1e-4) one, per
+// evaluation (ratio) and per simulated step (r/step), the same against the second (untuned, 1e-8:
+// ratio8, r/step8, and with --repeat r/step8's range over the repeats, range8), with correctness
+// next to speed:
 //   err_mm   RMS node-position difference after the run from a converged reference (tuned CG, 1e-12),
 //   dist_m   distance travelled, iters / capped: CG iterations per solve (0 when factored), fraction
 //            of capped solves,
@@ -88,11 +90,13 @@ double rms_mm(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
 void usage() {
   std::fprintf(stderr,
                "usage: softgait_bench_sim [--steps N] [--divisions 1,2,3 | --bundle DIR [--densities a,b] [--gaits K]]\n"
-               "                          [--substeps S] [--damping D] [--drift]\n"
+               "                          [--substeps S] [--damping D] [--drift] [--repeat R]\n"
                "  N steps (default 300) per mesh, gait and configuration;\n"
                "  divisions: voxel quadruped cells per 0.25 m (1: 56, 2: 261, 3: 712, 4: 1505 vertices), travelling wave;\n"
                "  bundle: its densities (default low,medlow,med), K random gaits each (default 3, eval --seed 1..K);\n"
-               "  S: substeps of the tuned rows without their own (default SimSettings'); untuned rows run at 4\n");
+               "  S: substeps of the tuned rows without their own (default SimSettings'); untuned rows run at 4;\n"
+               "  R: the configurations run interleaved gait by gait, R times over (default 1); medians are printed,\n"
+               "     and r/step8's range over the repeats\n");
 }
 
 std::vector<std::string> split(const std::string& s) {
@@ -117,10 +121,20 @@ const std::vector<Config>& configs() {
   return c;
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
 // Every configuration on one mesh; each row sums over the gaits. err_mm and dist_m are means over
 // the gaits; dist_m's spread is the gaits' chaos, err_mm is against the converged reference.
+// The configurations run interleaved, gait by gait (gait 1 in every configuration, then gait 2,
+// ...), `repeats` times over, so that a change of the host's speed during the run falls on all of
+// them alike. Times, rates and ratios are medians over the repeats (each repeat's ratio taken
+// within that repeat); the other columns come from the first repeat (the runs are deterministic).
 void bench_model(const std::string& label, const SoftBodyModel& model, const std::vector<Gait>& gaits,
-                 const Material& material, const SimSettings& base, bool drift) {
+                 const Material& material, const SimSettings& base, bool drift, int repeats) {
   std::vector<SimResult> reference;
   for (const Gait& gait : gaits) {
     SimSettings ref_settings = base;
@@ -129,55 +143,80 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     ref_settings.solver.linear = LinearSolve::Cg;
     reference.push_back(simulate(model, material, gait, ref_settings));
   }
-  double first_ms = 0, first_rate = 0;
-  for (const Config& c : configs()) {
+  const std::vector<Config>& cs = configs();
+  const size_t nc = cs.size();
+  struct Row {
+    std::vector<double> ms, steps;  // per repeat, summed over the gaits
+    double err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
+    std::string diverged;
+  };
+  std::vector<Row> rows(nc);
+  for (Row& row : rows) row.ms.assign(repeats, 0.0), row.steps.assign(repeats, 0.0);
+  auto settings = [&](const Config& c) {
     SimSettings s = base;
     s.solver.kind = c.kind;
     s.solver.tolerance = c.tolerance;
     s.solver.linear = c.linear;
     s.solver.max_iterations = c.kind == SolverKind::BulletReference ? 300 : 400;
     if (c.substeps) s.substeps = c.substeps;
-    double ms = 0, err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
-    long steps_done = 0;  // a run that diverges stops early: its steps, not base.steps, were paid for
-    std::string diverged;
-    for (size_t g = 0; g < gaits.size(); ++g) {
-      const double t0 = cpu_ms();
-      const SimResult r = simulate(model, material, gaits[g], s);
-      ms += cpu_ms() - t0;
-      steps_done += r.steps_done;
-      err += rms_mm(r.final_positions, reference[g].final_positions) / double(gaits.size());
-      dist += r.distance / double(gaits.size());
-      iters += r.mean_iterations / double(gaits.size());
-      capped += r.cap_fraction / double(gaits.size());
-      if (r.status != SimStatus::Ok) diverged += "  DIVERGED (gait " + std::to_string(g + 1) + "): " + r.diverged_reason;
-      if (drift) {
-        SimSettings z = s;
-        z.gravity = false;
-        z.ground = false;
-        double turn = 0;
-        const SimResult zr = simulate(model, material, gaits[g], z, [&](long, const std::vector<Vec3>& x) {
-          turn = std::max(turn, rotation_deg(model, x));
-        });
-        zg_mm = std::max(zg_mm, 1000.0 * norm(zr.com_end - zr.com_start));
-        zg_deg = std::max(zg_deg, turn);
+    return s;
+  };
+  for (int rep = 0; rep < repeats; ++rep)
+    for (size_t g = 0; g < gaits.size(); ++g)
+      for (size_t ci = 0; ci < nc; ++ci) {
+        const SimSettings s = settings(cs[ci]);
+        Row& row = rows[ci];
+        const double t0 = cpu_ms();
+        const SimResult r = simulate(model, material, gaits[g], s);
+        row.ms[rep] += cpu_ms() - t0;
+        row.steps[rep] += double(r.steps_done);  // a run that diverges stops early: its steps were paid for
+        if (rep > 0) continue;
+        const double share = 1.0 / double(gaits.size());
+        row.err += rms_mm(r.final_positions, reference[g].final_positions) * share;
+        row.dist += r.distance * share;
+        row.iters += r.mean_iterations * share;
+        row.capped += r.cap_fraction * share;
+        if (r.status != SimStatus::Ok) row.diverged += "  DIVERGED (gait " + std::to_string(g + 1) + "): " + r.diverged_reason;
+        if (drift) {
+          SimSettings z = s;
+          z.gravity = false;
+          z.ground = false;
+          double turn = 0;
+          const SimResult zr = simulate(model, material, gaits[g], z, [&](long, const std::vector<Vec3>& x) {
+            turn = std::max(turn, rotation_deg(model, x));
+          });
+          row.zg_mm = std::max(row.zg_mm, 1000.0 * norm(zr.com_end - zr.com_start));
+          row.zg_deg = std::max(row.zg_deg, turn);
+        }
       }
-    }
-    const double per_eval = ms / double(gaits.size());
-    const double rate = 1000.0 * double(steps_done) / ms;  // steps simulated per CPU second
-    if (first_ms == 0) {
-      first_ms = per_eval;
-      first_rate = rate;
+  const Row& first = rows[0];   // untuned-1e-4
+  const Row& second = rows[1];  // untuned-1e-8
+  for (size_t ci = 0; ci < nc; ++ci) {
+    const Row& row = rows[ci];
+    std::vector<double> per_eval, rate, ratio, ratio_step, ratio8, ratio8_step;
+    for (int rep = 0; rep < repeats; ++rep) {
+      per_eval.push_back(row.ms[rep] / double(gaits.size()));
+      rate.push_back(1000.0 * row.steps[rep] / row.ms[rep]);  // steps simulated per CPU second
+      const double row_rate = row.steps[rep] / row.ms[rep];
+      ratio.push_back(first.ms[rep] / row.ms[rep]);
+      ratio_step.push_back(row_rate / (first.steps[rep] / first.ms[rep]));
+      ratio8.push_back(second.ms[rep] / row.ms[rep]);
+      ratio8_step.push_back(row_rate / (second.steps[rep] / second.ms[rep]));
     }
     std::string zg = "-";
     if (drift) {
       char buf[48];
-      std::snprintf(buf, sizeof buf, "%.3f/%.2f", zg_mm, zg_deg);
+      std::snprintf(buf, sizeof buf, "%.3f/%.2f", row.zg_mm, row.zg_deg);
       zg = buf;
     }
-    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %7.2f %9.3f %8.4f %7.1f %7.3f %14s%s\n", label.c_str(),
-                model.vertex_count(), model.tet_count(), c.name.c_str(), per_eval, rate, first_ms / per_eval,
-                rate / first_rate, err, dist, iters, capped, zg.c_str(),
-                diverged.c_str());
+    char spread[48] = "-";
+    if (repeats > 1)
+      std::snprintf(spread, sizeof spread, "%.2f-%.2f", *std::min_element(ratio8_step.begin(), ratio8_step.end()),
+                    *std::max_element(ratio8_step.begin(), ratio8_step.end()));
+    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %7.2f %7.2f %8.2f %11s %9.3f %8.4f %7.1f %7.3f %14s%s\n",
+                label.c_str(), model.vertex_count(), model.tet_count(), cs[ci].name.c_str(), median(per_eval),
+                median(rate), median(ratio), median(ratio_step), median(ratio8), median(ratio8_step), spread, row.err,
+                row.dist, row.iters, row.capped, zg.c_str(), row.diverged.c_str());
     std::fflush(stdout);
   }
 }
@@ -197,6 +236,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> densities{"low", "medlow", "med"};
   int gait_count = 3;
   bool drift = false;
+  int repeats = 1;
   int substeps = SimSettings{}.substeps;
   double damping = Material{}.damping;
   for (int i = 1; i < argc; ++i) {
@@ -210,18 +250,20 @@ int main(int argc, char** argv) {
     else if (a == "--substeps" && has_value) substeps = std::atoi(argv[++i]);
     else if (a == "--damping" && has_value) damping = std::atof(argv[++i]);
     else if (a == "--drift") drift = true;
+    else if (a == "--repeat" && has_value) repeats = std::atoi(argv[++i]);
     else {
       usage();
       return 2;
     }
   }
-  if (steps < 1 || gait_count < 1 || substeps < 1) {
+  if (steps < 1 || gait_count < 1 || substeps < 1 || repeats < 1) {
     usage();
     return 2;
   }
   try {
-    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %7s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets", "config",
-                "ms/eval", "steps/s", "ratio", "r/step", "err_mm", "dist_m", "iters", "capped", "zg_mm/deg");
+    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %7s %7s %8s %11s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets",
+                "config", "ms/eval", "steps/s", "ratio", "r/step", "ratio8", "r/step8", "range8", "err_mm", "dist_m",
+                "iters", "capped", "zg_mm/deg");
     SimSettings base;
     base.steps = steps;
     base.substeps = substeps;
@@ -241,7 +283,7 @@ int main(int argc, char** argv) {
           Rng rng(static_cast<std::uint64_t>(g), 0, 0, RngPurpose::EvalCommand);  // eval --seed g's gait
           gaits.push_back(random_gait(rng, model.muscles().size()));
         }
-        bench_model(name, model, gaits, material, base, drift);
+        bench_model(name, model, gaits, material, base, drift, repeats);
       }
       return 0;
     }
@@ -250,7 +292,7 @@ int main(int argc, char** argv) {
       const SoftBodyModel model(robot.mesh, robot.muscles);
       SimSettings s = base;
       s.muscles.reference_area = 0.04;  // the voxel robot's thick legs: the force its numbers were measured at
-      bench_model("voxel" + std::to_string(d), model, {quadruped_travelling_wave(0.5)}, material, s, drift);
+      bench_model("voxel" + std::to_string(d), model, {quadruped_travelling_wave(0.5)}, material, s, drift, repeats);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "softgait_bench_sim: %s\n", e.what());
