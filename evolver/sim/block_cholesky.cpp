@@ -254,14 +254,21 @@ int BlockCholesky::slot(int row, int col) const {
 }
 
 bool BlockCholesky::factor(const std::vector<Block>& a, bool allow_simd) {
+  for (size_t k = 0; k < m_source.size(); ++k) set_input(static_cast<int>(k), a[k]);
+  return factor_inputs(allow_simd);
+}
+
+void BlockCholesky::set_input(int k, const Block& block) {
   if (!m_planned) plan();
-  // Every pivot and every slot the input fills is overwritten below; only the fill-in starts at 0.
+  const int s = m_source[static_cast<size_t>(k)];
+  if (s >= 0) put(&m_l[kStride * static_cast<size_t>(s)], block);
+  else if (s != kIgnored) put(&m_d[kStride * static_cast<size_t>(-1 - s)], block);
+}
+
+bool BlockCholesky::factor_inputs(bool allow_simd) {
+  if (!m_planned) plan();
+  // Every pivot and every slot an input fills has been overwritten; only the fill-in starts at 0.
   for (const int s : m_fill_slots) std::fill_n(&m_l[kStride * static_cast<size_t>(s)], kStride, 0.0);
-  for (size_t k = 0; k < m_source.size(); ++k) {
-    const int s = m_source[k];
-    if (s >= 0) put(&m_l[kStride * static_cast<size_t>(s)], a[k]);
-    else if (s != kIgnored) put(&m_d[kStride * static_cast<size_t>(-1 - s)], a[k]);
-  }
   const int* dest = m_update_dest.data();
   m_simd = allow_simd && avx_available();
 #ifdef SOFTGAIT_HAVE_AVX_PATH

@@ -27,6 +27,10 @@ class BlockCholesky {
   /// the column in the elimination order are read (A is symmetric). Returns false when A is not
   /// positive definite (a pivot block is not).
   bool factor(const std::vector<Block>& a, bool allow_simd = true);
+  /// The same in two parts, without an input array: set_input(k, a_k) for every k that reads(),
+  /// then factor_inputs(). Blocks not read are ignored.
+  void set_input(int k, const Block& block);
+  bool factor_inputs(bool allow_simd = true);
   /// Whether factor() reads block k of the adjacency's layout (the diagonal, and the blocks below
   /// it in the elimination order); the others need not be filled in.
   bool reads(int k) const { return m_source[static_cast<std::size_t>(k)] != kIgnored; }

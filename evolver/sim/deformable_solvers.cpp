@@ -176,7 +176,6 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
     for (int i = 0; i < n; ++i)
       for (int r = 0; r < 3; ++r) m_projectors[i][3 * r + c] = m_w[i][r];
   }
-  m_system.resize(adj.size());
   m_free.resize(n);
   for (int i = 0; i < n; ++i) {
     const Block& si = m_projectors[i];
@@ -198,7 +197,7 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
         a[8] += mass[i];
       }
       if (m_free[i] && m_free[j]) {
-        m_system[k] = a;
+        m_cholesky.set_input(k, a);
         continue;
       }
       Block t{}, out{};
@@ -208,10 +207,10 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
         for (int c = 0; c < 3; ++c) out[3 * r + c] = t[3 * r] * sj[c] + t[3 * r + 1] * sj[3 + c] + t[3 * r + 2] * sj[6 + c];
       if (j == i)
         for (int q = 0; q < 9; ++q) out[q] += (q % 4 == 0 ? 1.0 : 0.0) - si[q];
-      m_system[k] = out;
+      m_cholesky.set_input(k, out);
     }
   }
-  if (!m_cholesky.factor(m_system)) return deflated_cg(x, b);
+  if (!m_cholesky.factor_inputs()) return deflated_cg(x, b);
   // r = S (b - A x), delta = (S A S + I - S)^-1 r, x += S delta.
   apply_system(x, m_w);
   m_r = b;  // the CG's residual buffer, free here: S b without a new allocation each solve

@@ -71,7 +71,6 @@ class TunedSolver : public btDeformableBodySolver {
   std::array<NodeVectors, 6> m_basis, m_abasis;
   bool m_direct = false;
   BlockCholesky m_cholesky;
-  std::vector<Block> m_system;        ///< S (M + dt C) S + I - S in the adjacency's layout
   std::vector<Block> m_projectors;    ///< per node S_i
   std::vector<char> m_free;           ///< per node: S_i = I
   std::vector<double> m_rhs, m_sol;
