@@ -123,16 +123,16 @@ __attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], 
 // Adds one tet's pair blocks (k(p, q): entry q of pair p) to the damping matrix, each pair once, in
 // the block whose row node has the lower index (NeoHookeanForce's constructor).
 template <class K>
-__attribute__((always_inline)) inline void add_pairs(const DampingPairSlots& slots, K k, std::array<double, 9>* damp) {
+__attribute__((always_inline)) inline void add_pairs(const DampingPairSlots& slots, K k, PaddedBlock* damp) {
   for (int p = 0; p < 10; ++p) {
     const int slot = slots.slot[p];
+    double* out = damp[slot >= 0 ? slot : -1 - slot].data();
     if (slot >= 0) {
-      double* out = damp[slot].data();
-      for (int q = 0; q < 9; ++q) out[q] += k(p, q);
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i) out[at(i, j)] += k(p, 3 * i + j);
     } else {
-      double* out = damp[-1 - slot].data();
-      for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) out[3 * i + j] += k(p, 3 * j + i);
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i) out[at(i, j)] += k(p, 3 * j + i);
     }
   }
 }
@@ -162,7 +162,7 @@ __attribute__((target("avx"))) inline void load_group(const btSoftBody* psb, con
 // and one of rest volumes (NeoHookeanForce's constructor).
 __attribute__((target("avx"))) void assemble_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
                                                         const double* rest, size_t groups, double mu_d, double lambda_d,
-                                                        const DampingPairSlots* slots, std::array<double, 9>* damp) {
+                                                        const DampingPairSlots* slots, PaddedBlock* damp) {
   for (size_t grp = 0; grp < groups; ++grp) {
     const std::array<int, 4>* tet = tets + 4 * grp;
     P3<v4d> x[4];
@@ -352,8 +352,8 @@ void NeoHookeanForce::assemble_damping() {
   for (const auto& [lower, upper] : m_mirror) {
     const auto& u = m_damp[upper];
     auto& l = m_damp[lower];
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) l[3 * i + j] = u[3 * j + i];
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) l[at(i, j)] = u[at(j, i)];
   }
 }
 
@@ -366,20 +366,7 @@ void NeoHookeanForce::addScaledDampingForce(btScalar scale, TVStack& force) {
 }
 
 void NeoHookeanForce::addScaledDampingForceDifferential(btScalar scale, const TVStack& dv, TVStack& df) {
-  const auto& off = m_model.adjacency_offsets();
-  const auto& adj = m_model.adjacency();
-  const int n = m_model.vertex_count();
-  for (int i = 0; i < n; ++i) {
-    double sx = 0, sy = 0, sz = 0;
-    for (int k = off[i]; k < off[i + 1]; ++k) {
-      const auto& b = m_damp[k];
-      const btVector3& x = dv[adj[k]];
-      sx += b[0] * x.getX() + b[1] * x.getY() + b[2] * x.getZ();
-      sy += b[3] * x.getX() + b[4] * x.getY() + b[5] * x.getZ();
-      sz += b[6] * x.getX() + b[7] * x.getY() + b[8] * x.getZ();
-    }
-    df[i].setValue(df[i].getX() - scale * sx, df[i].getY() - scale * sy, df[i].getZ() - scale * sz);
-  }
+  subtract_scaled_product(damping_rows(), scale, dv, df, m_simd);
 }
 
 void NeoHookeanForce::buildDampingForceDifferentialDiagonal(btScalar scale, TVStack& diagA) {
@@ -389,7 +376,8 @@ void NeoHookeanForce::buildDampingForceDifferentialDiagonal(btScalar scale, TVSt
     for (int k = off[i]; k < off[i + 1]; ++k)
       if (adj[k] == i) {
         const auto& b = m_damp[k];
-        diagA[i].setValue(diagA[i].getX() - scale * b[0], diagA[i].getY() - scale * b[4], diagA[i].getZ() - scale * b[8]);
+        diagA[i].setValue(diagA[i].getX() - scale * b[at(0, 0)], diagA[i].getY() - scale * b[at(1, 1)],
+                          diagA[i].getZ() - scale * b[at(2, 2)]);
       }
 }
 

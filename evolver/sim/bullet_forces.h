@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "block_matvec.h"
 #include "softgait/evolve/soft_body_model.h"
 
 namespace softgait::evolve::detail {
@@ -44,8 +45,12 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   }
   double totalElasticEnergy(btScalar dt) override;
 
-  /// Damping matrix C (damping force = -C v) as #adjacency x 9 row-major blocks (model adjacency).
-  const std::vector<std::array<double, 9>>& damping_blocks() const { return m_damp; }
+  /// Damping matrix C (damping force = -C v) as #adjacency padded blocks (model adjacency).
+  const std::vector<PaddedBlock>& damping_blocks() const { return m_damp; }
+  /// The same as the rows MassDampingProduct and subtract_scaled_product read.
+  BlockRows damping_rows() const {
+    return {m_model.adjacency_offsets().data(), m_model.adjacency().data(), m_damp.data(), m_model.vertex_count()};
+  }
   /// Assemble C at the nodes' current positions m_x.
   void assemble_damping();
   /// Whether the assembly and the elastic force take their AVX path where the CPU has it (default;
@@ -56,10 +61,10 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   void add_elastic(double scale, TVStack& force) const;
   const SoftBodyModel& m_model;
   double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
-  std::vector<std::array<double, 9>> m_damp;
+  std::vector<PaddedBlock> m_damp;
   std::vector<DampingPairSlots> m_pair_slots;
-  std::vector<double> m_rest_lanes;
-  bool m_simd = true;  ///< per group of 4 tets: Dm^-1 entries and rest volume by lane
+  std::vector<double> m_rest_lanes;  ///< per group of 4 tets: Dm^-1 entries and rest volume by lane
+  bool m_simd = true;
   std::vector<std::pair<int, int>> m_mirror;  ///< (block below the diagonal, its transpose above)
 };
 

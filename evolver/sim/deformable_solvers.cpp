@@ -106,8 +106,7 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   // The explicit scheme with projection (the only one the simulation configures): the rhs is the
   // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
   m_solve_dt = solverdt;
-  m_product.update({m_model.adjacency_offsets().data(), m_model.adjacency().data(), m_elastic.damping_blocks().data(),
-                    m_model.vertex_count()});
+  m_product.update(m_elastic.damping_rows());
   m_objective->computeResidual(solverdt, m_residual);
   m_objective->applyDynamicFriction(m_residual);
   m_bound_normals.clear();
@@ -190,7 +189,8 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
       const int j = adj[k];
       const Block& sj = m_projectors[j];
       Block a;
-      for (int q = 0; q < 9; ++q) a[q] = dt * blocks[k][q];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) a[3 * r + c] = dt * blocks[k][at(r, c)];
       if (j == i) {
         a[0] += mass[i];
         a[4] += mass[i];
@@ -242,7 +242,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
     for (int i = 0; i < n; ++i) {
       double tr = 0;
       for (int k = off[i]; k < off[i + 1]; ++k)
-        if (adj[k] == i) tr = blocks[k][0] + blocks[k][4] + blocks[k][8];
+        if (adj[k] == i) tr = blocks[k][at(0, 0)] + blocks[k][at(1, 1)] + blocks[k][at(2, 2)];
       m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0);
     }
   }
@@ -296,9 +296,9 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
       for (int q = off[j]; q < off[j + 1]; ++q) {
         const auto& b = blocks[q];  // C_ji; row i of the product gets C_ji^T d
         const int i = adj[q];
-        aw[i] -= m_solve_dt * btVector3(b[0] * d.getX() + b[3] * d.getY() + b[6] * d.getZ(),
-                                        b[1] * d.getX() + b[4] * d.getY() + b[7] * d.getZ(),
-                                        b[2] * d.getX() + b[5] * d.getY() + b[8] * d.getZ());
+        aw[i] -= m_solve_dt * btVector3(b[at(0, 0)] * d.getX() + b[at(1, 0)] * d.getY() + b[at(2, 0)] * d.getZ(),
+                                        b[at(0, 1)] * d.getX() + b[at(1, 1)] * d.getY() + b[at(2, 1)] * d.getZ(),
+                                        b[at(0, 2)] * d.getX() + b[at(1, 2)] * d.getY() + b[at(2, 2)] * d.getZ());
       }
     }
     project(aw);

@@ -178,7 +178,7 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
       int kt = off[j];
       while (adj[kt] != i) ++kt;
       for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][3 * a + b], blocks[kt][3 * b + a], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
+        for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][at(a, b)], blocks[kt][at(b, a)], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
     }
 }
 
@@ -202,7 +202,9 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
   for (int i = 0; i < f.n; ++i)
     for (int k = off[i]; k < off[i + 1]; ++k) {
       const int j = adj[k];
-      Eigen::Matrix3d b = dt * Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(nh.damping_blocks()[k].data());
+      Eigen::Matrix3d b;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) b(r, c) = dt * nh.damping_blocks()[k][at(r, c)];
       if (i == j) b += f.model.node_masses()[i] * Eigen::Matrix3d::Identity();
       Eigen::Matrix3d sys = proj[i] * b * proj[j];
       if (i == j) sys += Eigen::Matrix3d::Identity() - proj[i];
@@ -236,8 +238,9 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
   EXPECT_FALSE(chol.factor(a));
 }
 
-// The damping assembly and the elastic force compute four tets at a time in AVX lanes: the same
-// bits as one at a time, also for tets flattened or inverted (damped on their rest shape).
+// The damping assembly and the elastic force compute four tets at a time in AVX lanes, and the
+// damping force's product runs on AVX: the same bits as the portable code, also for tets
+// flattened or inverted (damped on their rest shape).
 TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
   Fixture f;
   // Flatten a few tets: move one node of every 9th tet onto the plane of the other three.
@@ -264,13 +267,20 @@ TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
   }
   ASSERT_EQ(vector.damping_blocks().size(), portable.damping_blocks().size());
   for (size_t k = 0; k < vector.damping_blocks().size(); ++k)
-    for (int q = 0; q < 9; ++q) ASSERT_EQ(vector.damping_blocks()[k][q], portable.damping_blocks()[k][q]) << k << " " << q;
+    for (int q = 0; q < 12; ++q) ASSERT_EQ(vector.damping_blocks()[k][q], portable.damping_blocks()[k][q]) << k << " " << q;
   TV fv = f.zeros(), fp = f.zeros();
   vector.addScaledExplicitForce(0.7, fv);
   portable.addScaledExplicitForce(0.7, fp);
   for (int i = 0; i < f.n; ++i)
     for (int c = 0; c < 3; ++c) ASSERT_EQ(fv[i][c], fp[i][c]) << i << " " << c;
   EXPECT_GT(max_abs(fv), 0);
+  TV v = f.zeros(), dv = f.zeros(), dp = f.zeros();
+  for (int i = 0; i < f.n; ++i) v[i] = btVector3(std::sin(i), std::cos(3.0 * i), 0.1 * i);
+  vector.addScaledDampingForceDifferential(0.3, v, dv);
+  portable.addScaledDampingForceDifferential(0.3, v, dp);
+  for (int i = 0; i < f.n; ++i)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(dv[i][c], dp[i][c]) << i << " " << c;
+  EXPECT_GT(max_abs(dv), 0);
   if (!MassDampingProduct::simd_available()) GTEST_SKIP() << "no AVX on this CPU: only the portable path ran";
 }
 
@@ -280,8 +290,7 @@ TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {
   nh.addSoftBody(f.body.get());
   nh.assemble_damping();
   MassDampingProduct product;
-  product.update({f.model.adjacency_offsets().data(), f.model.adjacency().data(), nh.damping_blocks().data(),
-                  f.model.vertex_count()});
+  product.update(nh.damping_rows());
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> r(-1, 1);
   const double dt = 1.0 / 240;
@@ -290,8 +299,7 @@ TEST(MassDampingProduct, VectorPathGivesTheSameBitsAsThePortableOne) {
     if (round == 1) {
       for (int i = 0; i < f.n; ++i) f.body->m_nodes[i].m_x += btVector3(0.01 * r(rng), 0.01 * r(rng), 0.01 * r(rng));
       nh.assemble_damping();
-      product.update({f.model.adjacency_offsets().data(), f.model.adjacency().data(), nh.damping_blocks().data(),
-                      f.model.vertex_count()});
+      product.update(nh.damping_rows());
     }
     TV x = f.zeros(), portable = f.zeros(), vector = f.zeros();
     for (int i = 0; i < f.n; ++i) x[i] = btVector3(r(rng), 1e-3 * r(rng), 1e3 * r(rng));
