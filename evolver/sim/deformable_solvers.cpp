@@ -85,7 +85,14 @@ void TunedSolver::predictMotion(btScalar solverdt) {
   psb->m_faceRigidContacts.resize(0);
   psb->m_faceNodeContacts.resize(0);
   psb->m_faceNodeContactsCCD.resize(0);
+  // Bullet refits the node tree's boxes to x .. x + dt v at the end of predictDeformableMotion;
+  // the refit below recomputes every box from scratch, so that first one is skipped: with no root
+  // updateNodeTree does nothing, and nothing else there reads the tree (its bounds come from the
+  // nodes). The tree itself is untouched.
+  btDbvtNode* const root = psb->m_ndbvt.m_root;
+  psb->m_ndbvt.m_root = nullptr;
   predictDeformableMotion(psb, solverdt);
+  psb->m_ndbvt.m_root = root;
   // Second, the contact test. Bullet tests each node at x + dt v*, most of which the damping solve
   // takes back: a foot pressed into the ground was tested 4 cm above it, found free, and sank
   // (docs/design.md, Ground contact). Test instead at the current position, moved along the last
