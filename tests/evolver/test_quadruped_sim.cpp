@@ -418,8 +418,8 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
 }
 
-// The damping systems are factored where that is cheaper (`low`, `medlow`) and iterated elsewhere
-// (`med`, `high`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
+// The damping systems are factored where that is cheaper (`low`, `medlow`, `med`) and iterated
+// elsewhere (`high`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
 // 1e-12 and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps).
 TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
   for (const char* density : {"low", "medlow", "med", "high"}) {
@@ -427,7 +427,7 @@ TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
     SimSettings s;
     s.steps = 1;
     const SimResult r = simulate(model, Material{}, muscles_off(model), s);
-    EXPECT_EQ(r.direct, std::string(density) == "low" || std::string(density) == "medlow") << density;
+    EXPECT_EQ(r.direct, std::string(density) != "high") << density;  // auto: `high` iterates
     EXPECT_EQ(r.mean_iterations == 0, r.direct) << density;
   }
   // Asked to factor the densest mesh (138 million block updates), the simulation refuses.
