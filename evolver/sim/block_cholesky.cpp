@@ -271,6 +271,7 @@ bool BlockCholesky::factor_inputs(bool allow_simd) {
   for (const int s : m_fill_slots) std::fill_n(&m_l[kStride * static_cast<size_t>(s)], kStride, 0.0);
   const int* dest = m_update_dest.data();
   m_simd = allow_simd && avx_available();
+  m_factored = false;
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd) {
     if (!factor_columns_avx(m_n, m_col.data(), dest, m_l.data(), m_d.data())) return false;
@@ -284,13 +285,17 @@ bool BlockCholesky::factor_inputs(bool allow_simd) {
         t[4 * j + 3] = 0.0;
       }
     }
+    m_factored = true;
     return true;
   }
 #endif
-  return factor_columns_portable(m_n, m_col.data(), dest, m_l.data(), m_d.data());
+  m_factored = factor_columns_portable(m_n, m_col.data(), dest, m_l.data(), m_d.data());
+  return m_factored;
 }
 
 void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) const {
+  // A failed factorisation leaves the factor half overwritten: nothing to solve with.
+  if (!m_factored) throw std::logic_error("BlockCholesky::solve: the last factorisation failed or none was made");
   // y = L^-1 P b, then z = L^-T y, x = P^T z; work in elimination positions.
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd) {

@@ -34,7 +34,8 @@ class BlockCholesky {
   /// Whether factor() reads block k of the adjacency's layout (the diagonal, and the blocks below
   /// it in the elimination order); the others need not be filled in.
   bool reads(int k) const { return m_source[static_cast<std::size_t>(k)] != kIgnored; }
-  /// x = A^-1 b for the last successful factor(), node vectors of 3 doubles each.
+  /// x = A^-1 b for the last factor(), node vectors of 3 doubles each; throws std::logic_error
+  /// when that factor() failed (or none was made).
   void solve(const std::vector<double>& b, std::vector<double>& x) const;
   /// True when factor() takes its AVX path on this CPU (the same bits as the portable one).
   static bool simd_available();
@@ -61,6 +62,7 @@ class BlockCholesky {
   std::vector<double> m_d;    ///< lower Cholesky factors of the pivots (by position), likewise
   std::vector<double> m_lt;   ///< m_l's blocks transposed (the AVX solve's backward sweep)
   bool m_simd = false;        ///< the last factor() took the AVX path, and solve() does
+  bool m_factored = false;    ///< the last factor() succeeded
   mutable std::vector<double> m_work;  ///< solve()'s vector in elimination order (kept, not reallocated)
 };
 

@@ -236,6 +236,7 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
   ASSERT_NE(self, adj.begin() + off[6]);
   a[self - adj.begin()][0] = -1.0;
   EXPECT_FALSE(chol.factor(a));
+  EXPECT_THROW(chol.solve(b, x), std::logic_error);  // after a failed factorisation
 }
 
 // The damping assembly and the elastic force compute four tets at a time in AVX lanes, and the
