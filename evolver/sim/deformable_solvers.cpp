@@ -27,7 +27,7 @@ constexpr bool kDeflateEachIteration = false;
 // with the CG, and eval --seed 1..3 over 300 steps ran 1.1-2.6x faster.
 constexpr long kDirectMaxUpdatesPerBlock = 64;
 // LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this, and Auto
-// iterates there: the plan keeps three ints per update (240 MB here, per simulation running), and
+// iterates there: the plan keeps one int per update (80 MB here, per simulation running), and
 // each factorisation would take seconds.
 constexpr long kDirectMaxUpdates = 20000000;
 

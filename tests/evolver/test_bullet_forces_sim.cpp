@@ -180,6 +180,34 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) EXPECT_NEAR(blocks[k][at(a, b)], blocks[kt][at(b, a)], 1e-9 * std::abs(blocks[k][0]) + 1e-12);
     }
+  // Against a dense assembly written out here from the definition, every block of both triangles
+  // (the assembly adds each tet pair once and mirrors it, so symmetry alone would not show a wrong
+  // pair): C = sum over tets of v [mu_d (g_a . g_b) I + mu_d g_b g_a^T + lambda_d g_a g_b^T], g_a the
+  // current frame's shape-function gradients (every tet of this mildly deformed body keeps one).
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(3 * f.n, 3 * f.n);
+  const double mu_d = 0.02 * 2e4, lambda_d = 0.02 * 8e4;
+  for (const auto& tet : f.model.tets()) {
+    Eigen::Matrix3d ds;
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) ds(r, c) = f.body->m_nodes[tet[c + 1]].m_x[r] - f.body->m_nodes[tet[0]].m_x[r];
+    ASSERT_GT(ds.determinant(), 0);
+    const Eigen::Matrix3d inv = ds.inverse();
+    Eigen::Vector3d g[4];
+    for (int a = 0; a < 3; ++a) g[a + 1] = inv.row(a).transpose();
+    g[0] = -(g[1] + g[2] + g[3]);
+    const double v = ds.determinant() / 6.0;
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b)
+        dense.block<3, 3>(3 * tet[a], 3 * tet[b]) +=
+            v * (mu_d * g[a].dot(g[b]) * Eigen::Matrix3d::Identity() + mu_d * g[b] * g[a].transpose() +
+                 lambda_d * g[a] * g[b].transpose());
+  }
+  const double scale = dense.cwiseAbs().maxCoeff();
+  for (int i = 0; i < f.n; ++i)
+    for (int k = off[i]; k < off[i + 1]; ++k)
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+          ASSERT_NEAR(blocks[k][at(a, b)], dense(3 * i + a, 3 * adj[k] + b), 1e-10 * scale) << i << " " << adj[k];
 }
 
 // The damping system's factorisation against a dense solve: M + dt C of the deformed voxel robot,
