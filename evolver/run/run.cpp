@@ -184,6 +184,14 @@ RunSummary start_run(const RunOptions& options) {
   // Build the problem and the initial state before creating anything, so a bad schedule leaves no
   // folder behind.
   const Problem problem(bundle, density_names(settings), settings.sim);
+  // Settings no genome can run on a scheduled mesh fail here, not at that mesh's first evaluation.
+  for (const std::string& density : density_names(settings)) {
+    try {
+      check_solver_settings(problem.model(density), settings.sim);
+    } catch (const Error& e) {
+      throw Error(options.config.empty() ? "settings" : options.config, 0, "density \"" + density + "\": " + e.what());
+    }
+  }
   evaluator->connect({fs::absolute(options.bundle).lexically_normal().string(), density_names(settings), settings.sim});
   EvolutionState state = Evolution(settings.evolution, problem, *evaluator).initial_state();
   fs::create_directories(options.out, ec);

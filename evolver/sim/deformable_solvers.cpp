@@ -31,6 +31,14 @@ constexpr long kDirectMaxUpdatesPerBlock = 64;
 // each factorisation would take seconds.
 constexpr long kDirectMaxUpdates = 20000000;
 
+// LinearSolve::Direct on a mesh whose factorisation takes `updates` block updates.
+void require_factorable(const SoftBodyModel& model, long updates) {
+  if (updates > kDirectMaxUpdates)
+    throw Error("simulation settings: linear_solver \"direct\": factoring this " + std::to_string(model.vertex_count()) +
+                "-vertex mesh takes " + std::to_string(updates) + " block updates, expected at most " +
+                std::to_string(kDirectMaxUpdates) + " (use \"auto\" or \"cg\")");
+}
+
 double dot(const NodeVectors& a, const NodeVectors& b) {
   double s = 0;
   for (int i = 0; i < a.size(); ++i) s += a[i].dot(b[i]);
@@ -50,10 +58,7 @@ TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elas
   if (linear == LinearSolve::Cg) return;
   m_cholesky.analyze(model.vertex_count(), model.adjacency_offsets().data(), model.adjacency().data());
   const long updates = m_cholesky.factor_updates();
-  if (linear == LinearSolve::Direct && updates > kDirectMaxUpdates)
-    throw Error("simulation settings: linear_solver \"direct\": factoring this " + std::to_string(model.vertex_count()) +
-                "-vertex mesh takes " + std::to_string(updates) + " block updates, expected at most " +
-                std::to_string(kDirectMaxUpdates) + " (use \"auto\" or \"cg\")");
+  if (linear == LinearSolve::Direct) require_factorable(model, updates);
   m_direct = linear == LinearSolve::Direct ||
              (updates <= kDirectMaxUpdates && updates <= kDirectMaxUpdatesPerBlock * static_cast<long>(model.adjacency().size()));
 }
@@ -403,3 +408,14 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
 }
 
 }  // namespace softgait::evolve::detail
+
+namespace softgait::evolve {
+
+void check_solver_settings(const SoftBodyModel& model, const SimSettings& settings) {
+  if (settings.solver.kind != SolverKind::Tuned || settings.solver.linear != LinearSolve::Direct) return;
+  detail::BlockCholesky cholesky;
+  cholesky.analyze(model.vertex_count(), model.adjacency_offsets().data(), model.adjacency().data());
+  detail::require_factorable(model, cholesky.factor_updates());
+}
+
+}  // namespace softgait::evolve

@@ -7,13 +7,18 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
+
+#include <unistd.h>
 
 #include "sim_test_util.h"
 #include "softgait/error.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/rng.h"
+#include "softgait/evolve/run.h"
 #include "softgait/evolve/simulate.h"
 
 using namespace softgait;
@@ -416,6 +421,34 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   ASSERT_EQ(unchecked.status, SimStatus::Diverged);
   EXPECT_EQ(unchecked.substeps, 4);
   EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
+}
+
+// A run that asks to factor a scheduled mesh too large for it stops before its first evaluation,
+// with an error naming the experiment file and the density, and leaves no run folder.
+TEST(QuadrupedSim, RunRefusesToFactorATooLargeMeshBeforeEvaluating) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("softgait-direct-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string config = (dir / "experiment.json").string();
+  std::ofstream(config) << R"({"population": 4, "generations": 2, "steps": 10, "linear_solver": "direct",
+    "schedule": [{"density": "low", "start_generation": 0}, {"density": "max", "start_generation": 1}]})";
+  RunOptions o;
+  o.bundle = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+  o.config = config;
+  o.out = (dir / "run").string();
+  o.threads = 1;
+  std::string message;
+  try {
+    start_run(o);
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find(config), std::string::npos) << message;
+  EXPECT_NE(message.find("density \"max\""), std::string::npos) << message;
+  EXPECT_NE(message.find("linear_solver \"direct\""), std::string::npos) << message;
+  EXPECT_FALSE(fs::exists(dir / "run"));
+  fs::remove_all(dir);
 }
 
 // The damping systems are factored where that is cheaper (`low`, `medlow`, `med`) and iterated
