@@ -37,10 +37,7 @@ void right_solve_portable(double* a, const double* d) {
   }
 }
 
-#ifdef SOFTGAIT_HAVE_AVX_PATH
-using simd::load;
-using simd::store;
-using simd::v4d;
+bool pivot_factor(const double* a, double* l);
 
 // The numeric factorisation's column loop, portable or AVX (the same operations in the same order).
 // For column k: factor its pivot, solve its blocks against it, then for each block t (rows r_t)
@@ -48,8 +45,6 @@ using simd::v4d;
 // negative entry -1 - o is offset o into the pivots). Each destination receives one update per
 // column, so the order within a column does not change any sum: L_t's entries are broadcast once
 // per t and reused for every s.
-bool pivot_factor(const double* a, double* l);
-
 bool factor_columns_portable(int n, const int* col, const int* dest, double* l, double* dg) {
   for (int k = 0; k < n; ++k) {
     double pivot[kStride];
@@ -64,6 +59,11 @@ bool factor_columns_portable(int n, const int* col, const int* dest, double* l, 
   }
   return true;
 }
+
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+using simd::load;
+using simd::store;
+using simd::v4d;
 
 __attribute__((target("avx"))) bool factor_columns_avx(int n, const int* col, const int* dest, double* l,
                                                         double* dg) {
@@ -136,9 +136,6 @@ __attribute__((target("avx"))) void solve_sweeps_avx(int n, const int* col, cons
   }
 }
 
-bool avx_available() { return simd::avx_available(); }
-#else
-bool avx_available() { return false; }
 #endif
 
 // Lower Cholesky factor of a symmetric 3x3 pivot (its lower triangle read), both padded column-
@@ -270,7 +267,7 @@ bool BlockCholesky::factor_inputs(bool allow_simd) {
   // Every pivot and every slot an input fills has been overwritten; only the fill-in starts at 0.
   for (const int s : m_fill_slots) std::fill_n(&m_l[kStride * static_cast<size_t>(s)], kStride, 0.0);
   const int* dest = m_update_dest.data();
-  m_simd = allow_simd && avx_available();
+  m_simd = allow_simd && simd::avx_available();
   m_factored = false;
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd) {
@@ -347,6 +344,6 @@ void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) 
     for (int c = 0; c < 3; ++c) x[3 * static_cast<size_t>(m_order[k]) + c] = y[3 * k + c];
 }
 
-bool BlockCholesky::simd_available() { return avx_available(); }
+bool BlockCholesky::simd_available() { return simd::avx_available(); }
 
 }  // namespace softgait::evolve::detail

@@ -78,13 +78,7 @@ __attribute__((target("avx"))) void subtract_scaled_avx(const BlockRows& rows, d
 
 }  // namespace
 
-bool MassDampingProduct::simd_available() {
-#ifdef SOFTGAIT_HAVE_AVX_PATH
-  return simd::avx_available();
-#else
-  return false;
-#endif
-}
+bool MassDampingProduct::simd_available() { return simd::avx_available(); }
 
 void MassDampingProduct::apply(const double* mass, double dt, const btAlignedObjectArray<btVector3>& x,
                                btAlignedObjectArray<btVector3>& y, bool allow_simd) const {

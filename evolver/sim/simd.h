@@ -3,7 +3,7 @@
 // Each AVX path does the same multiplies and adds in the same order as its portable twin, and the
 // files using them are compiled with -ffp-contract=off (evolver/CMakeLists.txt), so both give the
 // same bits; functions using these are marked __attribute__((target("avx"))) and chosen at run
-// time with avx_available().
+// time with avx_available() (false where SOFTGAIT_HAVE_AVX_PATH is not defined).
 #include <cstring>
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -26,5 +26,9 @@ inline bool avx_available() {
   return avx;
 }
 
+}  // namespace softgait::evolve::detail::simd
+#else
+namespace softgait::evolve::detail::simd {
+inline bool avx_available() { return false; }
 }  // namespace softgait::evolve::detail::simd
 #endif
