@@ -168,9 +168,11 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
 
 // Each muscle, fired alone for 1.5 s on the free body (no gravity, no ground, default material),
 // contracts about the same on low, medlow and med: the bundle's strength calibration
-// (softgait-author) makes a muscle strain each mesh as much as the densest one. Measured: 15 of the
-// 16 within +-15% of their mean, bl_front_r at -15.9% on low (its 20-27% strain is beyond the
-// linear calibration's reach); uncalibrated, 4 of 16 were within +-15% and the worst was 2.6x off.
+// (softgait-author) makes a muscle strain each mesh as much as the densest one, and at the default
+// strength matches the coarse meshes to med in the nonlinear material. Measured 2026-12-21: all 16
+// within +-2% of their mean. With the linear calibration alone (bundles before 2026-12-21), 15 of 16
+// were within +-15% and bl_front_r was 15.9% below on low (0.2005 / 0.2415 / 0.2728: at 20-27%
+// strain a coarse mesh stiffens more); uncalibrated, 4 of 16 and the worst 2.6x off.
 // On the ground the footing differs per mesh (see docs/design.md).
 TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   const char* densities[] = {"low", "medlow", "med"};
@@ -202,13 +204,14 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
     for (int d = 0; d < 3; ++d) {
       RecordProperty(name + "_" + densities[d], std::to_string(contraction[k][d]));
       in = in && std::abs(contraction[k][d] / mean - 1.0) <= 0.15;
-      EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.20) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
+      // The bound is +-15%; the calibration holds +-2%, so a regression shows long before.
+      EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.05) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
                                                        << contraction[k][1] << " / " << contraction[k][2];
     }
     within += in;
   }
   RecordProperty("within_15_percent", within);
-  EXPECT_GE(within, 15);
+  EXPECT_EQ(within, static_cast<int>(count));
 }
 
 // A hand-written gait walks at least one body length in 8000 steps on the coarse mesh.
@@ -362,12 +365,13 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
 
 // Bullet scales a node faster than the body's size per substep back to that speed before its
 // contact test, though that velocity still carries the explicit impulse the damping solve takes
-// back: the clamp removed momentum. Measured: this random gait (eval --seed 3's) on medlow at 2
-// substeps and tolerance 1e-4 passes the clamp once and drifted 3.4 mm in zero gravity in 300
-// steps; with the explicit velocity kept (contact_on_solved_velocity) it drifts nothing.
+// back: the clamp removed momentum. Measured: this random gait (eval --seed 1's) on medlow at 2
+// substeps and tolerance 1e-4 passes the clamp and drifts 2.4 mm in zero gravity in 300 steps under
+// Bullet's prediction (eval --seed 3's drifted 3.4 mm in bundles before 2026-12-21); with the
+// explicit velocity kept (contact_on_solved_velocity) it drifts nothing (0.1 pm).
 TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
   const SoftBodyModel& model = quadruped_model("medlow");
-  const Gait gait = eval_seed_genome(model, 3).gait;
+  const Gait gait = eval_seed_genome(model, 1).gait;
   SimSettings s;
   s.steps = 300;
   s.substeps = 2;

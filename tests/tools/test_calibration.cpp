@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 
 #include "softgait/author/calibration.h"
 #include "softgait/error.h"
@@ -51,14 +52,59 @@ TEST(Calibration, ScalesMatchTheDensestMesh) {
   ds[2].tet = ds[1].tet;
   for (Density& d : ds) d.muscles = axial_muscle(d.tet, 2.0);
   std::vector<Density> two = ds;
-  calibrate_muscles(ds, 1);
-  calibrate_muscles(two, 2);
+  calibrate_muscles(ds, 1, CalibrationMethod::Linear);
+  calibrate_muscles(two, 2, CalibrationMethod::Linear);
   for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n) {
     EXPECT_EQ(ds[2].muscles[0].strength_scale[n], 1.0);
     EXPECT_EQ(ds[1].muscles[0].strength_scale[n], 1.0);
     EXPECT_NEAR(ds[0].muscles[0].strength_scale[n], 1.0, 0.15) << n;
     EXPECT_NE(ds[0].muscles[0].strength_scale[n], 1.0);
     EXPECT_EQ(two[0].muscles[0].strength_scale[n], ds[0].muscles[0].strength_scale[n]);
+  }
+}
+
+// The nonlinear static solve: at a small pull it is the linear compliance times the load; at the
+// default strength, on a stubby bar (a slender one buckles), the stable Neo-Hookean bar in
+// compression shortens more than the linear estimate where it is compressible. Measured: 4.72% /
+// 4.40% / 3.34% against 3.93% / 3.88% / 3.35% linear at nu 0 / 0.25 / 0.45.
+TEST(Calibration, StaticContractionIsLinearAtSmallLoads) {
+  const TetMesh bar = box_mesh(1.0, 0.2, 0.2, {10, 2, 2});
+  const std::vector<Muscle> m = axial_muscle(bar, 1.0);
+  for (double nu : {0.0, 0.25, 0.45}) {
+    const double linear = muscle_compliance(bar, m, nu)[0];
+    EXPECT_NEAR(muscle_contraction(bar, m, nu, {1e-6})[0] / (1e-6 * linear), 1.0, 1e-3) << nu;
+    const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
+    const double strong = muscle_contraction(bar, m, nu, {load})[0];
+    EXPECT_GT(strong, 0.02) << nu;
+    if (nu < 0.3) EXPECT_GT(strong, 1.1 * load * linear) << nu;
+  }
+}
+
+// Nonlinear calibration: a coarse, locally stiffer mesh gets the scale at which its static
+// contraction at the default strength equals the match mesh's (here the densest, which keeps 1);
+// that scale differs from the linear one. The result does not depend on the number of threads.
+TEST(Calibration, NonlinearScalesMatchTheContractionOfTheMatchMesh) {
+  std::vector<Density> ds(2);
+  ds[0].name = "coarse";
+  ds[0].tet = box_mesh(1.0, 0.2, 0.2, {4, 1, 1});
+  ds[1].name = "fine";
+  ds[1].tet = box_mesh(1.0, 0.2, 0.2, {16, 3, 3});
+  for (Density& d : ds) d.muscles = axial_muscle(d.tet, 1.0);
+  std::vector<Density> linear = ds, two = ds;
+  calibrate_muscles(ds, 1, CalibrationMethod::Nonlinear);
+  calibrate_muscles(two, 2, CalibrationMethod::Nonlinear);
+  calibrate_muscles(linear, 1, CalibrationMethod::Linear);
+  const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
+  for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n) {
+    const double nu = kCalibrationPoissonRatios[n];
+    EXPECT_EQ(ds[1].muscles[0].strength_scale[n], 1.0);
+    const double s = ds[0].muscles[0].strength_scale[n];
+    const double coarse = muscle_contraction(ds[0].tet, ds[0].muscles, nu, {s * load})[0];
+    const double fine = muscle_contraction(ds[1].tet, ds[1].muscles, nu, {load})[0];
+    EXPECT_GT(fine, 0.02) << nu;
+    EXPECT_NEAR(coarse / fine, 1.0, 1e-5) << nu;
+    EXPECT_GT(std::abs(s / linear[0].muscles[0].strength_scale[n] - 1.0), 1e-3) << nu;
+    EXPECT_EQ(two[0].muscles[0].strength_scale[n], s);
   }
 }
 

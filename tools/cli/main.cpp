@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
                "muscles, previews)"};
   app.require_subcommand(1);
-  std::string spec_path, out, model, densities, bundle, density, view = "iso", format;
+  std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration;
   int width = 800, height = 600;
   bool json = false, no_previews = false;
 
@@ -58,6 +58,10 @@ int main(int argc, char** argv) {
   build->add_option("spec", spec_path, "Authoring spec (JSON, see docs/authoring.md)")->required();
   build->add_option("-o,--output", out, "Bundle folder to write")->required();
   build->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  build->add_option("--calibration", calibration,
+                    "Muscle strength calibration, overriding the spec's muscles.calibration: nonlinear or linear "
+                    "(the only one before 2026-12-21)")
+      ->check(CLI::IsMember({"nonlinear", "linear"}));
   build->add_flag("--json", json, "Print the report as JSON");
 
   auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
@@ -72,6 +76,7 @@ int main(int argc, char** argv) {
   muscles->add_option("bundle", bundle, "Bundle folder (rewritten in place, atomically)")->required();
   muscles->add_option("spec", spec_path, "Spec with a \"muscles\" section")->required();
   muscles->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  muscles->add_option("--calibration", calibration, "As for build")->check(CLI::IsMember({"nonlinear", "linear"}));
   muscles->add_flag("--json", json, "Print the report as JSON");
 
   auto* preview = app.add_subcommand("preview", "Render a density (or, without --density, a contact sheet of all)");
@@ -108,12 +113,18 @@ int main(int argc, char** argv) {
     BuildOptions options;
     options.previews = !no_previews;
     BuildReport report;
+    auto spec = [&] {
+      AuthorSpec s = read_author_spec(spec_path);
+      if (!calibration.empty())
+        s.muscles.calibration = calibration == "linear" ? CalibrationMethod::Linear : CalibrationMethod::Nonlinear;
+      return s;
+    };
     if (*build) {
-      report = build_bundle(read_author_spec(spec_path), spec_path, out, options);
+      report = build_bundle(spec(), spec_path, out, options);
     } else if (*tetra) {
       report = tetra_bundle(model, densities.empty() ? default_densities() : parse_densities(densities), out, options);
     } else if (*muscles) {
-      report = place_bundle_muscles(bundle, read_author_spec(spec_path), spec_path, options);
+      report = place_bundle_muscles(bundle, spec(), spec_path, options);
     } else if (*info) {
       report = bundle_info(bundle);
     } else if (*preview) {

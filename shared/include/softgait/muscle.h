@@ -13,6 +13,11 @@ namespace softgait {
 /// anchor (see muscle_ends). Fixed, because a bundle's strength calibration is computed with it.
 inline constexpr double kMuscleRadius = 0.15;
 
+/// The evolver's default muscle strength c and reference area A_ref (m^2): a muscle pulls with
+/// c * E * A_ref (E: Young's modulus). The author's nonlinear strength calibration is made at them.
+inline constexpr double kDefaultMuscleStrength = 0.1;
+inline constexpr double kMuscleReferenceArea = 0.012;
+
 /// Poisson ratios at which a muscle's strength scale is calibrated (see Muscle::strength_scale).
 inline constexpr std::array<double, 3> kCalibrationPoissonRatios{0.0, 0.25, 0.45};
 

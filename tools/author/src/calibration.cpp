@@ -1,10 +1,13 @@
 #include "softgait/author/calibration.h"
 
+#include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <atomic>
+#include <functional>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <new>
 #include <system_error>
@@ -83,7 +86,208 @@ SparseMatrix stiffness_lower(const TetMesh& mesh, double nu) {
   return k;
 }
 
+// The stable Neo-Hookean solid of the evolver (Smith et al. 2018, with its parameters mapped so
+// that small strains have Young's modulus 1 and Poisson ratio nu) on the free body, and one muscle
+// pulling its two end centroids together with a constant force: energy
+//   E(x) = sum_t V_t psi(F_t) + load * |c1(x) - c0(x)|,
+// whose gradient is the evolver's elastic force plus its muscle force (so its minima are the
+// evolver's static equilibria).
+class NeoHookeanStatics {
+ public:
+  NeoHookeanStatics(const TetMesh& mesh, double nu) : m_mesh(mesh) {
+    const double mu = 1.0 / (2.0 * (1.0 + nu)), lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+    m_mu = 4.0 / 3.0 * mu;
+    m_lambda = lambda + 5.0 / 6.0 * mu;
+    m_alpha = 1.0 + 0.75 * m_mu / m_lambda;
+    for (const auto& tet : mesh.tets) {
+      Eigen::Matrix3d dm;
+      for (int c = 0; c < 3; ++c) {
+        const Vec3 e = mesh.vertices[tet[c + 1]] - mesh.vertices[tet[0]];
+        dm.col(c) << e.x, e.y, e.z;
+      }
+      const Eigen::Matrix3d inv = dm.inverse();
+      Eigen::Matrix<double, 4, 3> g;  // rows: shape-function gradients of the tet's four nodes
+      g.bottomRows<3>() = inv;
+      g.row(0) = -inv.colwise().sum();
+      m_grad.push_back(g);
+      m_volume.push_back(dm.determinant() / 6.0);
+    }
+  }
+
+  // Energy of the elastic body at x (3 per node), or +inf where a tet is inverted.
+  double elastic_energy(const Eigen::VectorXd& x) const {
+    double e = 0;
+    for (size_t t = 0; t < m_volume.size(); ++t) {
+      const Eigen::Matrix3d f = deformation(x, t);
+      const double j = f.determinant(), ic = f.squaredNorm();
+      if (!(j > 0)) return std::numeric_limits<double>::infinity();
+      e += m_volume[t] * (0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - m_alpha) * (j - m_alpha) -
+                          0.5 * m_mu * std::log((ic + 1.0) / 4.0));
+    }
+    return e;
+  }
+
+  // Adds the elastic energy's gradient to `gradient` and the lower triangle of its Hessian to
+  // `entries` (rows, columns as in stiffness_lower).
+  void add_derivatives(const Eigen::VectorXd& x, Eigen::VectorXd& gradient, std::vector<Eigen::Triplet<double>>& entries) const {
+    for (size_t t = 0; t < m_volume.size(); ++t) {
+      const auto& tet = m_mesh.tets[t];
+      const auto& g = m_grad[t];
+      const Eigen::Matrix3d f = deformation(x, t);
+      const Eigen::Matrix3d cof = cofactor(f);
+      const double j = f.determinant(), ic = f.squaredNorm();
+      const double c1 = m_mu * (1.0 - 1.0 / (ic + 1.0)), c2 = m_lambda * (j - m_alpha);
+      const Eigen::Matrix3d p = c1 * f + c2 * cof;
+      for (int a = 0; a < 4; ++a) gradient.segment<3>(3 * tet[a]) += m_volume[t] * p * g.row(a).transpose();
+      // Hessian column by column: the change of every node's gradient for a unit move of node b along q.
+      for (int b = 0; b < 4; ++b)
+        for (int q = 0; q < 3; ++q) {
+          const Eigen::Matrix3d df = Eigen::Vector3d::Unit(q) * g.row(b);
+          const Eigen::Matrix3d dcof = cofactor_change(f, df);
+          const Eigen::Matrix3d dp = c1 * df + (2.0 * m_mu * (f.array() * df.array()).sum() / ((ic + 1.0) * (ic + 1.0))) * f +
+                                     c2 * dcof + m_lambda * (cof.array() * df.array()).sum() * cof;
+          const int col = 3 * tet[b] + q;
+          for (int a = 0; a < 4; ++a) {
+            const Eigen::Vector3d h = m_volume[t] * dp * g.row(a).transpose();
+            for (int r = 0; r < 3; ++r)
+              if (3 * tet[a] + r >= col) entries.emplace_back(3 * tet[a] + r, col, h(r));
+          }
+        }
+    }
+  }
+
+ private:
+  Eigen::Matrix3d deformation(const Eigen::VectorXd& x, size_t t) const {
+    const auto& tet = m_mesh.tets[t];
+    Eigen::Matrix<double, 3, 4> xs;
+    for (int a = 0; a < 4; ++a) xs.col(a) = x.segment<3>(3 * tet[a]);
+    return xs * m_grad[t];
+  }
+  static Eigen::Matrix3d cofactor(const Eigen::Matrix3d& f) {
+    Eigen::Matrix3d c;
+    c.col(0) = f.col(1).cross(f.col(2));
+    c.col(1) = f.col(2).cross(f.col(0));
+    c.col(2) = f.col(0).cross(f.col(1));
+    return c;
+  }
+  static Eigen::Matrix3d cofactor_change(const Eigen::Matrix3d& f, const Eigen::Matrix3d& df) {
+    Eigen::Matrix3d c;
+    for (int k = 0; k < 3; ++k) {
+      const int i = (k + 1) % 3, j = (k + 2) % 3;
+      c.col(k) = df.col(i).cross(f.col(j)) + f.col(i).cross(df.col(j));
+    }
+    return c;
+  }
+
+  const TetMesh& m_mesh;
+  double m_mu, m_lambda, m_alpha;
+  std::vector<Eigen::Matrix<double, 4, 3>> m_grad;
+  std::vector<double> m_volume;
+};
+
+// Static equilibria of one mesh's muscles, one muscle pulling at a time (NeoHookeanStatics).
+class MuscleStatics {
+ public:
+  MuscleStatics(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu)
+      : m_mesh(mesh), m_statics(mesh, nu), m_rest(3 * mesh.vertices.size()) {
+    for (size_t i = 0; i < mesh.vertices.size(); ++i) m_rest.segment<3>(3 * i) << mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z;
+    const std::vector<double> volumes = lumped_volumes(mesh);
+    for (const Muscle& m : muscles) m_ends.push_back(muscle_ends(mesh.vertices, volumes, m, kMuscleRadius));
+    m_names.reserve(muscles.size());
+    for (const Muscle& m : muscles) m_names.push_back(m.name);
+    m_size = bounding_box(mesh.vertices).diagonal();
+  }
+
+  const std::string& name(size_t k) const { return m_names[k]; }
+
+  // Relative shortening of muscle k's end-centroid distance at equilibrium under a pull of `load`
+  // (N at Young's modulus 1). `x` is the start (the rest shape when empty) and receives the
+  // equilibrium, so a search over loads can start each solve from the last one.
+  double contraction(size_t k, double load, Eigen::VectorXd& x) {
+    if (x.size() == 0) x = m_rest;
+    const double rest = length(k, m_rest);
+    const auto n = static_cast<Eigen::Index>(m_rest.size());
+    std::vector<Eigen::Triplet<double>> entries;
+    for (int it = 0; it < kMaxNewtonIterations; ++it) {
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+      entries.clear();
+      m_statics.add_derivatives(x, g, entries);
+      add_muscle_gradient(k, load, x, g);
+      // The free body's energy is flat along rigid motions: a tiny uniform shift makes the Newton
+      // matrix definite without changing the elastic steps. (The muscle term's own Hessian, of the
+      // order load / length, is left out; Newton then converges linearly at that small rate.)
+      double largest = 0;
+      for (const auto& e : entries)
+        if (e.row() == e.col()) largest = std::max(largest, std::abs(e.value()));
+      for (Eigen::Index d = 0; d < n; ++d) entries.emplace_back(d, d, 1e-9 * largest);
+      Eigen::SparseMatrix<double> h(n, n);
+      h.setFromTriplets(entries.begin(), entries.end());
+      if (!m_analyzed) {
+        m_ldlt.analyzePattern(h);
+        m_analyzed = true;
+      }
+      m_ldlt.factorize(h);
+      Eigen::VectorXd dx;
+      if (m_ldlt.info() == Eigen::Success) dx = -m_ldlt.solve(g);
+      // Where the Hessian is not definite (a stretched, rotated body can make it so), a gradient step.
+      if (dx.size() == 0 || !(g.dot(dx) < 0) || !dx.allFinite()) dx = -g / largest;
+      const double e0 = energy(k, load, x), slope = g.dot(dx);
+      double t = 1.0;
+      for (int halving = 0; halving < 60 && !(energy(k, load, x + t * dx) <= e0 + 1e-4 * t * slope); ++halving) t *= 0.5;
+      const double step = t * dx.lpNorm<Eigen::Infinity>();
+      x += t * dx;
+      if (step < 1e-11 * m_size) return (rest - length(k, x)) / rest;
+    }
+    throw Error("muscle calibration: the static solve of muscle \"" + m_names[k] + "\" did not converge in " +
+                std::to_string(kMaxNewtonIterations) + " Newton steps (does the body buckle under it? \"calibration\": " +
+                "\"linear\" in the spec's muscles skips the nonlinear solve)");
+  }
+
+ private:
+  static constexpr int kMaxNewtonIterations = 100;
+
+  Eigen::Vector3d centroid(size_t k, int e, const Eigen::VectorXd& x) const {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    const MuscleEnd& end = m_ends[k][e];
+    for (size_t j = 0; j < end.nodes.size(); ++j) c += end.weights[j] * x.segment<3>(3 * end.nodes[j]);
+    return c;
+  }
+  double length(size_t k, const Eigen::VectorXd& x) const { return (centroid(k, 1, x) - centroid(k, 0, x)).norm(); }
+  double energy(size_t k, double load, const Eigen::VectorXd& x) const {
+    return m_statics.elastic_energy(x) + load * length(k, x);
+  }
+  void add_muscle_gradient(size_t k, double load, const Eigen::VectorXd& x, Eigen::VectorXd& g) const {
+    const Eigen::Vector3d u = (centroid(k, 1, x) - centroid(k, 0, x)).normalized();
+    for (int e = 0; e < 2; ++e) {
+      const MuscleEnd& end = m_ends[k][e];
+      for (size_t j = 0; j < end.nodes.size(); ++j)
+        g.segment<3>(3 * end.nodes[j]) += (e == 0 ? -1.0 : 1.0) * load * end.weights[j] * u;
+    }
+  }
+
+  const TetMesh& m_mesh;
+  NeoHookeanStatics m_statics;
+  Eigen::VectorXd m_rest;
+  std::vector<std::array<MuscleEnd, 2>> m_ends;
+  std::vector<std::string> m_names;
+  double m_size = 1;
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> m_ldlt;
+  bool m_analyzed = false;
+};
+
 }  // namespace
+
+std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                                       const std::vector<double>& load) {
+  if (load.size() != muscles.size()) throw Error("muscle calibration: expected one load per muscle");
+  MuscleStatics statics(mesh, muscles, nu);
+  std::vector<double> out;
+  for (size_t k = 0; k < muscles.size(); ++k) {
+    Eigen::VectorXd x;
+    out.push_back(statics.contraction(k, load[k], x));
+  }
+  return out;
+}
 
 std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu) {
   if (mesh.vertices.size() > static_cast<size_t>(kMaxCalibrationVertices))
@@ -132,7 +336,69 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
   return out;
 }
 
-void calibrate_muscles(std::vector<Density>& densities, int threads) {
+namespace {
+
+// Runs task(0) .. task(count - 1) on up to `threads` threads (0: all cores), the lower numbers
+// first. A task's exception becomes an Error prefixed with where(t); the first failing task's wins,
+// so the message does not depend on the number of threads.
+void run_tasks(size_t count, int threads, const std::function<void(size_t)>& task,
+               const std::function<std::string(size_t)>& where) {
+  std::vector<std::string> failure(count);
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t t; (t = next.fetch_add(1)) < count;) {
+      try {
+        task(t);
+      } catch (const std::bad_alloc&) {
+        failure[t] = where(t) + "out of memory in the static solve (expected fewer vertices)";
+      } catch (const std::exception& e) {
+        const std::string what = e.what(), prefix = "muscle calibration: ";
+        failure[t] = where(t) + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
+      }
+    }
+  };
+  const int n = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
+                                          static_cast<int>(count)));
+  std::vector<std::thread> pool;
+  try {
+    for (int i = 1; i < n; ++i) pool.emplace_back(work);
+  } catch (const std::system_error&) {
+    // Fewer threads than asked for: the ones started and this one share the tasks.
+  }
+  work();
+  for (std::thread& t : pool) t.join();
+  for (const std::string& f : failure)
+    if (!f.empty()) throw Error(f);
+}
+
+// The load at which coarse meshes are matched to the reference mesh's nonlinear contraction.
+double calibration_load() { return kDefaultMuscleStrength * kMuscleReferenceArea; }
+
+// Relative accuracy of a matched contraction; the static solves are accurate to about 1e-9.
+constexpr double kMatchTolerance = 1e-6;
+
+// Finds the scale s at which muscle k contracts `target` on `statics` under s * load, from the
+// guess s0 (the linear calibration's), by the secant method.
+double matching_scale(MuscleStatics& statics, size_t k, double load, double target, double s0) {
+  Eigen::VectorXd x;
+  double c0 = statics.contraction(k, s0 * load, x);
+  double s1 = s0 * target / c0;
+  for (int it = 0; it < 30; ++it) {
+    const double c1 = statics.contraction(k, s1 * load, x);
+    if (std::abs(c1 / target - 1.0) < kMatchTolerance) return s1;
+    double s2 = c1 != c0 ? s1 - (c1 - target) * (s1 - s0) / (c1 - c0) : s1 * target / c1;
+    if (!(s2 > 0.5 * s1) || !(s2 < 2.0 * s1)) s2 = s1 * target / c1;  // keep the search in a safe bracket
+    s0 = s1;
+    c0 = c1;
+    s1 = s2;
+  }
+  throw Error("muscle calibration: muscle \"" + statics.name(k) + "\": no load found that contracts it by " +
+              format_double(target) + " (the match mesh's contraction)");
+}
+
+}  // namespace
+
+void calibrate_muscles(std::vector<Density>& densities, int threads, CalibrationMethod method) {
   if (densities.empty() || densities.front().muscles.empty()) return;
   const size_t nm = densities.front().muscles.size();
   for (const Density& d : densities) {
@@ -146,43 +412,63 @@ void calibrate_muscles(std::vector<Density>& densities, int threads) {
   size_t ref = 0;
   for (size_t d = 1; d < nd; ++d)
     if (densities[d].tet.vertices.size() > densities[ref].tet.vertices.size()) ref = d;
-  // One task per (density, Poisson ratio); the reference's, the most costly, first.
+  auto where = [&](size_t d, size_t n) {
+    return "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
+           format_double(kCalibrationPoissonRatios[n]) + ": ";
+  };
+  // Linear: one task per (density, Poisson ratio); the reference's, the most costly, first.
   auto density_of_task = [&](size_t t) { return t / nn == 0 ? ref : (t / nn <= ref ? t / nn - 1 : t / nn); };
   std::vector<std::vector<double>> compliance(nd * nn);
-  std::vector<std::string> failure(nd * nn);
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t t; (t = next.fetch_add(1)) < nd * nn;) {
-      const size_t d = density_of_task(t), n = t % nn;
-      const std::string where = "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
-                                format_double(kCalibrationPoissonRatios[n]) + ": ";
-      try {
+  run_tasks(
+      nd * nn, threads,
+      [&](size_t t) {
+        const size_t d = density_of_task(t), n = t % nn;
         compliance[d * nn + n] = muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n]);
-      } catch (const std::bad_alloc&) {
-        failure[d * nn + n] = where + "out of memory in the static solve (expected fewer vertices)";
-      } catch (const std::exception& e) {
-        const std::string what = e.what(), prefix = "muscle calibration: ";
-        failure[d * nn + n] = where + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
-      }
-    }
-  };
-  const int count = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
-                                              static_cast<int>(nd * nn)));
-  std::vector<std::thread> pool;
-  try {
-    for (int i = 1; i < count; ++i) pool.emplace_back(work);
-  } catch (const std::system_error&) {
-    // Fewer threads than asked for: the ones started and this one share the tasks.
-  }
-  work();
-  for (std::thread& t : pool) t.join();
-  for (const std::string& f : failure)
-    if (!f.empty()) throw Error(f);
+      },
+      [&](size_t t) { return where(density_of_task(t), t % nn); });
   for (size_t d = 0; d < nd; ++d)
     for (size_t k = 0; k < nm; ++k)
       for (size_t n = 0; n < nn; ++n)
         densities[d].muscles[k].strength_scale[n] =
             d == ref ? 1.0 : compliance[ref * nn + n][k] / compliance[d * nn + n][k];
+  if (method == CalibrationMethod::Linear) return;
+
+  // Nonlinear: the densest mesh the static solve affords is matched to the densest mesh linearly
+  // (above); every coarser one is matched to it at the default muscle strength.
+  size_t match = nd;
+  for (size_t d = 0; d < nd; ++d)
+    if (densities[d].tet.vertices.size() <= static_cast<size_t>(kMaxNonlinearCalibrationVertices) &&
+        (match == nd || densities[d].tet.vertices.size() > densities[match].tet.vertices.size()))
+      match = d;
+  if (match == nd) return;
+  std::vector<size_t> coarser;
+  for (size_t d = 0; d < nd; ++d)
+    if (densities[d].tet.vertices.size() < densities[match].tet.vertices.size()) coarser.push_back(d);
+  if (coarser.empty()) return;
+  const double load = calibration_load();
+  std::vector<double> target(nn * nm);
+  run_tasks(
+      nn * nm, threads,
+      [&](size_t t) {
+        const size_t n = t / nm, k = t % nm;
+        MuscleStatics statics(densities[match].tet, {densities[match].muscles[k]}, kCalibrationPoissonRatios[n]);
+        Eigen::VectorXd x;
+        target[t] = statics.contraction(0, densities[match].muscles[k].strength_scale[n] * load, x);
+      },
+      [&](size_t t) { return where(match, t / nm); });
+  std::vector<std::array<double, 3>> scale(coarser.size() * nm);
+  run_tasks(
+      coarser.size() * nn, threads,
+      [&](size_t t) {
+        const size_t c = t / nn, n = t % nn;
+        Density& d = densities[coarser[c]];
+        MuscleStatics statics(d.tet, d.muscles, kCalibrationPoissonRatios[n]);
+        for (size_t k = 0; k < nm; ++k)
+          scale[c * nm + k][n] = matching_scale(statics, k, load, target[n * nm + k], d.muscles[k].strength_scale[n]);
+      },
+      [&](size_t t) { return where(coarser[t / nn], t % nn); });
+  for (size_t c = 0; c < coarser.size(); ++c)
+    for (size_t k = 0; k < nm; ++k) densities[coarser[c]].muscles[k].strength_scale = scale[c * nm + k];
 }
 
 }  // namespace softgait::author

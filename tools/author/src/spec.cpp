@@ -81,6 +81,13 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
   if (top.has("muscles")) {
     json::Object m = top.object("muscles");
     spec.muscles.surface_only = m.boolean("surface_only", true);
+    if (m.has("calibration")) {
+      const std::string c = m.string("calibration");
+      if (c == "linear")
+        spec.muscles.calibration = CalibrationMethod::Linear;
+      else if (c != "nonlinear")
+        m.fail("calibration", "is \"" + c + "\", expected \"nonlinear\" or \"linear\"");
+    }
     if (m.has("mirror_suffix")) {
       json::Object s = m.object("mirror_suffix");
       spec.muscles.mirror_from = s.string("from");

@@ -28,8 +28,8 @@ bool muscle_active(const MuscleWave& wave, double t);
 /// strains its leg by ~5% (F / (E A_leg)); at A_ref 0.04 m^2 (200 N at E 50 kPa) all three together
 /// crushed the legs (centre of mass at half height within 2-12 s on every random gait tried).
 struct MuscleSettings {
-  double strength = 0.1;         ///< dimensionless c
-  double reference_area = 0.012;  ///< m^2, A_ref (about half the shipped robot's leg cross-section)
+  double strength = kDefaultMuscleStrength;         ///< dimensionless c
+  double reference_area = kMuscleReferenceArea;  ///< m^2, A_ref (about half the shipped robot's leg cross-section)
 };
 
 /// Which elastic force and linear solver to use.

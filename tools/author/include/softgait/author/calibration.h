@@ -1,8 +1,10 @@
 #pragma once
 /// Muscle strength calibration across densities: a coarse mesh of linear tets is stiffer than a
 /// fine one and loses thin parts of the body, so the same force strains it less (or, where a leg is
-/// thinner, more). Each muscle's force on each density is scaled so that its linear-elastic static
-/// strain on the free body equals the one on the bundle's densest mesh.
+/// thinner, more). Each muscle's force on each density is scaled so that its static strain on the
+/// free body equals the one on the bundle's densest mesh: linear-elastic, and (by default) at the
+/// default muscle strength in the evolver's nonlinear material, where a coarse mesh also stiffens
+/// more under large strain.
 #include <array>
 #include <vector>
 
@@ -14,6 +16,15 @@ namespace softgait::author {
 /// vertices one takes about 4 s).
 inline constexpr int kMaxCalibrationVertices = 60000;
 
+/// The largest mesh calibrated in the nonlinear material (a Newton solve per muscle; at 975 vertices
+/// about 0.4 s a muscle, at 2977 about 10 s).
+inline constexpr int kMaxNonlinearCalibrationVertices = 1500;
+
+enum class CalibrationMethod {
+  Linear,     ///< linear-elastic static strain, densest mesh / this mesh (bundles before 2026-12-21)
+  Nonlinear,  ///< Linear, then coarse meshes matched in the nonlinear material (see calibrate_muscles)
+};
+
 /// Static strain of each muscle per unit force on the free body (no gravity, no ground, rest
 /// shape), linear elasticity at Young's modulus 1 and Poisson ratio `nu`: the relative shortening
 /// of the distance between its two end centroids (ends as muscle_ends at kMuscleRadius) when
@@ -22,10 +33,23 @@ inline constexpr int kMaxCalibrationVertices = 60000;
 /// its stiffness matrix cannot be factored.
 std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu);
 
-/// Sets every muscle's strength_scale on every density to the compliance on the density with the
-/// most vertices over the compliance on that density, at each of kCalibrationPoissonRatios. All
-/// densities must hold the same muscles in the same order. Runs the solves on up to `threads`
-/// threads (0: all cores); the result does not depend on the number.
-void calibrate_muscles(std::vector<Density>& densities, int threads = 0);
+/// Static contraction of each muscle on the free body when it alone pulls with `load[k]` (N at
+/// Young's modulus 1): the relative shortening of the distance between its end centroids at the
+/// equilibrium of the evolver's material (stable Neo-Hookean, small-strain Young's modulus 1 and
+/// Poisson ratio nu), found by Newton's method from the rest shape. At small loads it is
+/// muscle_compliance times the load. Throws Error if a solve does not converge.
+std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                                       const std::vector<double>& load);
+
+/// Sets every muscle's strength_scale on every density, at each of kCalibrationPoissonRatios.
+/// Linear: the compliance on the density with the most vertices over the compliance on that
+/// density. Nonlinear: the same on the match mesh (the density with the most vertices up to
+/// kMaxNonlinearCalibrationVertices) and every denser one; on each coarser density, the scale at
+/// which the muscle's muscle_contraction at the default strength (kDefaultMuscleStrength *
+/// kMuscleReferenceArea) equals the match mesh's at its scale. All densities must hold the same
+/// muscles in the same order. Runs the solves on up to `threads` threads (0: all cores); the result
+/// does not depend on the number.
+void calibrate_muscles(std::vector<Density>& densities, int threads = 0,
+                       CalibrationMethod method = CalibrationMethod::Nonlinear);
 
 }  // namespace softgait::author

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "softgait/author/calibration.h"
 #include "softgait/author/tetrahedralize.h"
 #include "softgait/geometry.h"
 
@@ -25,6 +26,7 @@ struct MuscleSpecEntry {
 
 struct MuscleSpec {
   bool surface_only = true;                   ///< snap to surface vertices only
+  CalibrationMethod calibration = CalibrationMethod::Nonlinear;  ///< strength calibration (calibration.h)
   std::string mirror_from = "_l", mirror_to = "_r";  ///< name suffixes of a muscle and its mirror
   std::vector<MuscleSpecEntry> list;
 };
