@@ -37,6 +37,7 @@ if(TARGET softgait-author)
     add_executable(${t} ${t}.cpp)
     target_link_libraries(${t} PRIVATE softgait::evolve Eigen3::Eigen softgait_warnings GTest::gtest GTest::gtest_main)
   endforeach()
+  target_link_libraries(test_quadruped_sim PRIVATE softgait::author)  # the calibration's static solve, checked against the simulation
   gtest_discover_tests(test_quadruped_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
                        ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle)
   gtest_discover_tests(test_quadruped_walk_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle

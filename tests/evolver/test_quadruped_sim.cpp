@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "sim_test_util.h"
+#include "softgait/author/calibration.h"
 #include "softgait/error.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/rng.h"
@@ -212,6 +213,37 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   }
   RecordProperty("within_15_percent", within);
   EXPECT_EQ(within, static_cast<int>(count));
+}
+
+// The author's nonlinear calibration rests on its static solve giving the contraction the
+// simulation settles to: each of the two muscles fired alone on the free body (default material) on
+// low and med, static against 90 simulated steps. Measured: they agree to 4 digits (bl_front_r on
+// low 0.2668 both).
+TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
+  const Material material;
+  for (const char* density : {"low", "med"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    const Density& d = quadruped_bundle().density(density);
+    for (const char* name : kDensityMuscles) {
+      const int k = muscle_index(model, name);
+      std::vector<MuscleWave> waves = muscles_off(model);
+      waves[static_cast<size_t>(k)] = {1000.0, 0.5, 0.0};
+      SimSettings s;
+      s.steps = 90;
+      s.gravity = false;
+      s.ground = false;
+      const SimResult r = simulate(model, material, waves, s);
+      ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+      const double rest = muscle_length(model, k, model.rest_positions());
+      const double simulated = (rest - muscle_length(model, k, r.final_positions)) / rest;
+      const Muscle& m = d.muscles[static_cast<size_t>(k)];
+      const double load = s.muscles.strength * s.muscles.reference_area * strength_scale_at(m.strength_scale, material.poisson_ratio);
+      const double statics = author::muscle_contraction(d.tet, {m}, material.poisson_ratio, {load})[0];
+      RecordProperty(std::string(density) + "_" + name, std::to_string(statics) + " static, " + std::to_string(simulated) + " simulated");
+      EXPECT_GT(statics, 0.1) << density << " " << name;
+      EXPECT_NEAR(statics / simulated, 1.0, 2e-3) << density << " " << name << ": " << statics << " static, " << simulated << " simulated";
+    }
+  }
 }
 
 // A hand-written gait walks at least one body length in 8000 steps on the coarse mesh.

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <string>
 
 #include "softgait/author/calibration.h"
 #include "softgait/error.h"
@@ -76,36 +77,59 @@ TEST(Calibration, StaticContractionIsLinearAtSmallLoads) {
     const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
     const double strong = muscle_contraction(bar, m, nu, {load})[0];
     EXPECT_GT(strong, 0.02) << nu;
-    if (nu < 0.3) EXPECT_GT(strong, 1.1 * load * linear) << nu;
+    if (nu < 0.3) {
+      EXPECT_GT(strong, 1.1 * load * linear) << nu;
+    }
   }
 }
 
-// Nonlinear calibration: a coarse, locally stiffer mesh gets the scale at which its static
-// contraction at the default strength equals the match mesh's (here the densest, which keeps 1);
-// that scale differs from the linear one. The result does not depend on the number of threads.
+// Nonlinear calibration on four bars and two muscles (an axial and a diagonal one): the densest
+// (over kMaxNonlinearCalibrationVertices) keeps 1, the match mesh (the densest up to that) its
+// linear scale, and each coarser mesh gets the scale at which its static contraction at the default
+// strength equals the match mesh's at its scale, which differs from the linear one. The result does
+// not depend on the number of threads. (Four bars: 4 s.)
 TEST(Calibration, NonlinearScalesMatchTheContractionOfTheMatchMesh) {
-  std::vector<Density> ds(2);
-  ds[0].name = "coarse";
-  ds[0].tet = box_mesh(1.0, 0.2, 0.2, {4, 1, 1});
-  ds[1].name = "fine";
-  ds[1].tet = box_mesh(1.0, 0.2, 0.2, {16, 3, 3});
-  for (Density& d : ds) d.muscles = axial_muscle(d.tet, 1.0);
+  const std::array<std::array<int, 3>, 4> grids{{{4, 1, 1}, {8, 2, 2}, {16, 3, 3}, {40, 6, 6}}};
+  std::vector<Density> ds(grids.size());
+  for (size_t i = 0; i < ds.size(); ++i) {
+    ds[i].name = "bar" + std::to_string(i);
+    ds[i].tet = box_mesh(1.0, 0.2, 0.2, grids[i]);
+    Muscle axial, diagonal;
+    axial.name = "axial";
+    axial.anchors = {Vec3{0.0, 0.1, 0.1}, Vec3{1.0, 0.1, 0.1}};
+    diagonal.name = "diagonal";
+    diagonal.anchors = {Vec3{0.1, 0.0, 0.0}, Vec3{0.9, 0.2, 0.2}};
+    ds[i].muscles = remap_muscles({axial, diagonal}, ds[i].tet);
+  }
+  ASSERT_GT(ds[3].tet.vertices.size(), static_cast<size_t>(kMaxNonlinearCalibrationVertices));
+  ASSERT_LE(ds[2].tet.vertices.size(), static_cast<size_t>(kMaxNonlinearCalibrationVertices));
   std::vector<Density> linear = ds, two = ds;
   calibrate_muscles(ds, 1, CalibrationMethod::Nonlinear);
   calibrate_muscles(two, 2, CalibrationMethod::Nonlinear);
   calibrate_muscles(linear, 1, CalibrationMethod::Linear);
   const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
+  std::array<double, 2> departure{0.0, 0.0};  // largest relative difference from the linear scale, per coarse bar
   for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n) {
     const double nu = kCalibrationPoissonRatios[n];
-    EXPECT_EQ(ds[1].muscles[0].strength_scale[n], 1.0);
-    const double s = ds[0].muscles[0].strength_scale[n];
-    const double coarse = muscle_contraction(ds[0].tet, ds[0].muscles, nu, {s * load})[0];
-    const double fine = muscle_contraction(ds[1].tet, ds[1].muscles, nu, {load})[0];
-    EXPECT_GT(fine, 0.02) << nu;
-    EXPECT_NEAR(coarse / fine, 1.0, 1e-5) << nu;
-    EXPECT_GT(std::abs(s / linear[0].muscles[0].strength_scale[n] - 1.0), 1e-3) << nu;
-    EXPECT_EQ(two[0].muscles[0].strength_scale[n], s);
+    for (size_t k = 0; k < 2; ++k) {
+      const std::string what = ds[0].muscles[k].name + " at nu " + std::to_string(nu);
+      EXPECT_EQ(ds[3].muscles[k].strength_scale[n], 1.0) << what;
+      const double match_scale = ds[2].muscles[k].strength_scale[n];
+      EXPECT_EQ(match_scale, linear[2].muscles[k].strength_scale[n]) << what;
+      EXPECT_NE(match_scale, 1.0) << what;
+      const double target = muscle_contraction(ds[2].tet, {ds[2].muscles[k]}, nu, {match_scale * load})[0];
+      EXPECT_GT(target, 0.01) << what;
+      for (size_t c = 0; c < 2; ++c) {
+        const double s = ds[c].muscles[k].strength_scale[n];
+        EXPECT_NEAR(muscle_contraction(ds[c].tet, {ds[c].muscles[k]}, nu, {s * load})[0] / target, 1.0, 1e-5) << what << " " << c;
+        departure[c] = std::max(departure[c], std::abs(s / linear[c].muscles[k].strength_scale[n] - 1.0));
+        EXPECT_EQ(two[c].muscles[k].strength_scale[n], s) << what << " " << c;
+      }
+    }
   }
+  // At these bars' 3-4% strain the meshes differ little; the diagonal muscle's scales move most
+  // (measured: 3.1% and 2.3% at nu 0).
+  for (size_t c = 0; c < 2; ++c) EXPECT_GT(departure[c], 0.01) << "bar" << c;
 }
 
 // Densities must carry the same muscles in the same order.

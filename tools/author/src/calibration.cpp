@@ -7,6 +7,7 @@
 #include <atomic>
 #include <functional>
 #include <cmath>
+#include <utility>
 #include <limits>
 #include <string>
 #include <new>
@@ -121,7 +122,8 @@ class NeoHookeanStatics {
       const Eigen::Matrix3d f = deformation(x, t);
       const double j = f.determinant(), ic = f.squaredNorm();
       if (!(j > 0)) return std::numeric_limits<double>::infinity();
-      e += m_volume[t] * (0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - m_alpha) * (j - m_alpha) -
+      // psi, less its value at rest, 0.5 lambda (1 - alpha)^2
+      e += m_volume[t] * (0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - 1.0) * (j + 1.0 - 2.0 * m_alpha) -
                           0.5 * m_mu * std::log((ic + 1.0) / 4.0));
     }
     return e;
@@ -212,39 +214,56 @@ class MuscleStatics {
       Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
       entries.clear();
       m_statics.add_derivatives(x, g, entries);
-      add_muscle_gradient(k, load, x, g);
-      // The free body's energy is flat along rigid motions: a tiny uniform shift makes the Newton
-      // matrix definite without changing the elastic steps. (The muscle term's own Hessian, of the
-      // order load / length, is left out; Newton then converges linearly at that small rate.)
+      add_muscle_derivatives(k, load, x, g, entries);
       double largest = 0;
       for (const auto& e : entries)
         if (e.row() == e.col()) largest = std::max(largest, std::abs(e.value()));
-      for (Eigen::Index d = 0; d < n; ++d) entries.emplace_back(d, d, 1e-9 * largest);
-      Eigen::SparseMatrix<double> h(n, n);
-      h.setFromTriplets(entries.begin(), entries.end());
-      if (!m_analyzed) {
-        m_ldlt.analyzePattern(h);
-        m_analyzed = true;
-      }
-      m_ldlt.factorize(h);
+      const size_t unshifted = entries.size();
+      // The free body's energy is flat along rigid motions: a tiny uniform shift makes the Newton
+      // matrix definite at a minimum without changing its elastic steps. Where the matrix is not
+      // definite (away from the minimum, or at a saddle), a larger shift (Levenberg-Marquardt).
       Eigen::VectorXd dx;
-      if (m_ldlt.info() == Eigen::Success) dx = -m_ldlt.solve(g);
-      // Where the Hessian is not definite (a stretched, rotated body can make it so), a gradient step.
-      if (dx.size() == 0 || !(g.dot(dx) < 0) || !dx.allFinite()) dx = -g / largest;
-      const double e0 = energy(k, load, x), slope = g.dot(dx);
+      bool definite = false;
+      double shift = 1e-9 * largest;
+      for (int tries = 0; tries < 6 && !definite; ++tries, shift *= 100.0) {
+        entries.resize(unshifted);
+        for (Eigen::Index d = 0; d < n; ++d) entries.emplace_back(d, d, shift);
+        Eigen::SparseMatrix<double> h(n, n);
+        h.setFromTriplets(entries.begin(), entries.end());
+        if (m_pattern_of != k) {
+          m_ldlt.analyzePattern(h);  // the muscle's own terms make each muscle's pattern its own
+          m_pattern_of = k;
+        }
+        m_ldlt.factorize(h);
+        definite = m_ldlt.info() == Eigen::Success && (m_ldlt.vectorD().array() > 0).all();
+        if (definite) {
+          dx = -m_ldlt.solve(g);
+          // Converged, at a minimum: the forces balance to 1e-12 of the pull, or to 1e-14 of the
+          // elastic force of a unit strain (near rest the rounding of the stress, a difference of
+          // two terms of the order of the modulus, leaves about 1e-17). A step length would not do:
+          // the rounding's rigid-motion part, divided by the shift, moves the body about 1e-10 m.
+          if (tries == 0 && g.lpNorm<Eigen::Infinity>() <= 1e-12 * load + 1e-14 * largest * m_size)
+            return (rest - length(k, x)) / rest;
+        }
+      }
+      if (!definite) dx = -g / largest;
+      if (!dx.allFinite()) break;
+      // Close to the minimum the energy's decrease is below its rounding: take Newton's step.
       double t = 1.0;
-      for (int halving = 0; halving < 60 && !(energy(k, load, x + t * dx) <= e0 + 1e-4 * t * slope); ++halving) t *= 0.5;
-      const double step = t * dx.lpNorm<Eigen::Infinity>();
+      if (!(definite && dx.lpNorm<Eigen::Infinity>() < 1e-7 * m_size)) {
+        const double e0 = energy(k, load, x), slope = g.dot(dx);
+        int halving = 0;
+        for (; halving < 50 && !(energy(k, load, x + t * dx) <= e0 + 1e-4 * t * slope); ++halving) t *= 0.5;
+        if (halving == 50) break;
+      }
       x += t * dx;
-      if (step < 1e-11 * m_size) return (rest - length(k, x)) / rest;
     }
-    throw Error("muscle calibration: the static solve of muscle \"" + m_names[k] + "\" did not converge in " +
-                std::to_string(kMaxNewtonIterations) + " Newton steps (does the body buckle under it? \"calibration\": " +
-                "\"linear\" in the spec's muscles skips the nonlinear solve)");
+    throw Error("muscle calibration: the static solve of muscle \"" + m_names[k] + "\" did not converge (does the body buckle " +
+                "under it? \"calibration\": \"linear\" in the spec's muscles, or --calibration linear, skips the nonlinear solve)");
   }
 
  private:
-  static constexpr int kMaxNewtonIterations = 100;
+  static constexpr int kMaxNewtonIterations = 200;
 
   Eigen::Vector3d centroid(size_t k, int e, const Eigen::VectorXd& x) const {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -256,12 +275,25 @@ class MuscleStatics {
   double energy(size_t k, double load, const Eigen::VectorXd& x) const {
     return m_statics.elastic_energy(x) + load * length(k, x);
   }
-  void add_muscle_gradient(size_t k, double load, const Eigen::VectorXd& x, Eigen::VectorXd& g) const {
-    const Eigen::Vector3d u = (centroid(k, 1, x) - centroid(k, 0, x)).normalized();
+  // The muscle term load * |c1 - c0|: its gradient, and the lower triangle of its Hessian
+  // load / |c1 - c0| (I - u u^T) s_i w_i s_j w_j over the end nodes (s = -1 on end 0, +1 on end 1).
+  void add_muscle_derivatives(size_t k, double load, const Eigen::VectorXd& x, Eigen::VectorXd& g,
+                              std::vector<Eigen::Triplet<double>>& entries) const {
+    const Eigen::Vector3d d = centroid(k, 1, x) - centroid(k, 0, x);
+    const double len = d.norm();
+    const Eigen::Vector3d u = d / len;
+    const Eigen::Matrix3d p = load / len * (Eigen::Matrix3d::Identity() - u * u.transpose());
+    std::vector<std::pair<int, double>> nodes;  // node, signed weight
     for (int e = 0; e < 2; ++e) {
       const MuscleEnd& end = m_ends[k][e];
-      for (size_t j = 0; j < end.nodes.size(); ++j)
-        g.segment<3>(3 * end.nodes[j]) += (e == 0 ? -1.0 : 1.0) * load * end.weights[j] * u;
+      for (size_t j = 0; j < end.nodes.size(); ++j) nodes.emplace_back(end.nodes[j], (e == 0 ? -1.0 : 1.0) * end.weights[j]);
+    }
+    for (const auto& [i, wi] : nodes) {
+      g.segment<3>(3 * i) += wi * load * u;
+      for (const auto& [j, wj] : nodes)
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c)
+            if (3 * i + r >= 3 * j + c) entries.emplace_back(3 * i + r, 3 * j + c, wi * wj * p(r, c));
     }
   }
 
@@ -272,7 +304,7 @@ class MuscleStatics {
   std::vector<std::string> m_names;
   double m_size = 1;
   Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> m_ldlt;
-  bool m_analyzed = false;
+  size_t m_pattern_of = static_cast<size_t>(-1);  // the muscle whose pattern m_ldlt has analysed
 };
 
 }  // namespace
@@ -379,21 +411,31 @@ constexpr double kMatchTolerance = 1e-6;
 
 // Finds the scale s at which muscle k contracts `target` on `statics` under s * load, from the
 // guess s0 (the linear calibration's), by the secant method.
-double matching_scale(MuscleStatics& statics, size_t k, double load, double target, double s0) {
+double matching_scale(MuscleStatics& statics, size_t k, double load, double target, double s0,
+                      const std::string& match_name) {
+  auto fail = [&] {
+    throw Error("muscle calibration: muscle \"" + statics.name(k) + "\": no load found that contracts it by " +
+                format_double(target) + " (its contraction on \"" + match_name +
+                "\"; --calibration linear or \"calibration\": \"linear\" skips the nonlinear match)");
+  };
+  // Each new scale stays within a factor of 2 of the last (a contraction grows with the load).
+  auto guarded = [](double next, double last) { return std::isfinite(next) ? std::clamp(next, 0.5 * last, 2.0 * last) : last; };
   Eigen::VectorXd x;
   double c0 = statics.contraction(k, s0 * load, x);
-  double s1 = s0 * target / c0;
+  if (!(c0 > 0)) fail();
+  double s1 = guarded(s0 * target / c0, s0);
   for (int it = 0; it < 30; ++it) {
     const double c1 = statics.contraction(k, s1 * load, x);
+    if (!(c1 > 0)) fail();
     if (std::abs(c1 / target - 1.0) < kMatchTolerance) return s1;
-    double s2 = c1 != c0 ? s1 - (c1 - target) * (s1 - s0) / (c1 - c0) : s1 * target / c1;
-    if (!(s2 > 0.5 * s1) || !(s2 < 2.0 * s1)) s2 = s1 * target / c1;  // keep the search in a safe bracket
+    const double secant = c1 != c0 ? s1 - (c1 - target) * (s1 - s0) / (c1 - c0) : s1 * target / c1;
+    const double s2 = guarded(secant > 0 ? secant : s1 * target / c1, s1);
     s0 = s1;
     c0 = c1;
     s1 = s2;
   }
-  throw Error("muscle calibration: muscle \"" + statics.name(k) + "\": no load found that contracts it by " +
-              format_double(target) + " (the match mesh's contraction)");
+  fail();
+  return s1;
 }
 
 }  // namespace
@@ -464,7 +506,8 @@ void calibrate_muscles(std::vector<Density>& densities, int threads, Calibration
         Density& d = densities[coarser[c]];
         MuscleStatics statics(d.tet, d.muscles, kCalibrationPoissonRatios[n]);
         for (size_t k = 0; k < nm; ++k)
-          scale[c * nm + k][n] = matching_scale(statics, k, load, target[n * nm + k], d.muscles[k].strength_scale[n]);
+          scale[c * nm + k][n] =
+              matching_scale(statics, k, load, target[n * nm + k], d.muscles[k].strength_scale[n], densities[match].name);
       },
       [&](size_t t) { return where(coarser[t / nn], t % nn); });
   for (size_t c = 0; c < coarser.size(); ++c)

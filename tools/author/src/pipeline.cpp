@@ -87,7 +87,11 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   std::vector<ResolvedMuscle> muscles =
       resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
-  calibrate_muscles(densities, 0, spec.muscles.calibration);
+  try {
+    calibrate_muscles(densities, 0, spec.muscles.calibration);
+  } catch (const Error& e) {
+    throw Error(spec_file, 0, std::string("muscles: ") + e.what());  // the spec's muscles are what failed
+  }
   return static_cast<int>(muscles.size());
 }
 
