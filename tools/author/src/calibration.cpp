@@ -191,7 +191,7 @@ class NeoHookeanStatics {
 class MuscleStatics {
  public:
   MuscleStatics(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu)
-      : m_mesh(mesh), m_statics(mesh, nu), m_rest(3 * mesh.vertices.size()) {
+      : m_statics(mesh, nu), m_rest(3 * mesh.vertices.size()) {
     for (size_t i = 0; i < mesh.vertices.size(); ++i) m_rest.segment<3>(3 * i) << mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z;
     const std::vector<double> volumes = lumped_volumes(mesh);
     for (const Muscle& m : muscles) m_ends.push_back(muscle_ends(mesh.vertices, volumes, m, kMuscleRadius));
@@ -297,7 +297,6 @@ class MuscleStatics {
     }
   }
 
-  const TetMesh& m_mesh;
   NeoHookeanStatics m_statics;
   Eigen::VectorXd m_rest;
   std::vector<std::array<MuscleEnd, 2>> m_ends;
