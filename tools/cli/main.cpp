@@ -115,8 +115,7 @@ int main(int argc, char** argv) {
     BuildReport report;
     auto spec = [&] {
       AuthorSpec s = read_author_spec(spec_path);
-      if (!calibration.empty())
-        s.muscles.calibration = calibration == "linear" ? CalibrationMethod::Linear : CalibrationMethod::Nonlinear;
+      if (!calibration.empty()) s.muscles.calibration = *calibration_method(calibration);  // checked by CLI11 above
       return s;
     };
     if (*build) {

@@ -5,14 +5,14 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <atomic>
-#include <functional>
 #include <cmath>
-#include <utility>
+#include <functional>
 #include <limits>
-#include <string>
 #include <new>
+#include <string>
 #include <system_error>
 #include <thread>
+#include <utility>
 
 #include "softgait/error.h"
 #include "softgait/formats.h"
@@ -307,6 +307,12 @@ class MuscleStatics {
 };
 
 }  // namespace
+
+std::optional<CalibrationMethod> calibration_method(const std::string& name) {
+  if (name == "nonlinear") return CalibrationMethod::Nonlinear;
+  if (name == "linear") return CalibrationMethod::Linear;
+  return std::nullopt;
+}
 
 std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
                                        const std::vector<double>& load) {

@@ -83,10 +83,9 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
     spec.muscles.surface_only = m.boolean("surface_only", true);
     if (m.has("calibration")) {
       const std::string c = m.string("calibration");
-      if (c == "linear")
-        spec.muscles.calibration = CalibrationMethod::Linear;
-      else if (c != "nonlinear")
-        m.fail("calibration", "is \"" + c + "\", expected \"nonlinear\" or \"linear\"");
+      const std::optional<CalibrationMethod> method = calibration_method(c);
+      if (!method) m.fail("calibration", "is \"" + c + "\", expected \"nonlinear\" or \"linear\"");
+      spec.muscles.calibration = *method;
     }
     if (m.has("mirror_suffix")) {
       json::Object s = m.object("mirror_suffix");

@@ -6,6 +6,8 @@
 /// default muscle strength in the evolver's nonlinear material, where a coarse mesh also stiffens
 /// more under large strain.
 #include <array>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "softgait/bundle.h"
@@ -16,14 +18,17 @@ namespace softgait::author {
 /// vertices one takes about 4 s).
 inline constexpr int kMaxCalibrationVertices = 60000;
 
-/// The largest mesh calibrated in the nonlinear material (a Newton solve per muscle; at 975 vertices
-/// about 0.4 s a muscle, at 2977 about 10 s).
+/// The largest mesh calibrated in the nonlinear material (a Newton solve per muscle and Poisson
+/// ratio; the solve's first version took about 0.4 s a muscle at 975 vertices and 10 s at 2977).
 inline constexpr int kMaxNonlinearCalibrationVertices = 1500;
 
 enum class CalibrationMethod {
   Linear,     ///< linear-elastic static strain, densest mesh / this mesh (bundles before 2026-12-21)
   Nonlinear,  ///< Linear, then coarse meshes matched in the nonlinear material (see calibrate_muscles)
 };
+
+/// The method named `name` ("nonlinear" or "linear"), or none for any other name.
+std::optional<CalibrationMethod> calibration_method(const std::string& name);
 
 /// Static strain of each muscle per unit force on the free body (no gravity, no ground, rest
 /// shape), linear elasticity at Young's modulus 1 and Poisson ratio `nu`: the relative shortening
