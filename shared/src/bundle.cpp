@@ -98,6 +98,26 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
     d.finish();
     m.densities.push_back(info);
   }
+  if (top.has("muscle_calibration")) {
+    json::Object c = top.object("muscle_calibration");
+    MuscleCalibration cal;
+    cal.method = c.string("method");
+    if (cal.method != "linear" && cal.method != "nonlinear")
+      c.fail("method", "\"" + cal.method + "\" is not a calibration, expected \"linear\" or \"nonlinear\"");
+    auto density = [&](const std::string& key) {
+      const std::string name = c.string(key);
+      if (!names.count(name)) c.fail(key, "\"" + name + "\" is not one of the bundle's densities");
+      return name;
+    };
+    cal.reference = density("reference_density");
+    if (c.has("match_density")) {
+      if (cal.method != "nonlinear") c.fail("match_density", "only a nonlinear calibration matches densities");
+      cal.match = density("match_density");
+      cal.matched_strength = c.number_in("matched_strength", 1e-12, 1e6);
+    }
+    c.finish();
+    m.calibration = cal;
+  }
   top.finish();
   return m;
 }
@@ -119,6 +139,16 @@ std::string format_manifest(const Manifest& m) {
     list.push_back(e);
   }
   root["densities"] = list;
+  if (m.calibration) {
+    json::Json c;
+    c["method"] = m.calibration->method;
+    c["reference_density"] = m.calibration->reference;
+    if (!m.calibration->match.empty()) {
+      c["match_density"] = m.calibration->match;
+      c["matched_strength"] = m.calibration->matched_strength;
+    }
+    root["muscle_calibration"] = c;
+  }
   return json::dump(root);
 }
 

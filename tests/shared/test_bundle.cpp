@@ -156,6 +156,52 @@ TEST(Bundle, DetectsEditedFilesAndBadManifests) {
             (t.path / "nothing").string().size() + 2);
 }
 
+TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  Manifest m = manifest();
+  write_bundle(dir, m, two_densities());
+  EXPECT_FALSE(read_bundle(dir).manifest.calibration.has_value());  // bundles before the record
+  m.calibration = MuscleCalibration{"nonlinear", "med", "med", 0.1};
+  write_bundle(dir, m, two_densities());
+  const std::string mpath = dir + "/bundle.json";
+  const std::string good = read_file(mpath);
+  const Bundle b = read_bundle(dir);
+  ASSERT_TRUE(b.manifest.calibration.has_value());
+  EXPECT_EQ(b.manifest.calibration->method, "nonlinear");
+  EXPECT_EQ(b.manifest.calibration->reference, "med");
+  EXPECT_EQ(b.manifest.calibration->match, "med");
+  EXPECT_EQ(b.manifest.calibration->matched_strength, 0.1);
+  EXPECT_EQ(format_manifest(b.manifest), good);
+  // The record is not part of the bundle's identity (the files are the same muscles).
+  Manifest without = b.manifest;
+  without.calibration.reset();
+  EXPECT_EQ(bundle_hash(without), bundle_hash(b.manifest));
+
+  struct C { std::string from, to, expected; };
+  const std::vector<C> cases = {
+      {"\"method\": \"nonlinear\"", "\"method\": \"cubic\"",
+       mpath + ": muscle_calibration.method: \"cubic\" is not a calibration, expected \"linear\" or \"nonlinear\""},
+      {"\"reference_density\": \"med\"", "\"reference_density\": \"max\"",
+       mpath + ": muscle_calibration.reference_density: \"max\" is not one of the bundle's densities"},
+      {"\"match_density\": \"med\"", "\"match_density\": \"high\"",
+       mpath + ": muscle_calibration.match_density: \"high\" is not one of the bundle's densities"},
+      {"\"method\": \"nonlinear\"", "\"method\": \"linear\"",
+       mpath + ": muscle_calibration.match_density: only a nonlinear calibration matches densities"},
+      {"\"matched_strength\": 0.1", "\"matched_strength\": -0.1", mpath + ": muscle_calibration.matched_strength:"},
+      {"\"matched_strength\": 0.1", "\"matched_strength\": 0.1, \"when\": 1", mpath + ": muscle_calibration.when: unknown key"},
+  };
+  for (const C& c : cases) {
+    std::string text = good;
+    const size_t at = text.find(c.from);
+    ASSERT_NE(at, std::string::npos) << c.from;
+    text.replace(at, c.from.size(), c.to);
+    overwrite(mpath, text);
+    const std::string msg = error_of([&] { read_bundle(dir); });
+    EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
+  }
+}
+
 TEST(Bundle, SurfaceMustBeTheTetBoundary) {
   TempDir t;
   auto dens = two_densities();

@@ -62,8 +62,16 @@ TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
     EXPECT_EQ(d.muscles, 16) << d.name;
   }
   EXPECT_LT(r.densities[0].vertices, r.densities[1].vertices);
+  // Both densities are small enough for the nonlinear match: low is matched to medlow.
+  ASSERT_TRUE(r.calibration.has_value());
+  EXPECT_EQ(r.calibration->method, "nonlinear");
+  EXPECT_EQ(r.calibration->reference, "medlow");
+  EXPECT_EQ(r.calibration->match, "medlow");
+  EXPECT_EQ(r.calibration->matched_strength, kDefaultMuscleStrength);
 
   Bundle b = read_bundle((t.path / "a").string());
+  ASSERT_TRUE(b.manifest.calibration.has_value());
+  EXPECT_EQ(b.manifest.calibration->match, "medlow");
   for (const Density& d : b.densities) {
     std::set<std::string> names;
     for (const Muscle& m : d.muscles) names.insert(m.name);
@@ -121,6 +129,20 @@ TEST(Pipeline, InfoAndExport) {
   EXPECT_GT(info.densities[1].volume_ratio, 0.8);
   EXPECT_LT(info.densities[1].max_snap_error, 0.1);
   EXPECT_NE(format_report_json(info).find("\"max_snap_error_m\""), std::string::npos);
+  EXPECT_NE(format_report(info).find("muscle calibration: nonlinear, scales relative to medlow, coarser densities "
+                                     "matched to medlow at strength 0.1\n"),
+            std::string::npos)
+      << format_report(info);
+  EXPECT_NE(format_report_json(info).find("\"match_density\": \"medlow\""), std::string::npos);
+  // Re-placed with the linear calibration, the record says so and names no match.
+  AuthorSpec linear = small_spec();
+  linear.muscles.calibration = CalibrationMethod::Linear;
+  place_bundle_muscles(dir, linear, kAssets + "/quadruped.spec.json", no_previews);
+  info = bundle_info(dir);
+  ASSERT_TRUE(info.calibration.has_value());
+  EXPECT_EQ(info.calibration->method, "linear");
+  EXPECT_EQ(info.calibration->match, "");
+  EXPECT_NE(format_report(info).find("muscle calibration: linear, scales relative to medlow\n"), std::string::npos);
   auto files = export_density(dir, "low", "tetgen", (t.path / "low").string());
   ASSERT_EQ(files.size(), 2u);
   EXPECT_EQ(read_file(files[0]).rfind(std::to_string(info.densities[0].vertices) + " 3 0 0\n", 0), 0u);

@@ -1,6 +1,7 @@
 #pragma once
 /// A bundle: the folder the author writes and the evolver reads (see docs/formats.md).
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,15 @@ struct DensityInfo {
   std::string hash;       ///< content_hash of the three files' bytes, concatenated in that order
 };
 
+/// How the author set the muscles' strength scales (`bundle.json`'s "muscle_calibration"; absent
+/// in bundles without muscles and in bundles written before 2026-12-22).
+struct MuscleCalibration {
+  std::string method;           ///< "linear" or "nonlinear"
+  std::string reference;        ///< the density whose scales are 1 (the one with the most vertices)
+  std::string match;            ///< nonlinear: the density coarser ones were matched to; empty if none was
+  double matched_strength = 0;  ///< with `match`: the muscle strength the match was made at
+};
+
 /// `bundle.json`.
 struct Manifest {
   int format_version = kBundleFormatVersion;
@@ -27,6 +37,7 @@ struct Manifest {
   std::string source_hash;  ///< content_hash of the source model's bytes
   Plane symmetry{};         ///< left-right mirror plane of the model
   std::vector<DensityInfo> densities;  ///< coarse to fine
+  std::optional<MuscleCalibration> calibration;
 };
 
 /// One density's meshes and muscles.

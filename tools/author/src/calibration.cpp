@@ -445,8 +445,9 @@ double matching_scale(MuscleStatics& statics, size_t k, double load, double targ
 
 }  // namespace
 
-void calibrate_muscles(std::vector<Density>& densities, int threads, CalibrationMethod method) {
-  if (densities.empty() || densities.front().muscles.empty()) return;
+std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads,
+                                                  CalibrationMethod method) {
+  if (densities.empty() || densities.front().muscles.empty()) return std::nullopt;
   const size_t nm = densities.front().muscles.size();
   for (const Density& d : densities) {
     if (d.muscles.size() != nm) throw Error("muscle calibration: density \"" + d.name + "\" has a different number of muscles");
@@ -459,6 +460,9 @@ void calibrate_muscles(std::vector<Density>& densities, int threads, Calibration
   size_t ref = 0;
   for (size_t d = 1; d < nd; ++d)
     if (densities[d].tet.vertices.size() > densities[ref].tet.vertices.size()) ref = d;
+  MuscleCalibration record;
+  record.method = method == CalibrationMethod::Linear ? "linear" : "nonlinear";
+  record.reference = densities[ref].name;
   auto where = [&](size_t d, size_t n) {
     return "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
            format_double(kCalibrationPoissonRatios[n]) + ": ";
@@ -478,7 +482,7 @@ void calibrate_muscles(std::vector<Density>& densities, int threads, Calibration
       for (size_t n = 0; n < nn; ++n)
         densities[d].muscles[k].strength_scale[n] =
             d == ref ? 1.0 : compliance[ref * nn + n][k] / compliance[d * nn + n][k];
-  if (method == CalibrationMethod::Linear) return;
+  if (method == CalibrationMethod::Linear) return record;
 
   // Nonlinear: the densest mesh the static solve affords is matched to the densest mesh linearly
   // (above); every coarser one is matched to it at the default muscle strength.
@@ -487,11 +491,11 @@ void calibrate_muscles(std::vector<Density>& densities, int threads, Calibration
     if (densities[d].tet.vertices.size() <= static_cast<size_t>(kMaxNonlinearCalibrationVertices) &&
         (match == nd || densities[d].tet.vertices.size() > densities[match].tet.vertices.size()))
       match = d;
-  if (match == nd) return;
+  if (match == nd) return record;
   std::vector<size_t> coarser;
   for (size_t d = 0; d < nd; ++d)
     if (densities[d].tet.vertices.size() < densities[match].tet.vertices.size()) coarser.push_back(d);
-  if (coarser.empty()) return;
+  if (coarser.empty()) return record;
   const double load = calibration_load();
   std::vector<double> target(nn * nm);
   run_tasks(
@@ -517,6 +521,9 @@ void calibrate_muscles(std::vector<Density>& densities, int threads, Calibration
       [&](size_t t) { return where(coarser[t / nn], t % nn); });
   for (size_t c = 0; c < coarser.size(); ++c)
     for (size_t k = 0; k < nm; ++k) densities[coarser[c]].muscles[k].strength_scale = scale[c * nm + k];
+  record.match = densities[match].name;
+  record.matched_strength = kDefaultMuscleStrength;
+  return record;
 }
 
 }  // namespace softgait::author

@@ -78,17 +78,18 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vecto
   return out;
 }
 
-// Resolve and snap the spec's muscles onto every density. Mirrors are cast onto the finest
-// density's surface, so `build` and a later `muscles` on the same bundle place identical muscles.
+// Resolve and snap the spec's muscles onto every density, and calibrate them (recorded in
+// `manifest`). Mirrors are cast onto the finest density's surface, so `build` and a later
+// `muscles` on the same bundle place identical muscles.
 int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const Plane& plane,
-                  const std::string& spec_file) {
+                  const std::string& spec_file, Manifest& manifest) {
   std::vector<const Density*> refs;
   for (const Density& d : densities) refs.push_back(&d);
   std::vector<ResolvedMuscle> muscles =
       resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
   try {
-    calibrate_muscles(densities, 0, spec.muscles.calibration);
+    manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration);
   } catch (const Error& e) {
     throw Error(spec_file, 0, std::string("muscles: ") + e.what());  // the spec's muscles are what failed
   }
@@ -111,6 +112,7 @@ BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::ve
     report.densities.push_back(r);
   }
   report.muscles = densities.empty() ? 0 : static_cast<int>(densities.front().muscles.size());
+  report.calibration = manifest.calibration;
   report.seconds = since(t0);
   return report;
 }
@@ -133,9 +135,9 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
   std::vector<Density> densities = mesh_densities(surface, spec.densities, &meshing);
-  place_muscles(densities, spec, plane, spec_file);
-  BuildReport report = finish(out_dir, make_manifest(spec.model, plane), densities, meshing, volume(surface),
-                              spec.previews, options, t0);
+  Manifest manifest = make_manifest(spec.model, plane);
+  place_muscles(densities, spec, plane, spec_file, manifest);
+  BuildReport report = finish(out_dir, manifest, densities, meshing, volume(surface), spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
   return report;
 }
@@ -160,7 +162,7 @@ BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec
   const Plane plane = spec.symmetry ? *spec.symmetry : bundle.manifest.symmetry;
   Manifest manifest = bundle.manifest;
   manifest.symmetry = plane;
-  place_muscles(bundle.densities, spec, plane, spec_file);
+  place_muscles(bundle.densities, spec, plane, spec_file, manifest);
   return finish(bundle_dir, manifest, bundle.densities, {}, 0.0, spec.previews, options, t0);
 }
 
@@ -174,6 +176,7 @@ BuildReport bundle_info(const std::string& bundle_dir) {
   const double reference = volume(bundle.densities.back().surface);
   for (const Density& d : bundle.densities) report.densities.push_back(describe(d, reference));
   report.muscles = static_cast<int>(bundle.densities.front().muscles.size());
+  report.calibration = bundle.manifest.calibration;
   report.seconds = since(t0);
   return report;
 }
@@ -184,6 +187,15 @@ std::string format_report(const BuildReport& r) {
                     ", " + format_double(r.symmetry.normal.y) + ", " + format_double(r.symmetry.normal.z) +
                     ") offset " + format_double(r.symmetry.offset) + (r.symmetry_found ? " (found from the model)" : "") +
                     "\n";
+  if (r.calibration) {
+    const MuscleCalibration& c = *r.calibration;
+    out += "muscle calibration: " + c.method + ", scales relative to " + c.reference;
+    if (!c.match.empty())
+      out += ", coarser densities matched to " + c.match + " at strength " + format_double(c.matched_strength);
+    out += "\n";
+  } else if (r.muscles > 0) {
+    out += "muscle calibration: not recorded (a bundle written before 2026-12-22)\n";
+  }
   char line[320];
   std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %9s\n", "density", "target", "vertices",
                 "tets", "muscles", "min-dihed", "volume-m3", "vol-ratio", "max-snap-mm", "mesh-s");
@@ -222,6 +234,13 @@ std::string format_report_json(const BuildReport& r) {
                     {"mesh_seconds", d.seconds}});
   }
   root["densities"] = list;
+  if (r.calibration) {
+    root["muscle_calibration"] = {{"method", r.calibration->method}, {"reference_density", r.calibration->reference}};
+    if (!r.calibration->match.empty()) {
+      root["muscle_calibration"]["match_density"] = r.calibration->match;
+      root["muscle_calibration"]["matched_strength"] = r.calibration->matched_strength;
+    }
+  }
   root["previews"] = r.previews;
   root["seconds"] = r.seconds;
   return json::dump(root);

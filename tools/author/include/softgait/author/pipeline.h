@@ -1,5 +1,6 @@
 #pragma once
 /// The authoring tool's commands as library functions (the CLI only parses arguments).
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,7 @@ struct BuildReport {
   Plane symmetry{};
   bool symmetry_found = false;  ///< true when the plane was found from the model, not given
   int muscles = 0;
+  std::optional<MuscleCalibration> calibration;  ///< how the muscles' strengths were calibrated
   std::vector<DensityReport> densities;
   std::vector<std::string> previews;  ///< files written inside the bundle
   double seconds = 0;
