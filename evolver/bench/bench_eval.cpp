@@ -8,6 +8,8 @@
 //              the threads is in-process contention, the difference to 2x is the machine); with the
 //              ideal speed-up of that batch (the serial per-genome times list-scheduled on 2 workers)
 //              and, under mpirun, the MPI back end's N-1 workers against 1 thread in the same run;
+//              each parallel run's speed-up is against the mean of the 1-thread runs just before
+//              and after it (the host's speed drifts), the summary the median over --repeat;
 //   densities  ms per evaluation of each density and the exponent of time against vertex count.
 // Usage: softgait_bench_eval BUNDLE [--steps 2000] [--density low] [--population 40] [--repeat 3]
 //        [--modes overhead,scaling,densities] [--densities low,medlow,med]
@@ -224,35 +226,46 @@ int main(int argc, char** argv) {
       std::printf("scaling %s, generation of %d (%d diverge): genome cost %.0f..%.0f ms, ideal 2-worker speed-up %.3f\n",
                   a.density.c_str(), a.population, diverged, 1e3 * *std::min_element(costs.begin(), costs.end()),
                   1e3 * *std::max_element(costs.begin(), costs.end()), sum / list_schedule(costs, 2));
-      std::vector<double> t1, t2, p2, tm, c1, c2, cp;
+      // The host's speed drifts over minutes, so every parallel run is bracketed by 1-thread runs
+      // (1 thread, 2 threads, 1 thread, MPI or 2 processes, 1 thread, 2 threads, ...) and its
+      // speed-up taken against the mean of the two 1-thread runs on either side of it.
+      std::vector<double> t1, t2, p2, tm, c1, c2, cp, s2, s3;
       double c = 0;
       std::vector<Evaluation> r1, r2, rm;
-      for (int r = 0; r < a.repeat; ++r) {
+      auto single = [&] {
         t1.push_back(timed(one, problem, a.density, batch, &r1, &c));
         c1.push_back(c);
+      };
+      single();
+      for (int r = 0; r < a.repeat; ++r) {
         t2.push_back(timed(two, problem, a.density, batch, &r2, &c));
         c2.push_back(c);
+        single();
         if (!mpi) {  // no fork() inside an MPI process
           p2.push_back(two_processes(problem, a.density, batch, &c));
           cp.push_back(c);
         }
         if (mpi) tm.push_back(timed(*mpi, problem, a.density, batch, &rm));
+        single();
+        const double before2 = t1[t1.size() - 3], around = t1[t1.size() - 2], after3 = t1.back();
+        s2.push_back(0.5 * (before2 + around) / t2.back());
+        s3.push_back(0.5 * (around + after3) / (mpi ? tm.back() : p2.back()));
         for (size_t i = 0; i < batch.size(); ++i) {
           if (r2[i].fitness != r1[i].fitness || (mpi && rm[i].fitness != r1[i].fitness))
             throw Error("scaling: a back end changed a fitness");
         }
         // CPU seconds next to wall seconds: more CPU for the same batch is contention inside the
         // machine (memory, caches, locks); equal CPU but less than 2x is cores we did not get.
-        std::printf("  repeat %d: 1 thread %.2f s (cpu %.2f), 2 threads %.2f s (cpu %.2f, %.3fx)", r, t1.back(), c1.back(),
-                    t2.back(), c2.back(), t1.back() / t2.back());
-        if (!mpi) std::printf(", 2 processes %.2f s (cpu %.2f, %.3fx)", p2.back(), cp.back(), t1.back() / p2.back());
-        if (mpi) std::printf(", MPI %d workers %.2f s (%.3fx)", mpi->workers(), tm.back(), t1.back() / tm.back());
+        std::printf("  repeat %d: 1 thread %.2f / %.2f / %.2f s (cpu %.2f), 2 threads %.2f s (cpu %.2f, %.3fx)", r,
+                    before2, around, after3, c1.back(), t2.back(), c2.back(), s2.back());
+        if (!mpi) std::printf(", 2 processes %.2f s (cpu %.2f, %.3fx)", p2.back(), cp.back(), s3.back());
+        if (mpi) std::printf(", MPI %d workers %.2f s (%.3fx)", mpi->workers(), tm.back(), s3.back());
         std::printf("  [load %s]\n", load_average().c_str());
       }
-      std::printf("scaling medians: 1 thread %.2f s, 2 threads %.3fx (cpu x%.3f)", median(t1), median(t1) / median(t2),
-                  median(c2) / median(c1));
-      if (!mpi) std::printf(", 2 processes %.3fx (cpu x%.3f)", median(t1) / median(p2), median(cp) / median(c1));
-      if (mpi) std::printf(", MPI %d workers %.3fx", mpi->workers(), median(t1) / median(tm));
+      std::printf("scaling medians of the bracketed speed-ups: 1 thread %.2f s, 2 threads %.3fx (cpu x%.3f)", median(t1),
+                  median(s2), median(c2) / median(c1));
+      if (!mpi) std::printf(", 2 processes %.3fx (cpu x%.3f)", median(s3), median(cp) / median(c1));
+      if (mpi) std::printf(", MPI %d workers %.3fx", mpi->workers(), median(s3));
       std::printf("\n");
     }
 

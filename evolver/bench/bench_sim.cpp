@@ -8,7 +8,9 @@
 // For each configuration it prints CPU milliseconds per evaluation, steps simulated per CPU second
 // (a run that diverges stops early) and the speed ratio against the first (untuned, 1e-4) one, per
 // evaluation (ratio) and per simulated step (r/step), the same against the second (untuned, 1e-8:
-// ratio8, r/step8, and with --repeat r/step8's range over the repeats, range8), with correctness
+// ratio8, r/step8, and with --repeat r/step8's range over the repeats, range8), and whole8: ms per
+// evaluation against untuned-1e-8 over only the gaits that both ran to the end (a run that blows up
+// stops early and so costs less than an evaluation; "/K": how many such gaits), with correctness
 // next to speed:
 //   err_mm   RMS node-position difference after the run from a converged reference (tuned CG, 1e-12),
 //   dist_m   distance travelled, iters / capped: CG iterations per solve (0 when factored), fraction
@@ -147,11 +149,17 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
   const size_t nc = cs.size();
   struct Row {
     std::vector<double> ms, steps;  // per repeat, summed over the gaits
+    std::vector<std::vector<double>> gait_ms;  // per repeat and gait
+    std::vector<char> complete;                // per gait: ran all its steps (first repeat)
     double err = 0, dist = 0, iters = 0, capped = 0, zg_mm = 0, zg_deg = 0;
     std::string diverged;
   };
   std::vector<Row> rows(nc);
-  for (Row& row : rows) row.ms.assign(repeats, 0.0), row.steps.assign(repeats, 0.0);
+  for (Row& row : rows) {
+    row.ms.assign(repeats, 0.0), row.steps.assign(repeats, 0.0);
+    row.gait_ms.assign(repeats, std::vector<double>(gaits.size(), 0.0));
+    row.complete.assign(gaits.size(), 0);
+  }
   auto settings = [&](const Config& c) {
     SimSettings s = base;
     s.solver.kind = c.kind;
@@ -168,9 +176,12 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
         Row& row = rows[ci];
         const double t0 = cpu_ms();
         const SimResult r = simulate(model, material, gaits[g], s);
-        row.ms[rep] += cpu_ms() - t0;
+        const double ms = cpu_ms() - t0;
+        row.ms[rep] += ms;
+        row.gait_ms[rep][g] = ms;
         row.steps[rep] += double(r.steps_done);  // a run that diverges stops early: its steps were paid for
         if (rep > 0) continue;
+        row.complete[g] = r.status == SimStatus::Ok && r.steps_done == s.steps;
         const double share = 1.0 / double(gaits.size());
         row.err += rms_mm(r.final_positions, reference[g].final_positions) * share;
         row.dist += r.distance * share;
@@ -193,7 +204,9 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
   const Row& second = rows[1];  // untuned-1e-8
   for (size_t ci = 0; ci < nc; ++ci) {
     const Row& row = rows[ci];
-    std::vector<double> per_eval, rate, ratio, ratio_step, ratio8, ratio8_step;
+    std::vector<double> per_eval, rate, ratio, ratio_step, ratio8, ratio8_step, ratio8_whole;
+    int whole = 0;  // gaits that both this configuration and untuned-1e-8 ran to the end
+    for (size_t g = 0; g < gaits.size(); ++g) whole += row.complete[g] && second.complete[g];
     for (int rep = 0; rep < repeats; ++rep) {
       per_eval.push_back(row.ms[rep] / double(gaits.size()));
       rate.push_back(1000.0 * row.steps[rep] / row.ms[rep]);  // steps simulated per CPU second
@@ -202,6 +215,10 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
       ratio_step.push_back(row_rate / (first.steps[rep] / first.ms[rep]));
       ratio8.push_back(second.ms[rep] / row.ms[rep]);
       ratio8_step.push_back(row_rate / (second.steps[rep] / second.ms[rep]));
+      double mine = 0, theirs = 0;
+      for (size_t g = 0; g < gaits.size(); ++g)
+        if (row.complete[g] && second.complete[g]) mine += row.gait_ms[rep][g], theirs += second.gait_ms[rep][g];
+      if (whole) ratio8_whole.push_back(theirs / mine);
     }
     std::string zg = "-";
     if (drift) {
@@ -213,9 +230,11 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
     if (repeats > 1)
       std::snprintf(spread, sizeof spread, "%.2f-%.2f", *std::min_element(ratio8_step.begin(), ratio8_step.end()),
                     *std::max_element(ratio8_step.begin(), ratio8_step.end()));
-    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %7.2f %7.2f %8.2f %11s %9.3f %8.4f %7.1f %7.3f %14s%s\n",
+    char whole8[48] = "-";
+    if (whole) std::snprintf(whole8, sizeof whole8, "%.2f/%d", median(ratio8_whole), whole);
+    std::printf("%-7s %-6d %-6d %-13s %9.1f %9.1f %7.2f %7.2f %7.2f %8.2f %11s %9s %9.3f %8.4f %7.1f %7.3f %14s%s\n",
                 label.c_str(), model.vertex_count(), model.tet_count(), cs[ci].name.c_str(), median(per_eval),
-                median(rate), median(ratio), median(ratio_step), median(ratio8), median(ratio8_step), spread, row.err,
+                median(rate), median(ratio), median(ratio_step), median(ratio8), median(ratio8_step), spread, whole8, row.err,
                 row.dist, row.iters, row.capped, zg.c_str(), row.diverged.c_str());
     std::fflush(stdout);
   }
@@ -261,8 +280,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %7s %7s %8s %11s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets",
-                "config", "ms/eval", "steps/s", "ratio", "r/step", "ratio8", "r/step8", "range8", "err_mm", "dist_m",
+    std::printf("%-7s %-6s %-6s %-13s %9s %9s %7s %7s %7s %8s %11s %9s %9s %8s %7s %7s %14s\n", "mesh", "verts", "tets",
+                "config", "ms/eval", "steps/s", "ratio", "r/step", "ratio8", "r/step8", "range8", "whole8", "err_mm", "dist_m",
                 "iters", "capped", "zg_mm/deg");
     SimSettings base;
     base.steps = steps;
