@@ -233,9 +233,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(format_experiment(same), format_experiment(reference));
   EXPECT_EQ(parse_experiment(R"({"linear_solver": "direct"})", "x").sim.solver.linear, LinearSolve::Direct);
   // The recorded runs' config.json files resolve to their experiment files (a config.json without
-  // linear_solver reads as "cg"), and the newest run's to reference.json.
+  // linear_solver reads as "cg"), and the two newest runs' (on the linear and on the nonlinear
+  // bundle) to reference.json.
   const std::string results = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/";
   EXPECT_EQ(format_experiment(read_run_config(results + "reference/config.json").settings), format_experiment(reference));
+  EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-22/config.json").settings),
+            format_experiment(reference));
   EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-17/config.json").settings),
             format_experiment(cg_reference));
   // Formatting round-trips, max_substeps too.
