@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <set>
 
+#include "softgait/bundle_json.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/formats.h"
@@ -139,17 +140,19 @@ std::string format_manifest(const Manifest& m) {
     list.push_back(e);
   }
   root["densities"] = list;
-  if (m.calibration) {
-    json::Json c;
-    c["method"] = m.calibration->method;
-    c["reference_density"] = m.calibration->reference;
-    if (!m.calibration->match.empty()) {
-      c["match_density"] = m.calibration->match;
-      c["matched_strength"] = m.calibration->matched_strength;
-    }
-    root["muscle_calibration"] = c;
-  }
+  if (m.calibration) root["muscle_calibration"] = json::calibration_json(*m.calibration);
   return json::dump(root);
+}
+
+json::Json json::calibration_json(const MuscleCalibration& calibration) {
+  Json c;
+  c["method"] = calibration.method;
+  c["reference_density"] = calibration.reference;
+  if (!calibration.match.empty()) {
+    c["match_density"] = calibration.match;
+    c["matched_strength"] = calibration.matched_strength;
+  }
+  return c;
 }
 
 std::string bundle_hash(const Manifest& m) {

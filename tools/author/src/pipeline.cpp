@@ -8,6 +8,7 @@
 #include "softgait/author/calibration.h"
 #include "softgait/author/muscles.h"
 #include "softgait/author/previews.h"
+#include "softgait/bundle_json.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/formats.h"
@@ -234,13 +235,7 @@ std::string format_report_json(const BuildReport& r) {
                     {"mesh_seconds", d.seconds}});
   }
   root["densities"] = list;
-  if (r.calibration) {
-    root["muscle_calibration"] = {{"method", r.calibration->method}, {"reference_density", r.calibration->reference}};
-    if (!r.calibration->match.empty()) {
-      root["muscle_calibration"]["match_density"] = r.calibration->match;
-      root["muscle_calibration"]["matched_strength"] = r.calibration->matched_strength;
-    }
-  }
+  if (r.calibration) root["muscle_calibration"] = json::calibration_json(*r.calibration);
   root["previews"] = r.previews;
   root["seconds"] = r.seconds;
   return json::dump(root);
