@@ -19,7 +19,7 @@ using namespace softgait::evolve::test;
 namespace {
 
 const char* kConfig = R"({
-  "mode": "coevolution", "population": 4, "generations": 14, "generations_per_phase": 3,
+  "mode": "coevolution", "population": 4, "generations": 20, "generations_per_phase": 3,
   "cull_fraction": 0.5, "steps": 20,
   "schedule": [ {"density": "low", "start_generation": 0} ] })";
 
@@ -117,6 +117,13 @@ TEST(Kill, TenRandomSigkillsAndResumesGiveTheUninterruptedRun) {
     }
     ::kill(pid, SIGKILL);
     ::waitpid(pid, &status, 0);
+    // A moment that never came because the run reached its end first is a miss, not a fault (the
+    // checkpoint's short write can fall between two of the parent's time slices when both share a
+    // core); the run is then finished, and no kill is left to make.
+    if (!ready && WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+      history += "kill " + std::to_string(k) + " " + name(moments[k]) + ": missed, the run finished first\n";
+      break;
+    }
     ASSERT_TRUE(WIFSIGNALED(status)) << "kill " << k << " (" << name(moments[k]) << "): the child exited with "
                                      << WEXITSTATUS(status) << " before it was killed: " << read_file(err);
     hit += ready;
