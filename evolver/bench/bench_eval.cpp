@@ -181,17 +181,21 @@ int main(int argc, char** argv) {
       const SoftBodyModel& model = problem.model(a.density);
       SerialEvaluator serial;
       std::vector<double> bare, through;
+      int stopped = 0;  // genomes whose simulation stopped early (collapsed or diverged)
       for (int r = 0; r < a.repeat; ++r) {
         for (const Candidate& c : genomes) {
           double t0 = thread_cpu_s();
           const SimResult s = simulate(model, c.properties, c.gait, sim);
           bare.push_back(thread_cpu_s() - t0);
-          if (s.status != SimStatus::Ok) throw Error("overhead: a default-material genome diverged: " + s.diverged_reason);
+          if (r == 0 && s.status != SimStatus::Ok) ++stopped;
           std::vector<Evaluation> e;
           t0 = thread_cpu_s();
           e = serial.evaluate(problem, a.density, {c});
           through.push_back(thread_cpu_s() - t0);
-          if (e[0].fitness != s.fitness) throw Error("overhead: the evaluator's fitness differs from simulate()'s");
+          // The same simulation both ways (a body that gives way stops at the same step in both).
+          if (e[0].fitness != s.fitness || e[0].diverged != (s.status != SimStatus::Ok) ||
+              e[0].discarded_steps != s.discarded_steps)
+            throw Error("overhead: the evaluator's result differs from simulate()'s");
         }
       }
       // Per genome: the ratio of the medians over the repeats, then the mean ratio.
@@ -204,8 +208,9 @@ int main(int argc, char** argv) {
         }
         ratio += median(t) / median(b) / static_cast<double>(genomes.size());
       }
-      std::printf("overhead %s: simulate() %.1f ms, Problem+SerialEvaluator %.1f ms (CPU, medians), ratio %.4f\n",
-                  a.density.c_str(), 1e3 * median(bare), 1e3 * median(through), ratio);
+      std::printf("overhead %s: simulate() %.1f ms, Problem+SerialEvaluator %.1f ms (CPU, medians), ratio %.4f"
+                  " (%d of %zu genomes stopped early, at the same step both ways)\n",
+                  a.density.c_str(), 1e3 * median(bare), 1e3 * median(through), ratio, stopped, genomes.size());
     }
 
     if (has("scaling")) {
