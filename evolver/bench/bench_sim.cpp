@@ -17,6 +17,10 @@
 //            of capped solves,
 //   zg_mm/deg (with --drift) zero g, no ground, the same gait: centre-of-mass drift and the
 //            largest best-fit rotation of the body during the run.
+// By default every run is timed on its first attempt (max_substeps 0). With --max-substeps M every
+// configuration retries a numerical blow-up at twice its substeps up to M, as the evolver does
+// (its default is 16): ms/eval is then what a finished evaluation costs, failed attempts included,
+// steps/s counts their steps too, and whole8 compares the gaits that both finished after retries.
 #include <time.h>
 
 #include <Eigen/Dense>
@@ -92,13 +96,14 @@ double rms_mm(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
 void usage() {
   std::fprintf(stderr,
                "usage: softgait_bench_sim [--steps N] [--divisions 1,2,3 | --bundle DIR [--densities a,b] [--gaits K]]\n"
-               "                          [--substeps S] [--damping D] [--drift] [--repeat R]\n"
+               "                          [--substeps S] [--damping D] [--drift] [--repeat R] [--max-substeps M]\n"
                "  N steps (default 300) per mesh, gait and configuration;\n"
                "  divisions: voxel quadruped cells per 0.25 m (1: 56, 2: 261, 3: 712, 4: 1505 vertices), travelling wave;\n"
                "  bundle: its densities (default low,medlow,med), K random gaits each (default 3, eval --seed 1..K);\n"
                "  S: substeps of the tuned rows without their own (default SimSettings'); untuned rows run at 4;\n"
                "  R: the configurations run interleaved gait by gait, R times over (default 1); medians are printed,\n"
-               "     and r/step8's range over the repeats\n");
+               "     and r/step8's range over the repeats;\n"
+               "  M: retry a blow-up at twice the substeps up to M, every configuration (default 0: first attempts only)\n");
 }
 
 std::vector<std::string> split(const std::string& s) {
@@ -179,7 +184,8 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
         const double ms = cpu_ms() - t0;
         row.ms[rep] += ms;
         row.gait_ms[rep][g] = ms;
-        row.steps[rep] += double(r.steps_done);  // a run that diverges stops early: its steps were paid for
+        // A run that diverges stops early, and a retry's failed attempts were paid for too.
+        row.steps[rep] += double(r.steps_done + r.discarded_steps);
         if (rep > 0) continue;
         row.complete[g] = r.status == SimStatus::Ok && r.steps_done == s.steps;
         const double share = 1.0 / double(gaits.size());
@@ -188,6 +194,9 @@ void bench_model(const std::string& label, const SoftBodyModel& model, const std
         row.iters += r.mean_iterations * share;
         row.capped += r.cap_fraction * share;
         if (r.status != SimStatus::Ok) row.diverged += "  DIVERGED (gait " + std::to_string(g + 1) + "): " + r.diverged_reason;
+        if (r.discarded_steps > 0)
+          row.diverged += "  RETRIED (gait " + std::to_string(g + 1) + "): " + std::to_string(r.discarded_steps) +
+                          " steps discarded, ended at " + std::to_string(r.substeps) + " substeps";
         if (drift) {
           SimSettings z = s;
           z.gravity = false;
@@ -256,6 +265,7 @@ int main(int argc, char** argv) {
   int gait_count = 3;
   bool drift = false;
   int repeats = 1;
+  int max_substeps = 0;
   int substeps = SimSettings{}.substeps;
   double damping = Material{}.damping;
   for (int i = 1; i < argc; ++i) {
@@ -270,12 +280,13 @@ int main(int argc, char** argv) {
     else if (a == "--damping" && has_value) damping = std::atof(argv[++i]);
     else if (a == "--drift") drift = true;
     else if (a == "--repeat" && has_value) repeats = std::atoi(argv[++i]);
+    else if (a == "--max-substeps" && has_value) max_substeps = std::atoi(argv[++i]);
     else {
       usage();
       return 2;
     }
   }
-  if (steps < 1 || gait_count < 1 || substeps < 1 || repeats < 1) {
+  if (steps < 1 || gait_count < 1 || substeps < 1 || repeats < 1 || max_substeps < 0 || max_substeps > 1000) {
     usage();
     return 2;
   }
@@ -286,7 +297,7 @@ int main(int argc, char** argv) {
     SimSettings base;
     base.steps = steps;
     base.substeps = substeps;
-    base.max_substeps = 0;  // time and report first attempts: a retry would hide a blow-up
+    base.max_substeps = max_substeps;  // by default 0: time and report first attempts (a retry would hide a blow-up)
     Material material;
     material.damping = damping;
     if (!bundle_dir.empty()) {
