@@ -1,4 +1,4 @@
-// The shipped robot walks on its finer mesh too. Slow (8000 steps on 991 vertices: minutes), so in
+// The shipped robot walks on its finer mesh too. Slow (8000 steps on 975 vertices: minutes), so in
 // its own executable with CTest label "slow".
 #include <gtest/gtest.h>
 
