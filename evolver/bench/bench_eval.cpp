@@ -192,7 +192,7 @@ int main(int argc, char** argv) {
           t0 = thread_cpu_s();
           e = serial.evaluate(problem, a.density, {c});
           through.push_back(thread_cpu_s() - t0);
-          // The same simulation both ways (a body that gives way stops at the same step in both).
+          // The same simulation both ways: fitness, divergence and retried steps agree.
           if (e[0].fitness != s.fitness || e[0].diverged != (s.status != SimStatus::Ok) ||
               e[0].discarded_steps != s.discarded_steps)
             throw Error("overhead: the evaluator's result differs from simulate()'s");
@@ -209,7 +209,7 @@ int main(int argc, char** argv) {
         ratio += median(t) / median(b) / static_cast<double>(genomes.size());
       }
       std::printf("overhead %s: simulate() %.1f ms, Problem+SerialEvaluator %.1f ms (CPU, medians), ratio %.4f"
-                  " (%d of %zu genomes stopped early, at the same step both ways)\n",
+                  " (%d of %zu genomes stopped early; both ways gave the same result)\n",
                   a.density.c_str(), 1e3 * median(bare), 1e3 * median(through), ratio, stopped, genomes.size());
     }
 
