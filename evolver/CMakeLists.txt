@@ -40,6 +40,8 @@ target_sources(softgait_evolve PRIVATE ga/genome.cpp ga/ga.cpp ga/coevolution.cp
 target_link_libraries(softgait_evolve PRIVATE softgait::json Threads::Threads)
 # Experiment tables (issue #7): configurations x seeds under one budget, summarised (thesis Table 1).
 target_sources(softgait_evolve PRIVATE run/experiment_table.cpp)
+# Transfer between mesh densities ("One robot at every density"): ranks on each density vs a reference.
+target_sources(softgait_evolve PRIVATE run/transfer.cpp)
 # The MPI back end (issue #6): mpi.h is included by run/evaluator_mpi.cpp only.
 target_sources(softgait_evolve PRIVATE run/evaluator_mpi.cpp)
 target_link_libraries(softgait_evolve PRIVATE MPI::MPI_CXX)

@@ -1,5 +1,6 @@
 // softgait-evolve: evolve gaits and material properties of a soft robot bundle (run, resume, experiment tables),
-// evaluate one genome (eval), and show results (replay, plot, report). Parses arguments, fills one options struct, calls the library.
+// evaluate one genome (eval), measure how genomes rank across densities (transfer), and show results
+// (replay, plot, report). Parses arguments, fills one options struct, calls the library.
 #include <CLI/CLI.hpp>
 #include <signal.h>
 #include <unistd.h>
@@ -17,6 +18,7 @@
 #include "softgait/evolve/replay.h"
 #include "softgait/evolve/report.h"
 #include "softgait/evolve/run.h"
+#include "softgait/evolve/transfer.h"
 
 namespace {
 
@@ -93,6 +95,28 @@ int main(int argc, char** argv) {
   auto* eval_steps_opt = eval_cmd->add_option("--steps", eval_steps, "simulation steps")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--muscles", muscles, "on|off")->check(CLI::IsMember({"on", "off"}));
   eval_cmd->add_flag("--json", as_json, "print JSON");
+
+  ev::TransferOptions transfer;
+  std::string transfer_seeds = "1-24";
+  long transfer_steps = 0;
+  bool transfer_json = false;
+  CLI::App* transfer_cmd =
+      app.add_subcommand("transfer", "rank genomes on several densities against a reference density, beside the chaos of a nudged start");
+  transfer_cmd->add_option("bundle", transfer.bundle, "bundle folder")->required();
+  transfer_cmd->add_option("--seeds", transfer_seeds, "random genomes as eval --seed draws them: 1-24, 1,3,7-9 or none")
+      ->capture_default_str();
+  transfer_cmd->add_option("--genome", transfer.genomes, "genome JSON files (e.g. RUN/best.json), after the seeds");
+  transfer_cmd->add_option("--densities", transfer.densities, "densities to measure (default: all of the bundle's)")
+      ->delimiter(',');
+  transfer_cmd->add_option("--reference", transfer.reference, "density to compare against (default: the last listed)");
+  transfer_cmd->add_option("--config", transfer.config, "simulation settings from an experiment JSON or RUN/config.json");
+  auto* transfer_steps_opt =
+      transfer_cmd->add_option("--steps", transfer_steps, "simulation steps (overrides the config's)")->check(CLI::PositiveNumber);
+  transfer_cmd->add_option("--nudge", transfer.nudge, "m, start shift along x of the chaos runs (0: an unshifted repeat)")
+      ->capture_default_str();
+  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  transfer_cmd->add_option("-o,--out", transfer.out, "per-evaluation CSV to write");
+  transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
 
   ev::ReplayRequest replay;
   CLI::App* replay_cmd = app.add_subcommand("replay", "simulate a genome again and render frames, an MP4 and a filmstrip");
@@ -187,6 +211,13 @@ int main(int argc, char** argv) {
       if (*eval_steps_opt) eval.steps = eval_steps;
       eval.muscles = muscles == "on";
       std::cout << ev::format_eval_report(ev::evaluate_genome(eval), as_json);
+    } else if (transfer_cmd->parsed()) {
+      if (ev::mpi_launch_size() > 1) throw softgait::Error("transfer: runs on --threads, not under mpirun");
+      transfer.seeds = ev::parse_seed_list(transfer_seeds);
+      if (*transfer_steps_opt) transfer.steps = transfer_steps;
+      transfer.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+      std::cout << ev::format_transfer_report(ev::run_transfer(transfer), transfer_json);
+      if (!transfer.out.empty()) std::fprintf(stderr, "wrote %s\n", transfer.out.c_str());
     } else if (replay_cmd->parsed()) {
       replay.options.mp4 = !no_mp4;
       const ev::ReplayResult r = ev::replay_genome(replay);

@@ -55,3 +55,7 @@ endforeach()
 softgait_add_test(test_experiment_table SOURCES test_experiment_table.cpp LIBS softgait::evolve softgait::json)
 add_dependencies(test_experiment_table softgait-evolve)
 target_compile_definitions(test_experiment_table PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+# Transfer between densities ("One robot at every density"): the library on the voxel bundle, and the CLI.
+softgait_add_test(test_transfer SOURCES test_transfer.cpp LIBS softgait::evolve softgait::json)
+add_dependencies(test_transfer softgait-evolve)
+target_compile_definitions(test_transfer PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")

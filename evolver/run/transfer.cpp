@@ -1,0 +1,354 @@
+#include "softgait/evolve/transfer.h"
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <set>
+
+#include "softgait/bundle.h"
+#include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/json_reader.h"
+#include "softgait/evolve/ga.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/rng.h"
+#include "softgait/evolve/run.h"
+
+namespace softgait::evolve {
+
+namespace {
+
+using json::Json;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::uint64_t kMaxSeed = 1ULL << 53;  // as `eval --seed`
+constexpr size_t kMaxSeeds = 100000;
+
+std::string fmt(const char* format, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, format, v);
+  return b;
+}
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (const std::string& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end());
+  const size_t h = v.size() / 2;
+  return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+}
+
+// A seed of a seed list: decimal digits only, at most kMaxSeed.
+std::uint64_t parse_seed(const std::string& token, const std::string& list) {
+  std::uint64_t v = 0;
+  const char* end = token.data() + token.size();
+  const auto [p, ec] = std::from_chars(token.data(), end, v);
+  if (token.empty() || ec != std::errc() || p != end || v > kMaxSeed)
+    throw Error("--seeds \"" + list + "\": \"" + token + "\" is not a seed, expected an integer in [0, 2^53]");
+  return v;
+}
+
+std::string trim(const std::string& s) {
+  const size_t a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
+  return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
+}
+
+// Steps of the run that counts: simulate() words a divergence "step N: why".
+long steps_done(const Evaluation& e, long steps) {
+  if (!e.diverged) return steps;
+  long n = 0;
+  const char* s = e.reason.data() + 5;
+  if (e.reason.rfind("step ", 0) != 0 || std::from_chars(s, e.reason.data() + e.reason.size(), n).ec != std::errc())
+    return 0;
+  return n;
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+Json number_or_null(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+}  // namespace
+
+DivergedKind diverged_kind(const std::string& reason) {
+  // simulate.cpp: "centre of mass at height ... falling at up to G g", with " (faster than L g:
+  // numerical)" appended when the fall was too fast to be the body giving way.
+  const bool sank = reason.find("centre of mass at height") != std::string::npos;
+  return sank && reason.find(": numerical)") == std::string::npos ? DivergedKind::Collapse : DivergedKind::Numerical;
+}
+
+TransferRow compare_to_reference(const std::vector<Evaluation>& runs, const std::vector<Evaluation>& reference,
+                                 bool chaos) {
+  if (runs.size() != reference.size())
+    throw Error("transfer: " + std::to_string(runs.size()) + " runs against " + std::to_string(reference.size()) +
+                " reference runs, expected one per genome on both sides");
+  TransferRow row;
+  row.chaos = chaos;
+  row.genomes = static_cast<long>(runs.size());
+  // fitness is the distance when ok and kDivergedFitness, below any distance, when diverged.
+  std::vector<double> a, b, values;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const Evaluation& r = runs[i];
+    const Evaluation& ref = reference[i];
+    a.push_back(r.diverged ? kDivergedFitness : r.distance);
+    b.push_back(ref.diverged ? kDivergedFitness : ref.distance);
+    if (r.diverged) {
+      ++row.diverged;
+      ++(diverged_kind(r.reason) == DivergedKind::Collapse ? row.collapsed : row.numerical);
+    }
+    if (r.diverged || ref.diverged || !(ref.distance > 0)) continue;
+    values.push_back(chaos ? std::fabs(r.distance - ref.distance) / ref.distance : r.distance / ref.distance);
+  }
+  row.spearman = spearman(a, b);
+  row.median = median(values);
+  row.compared = static_cast<long>(values.size());
+  return row;
+}
+
+std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
+  std::vector<std::uint64_t> seeds;
+  if (trim(text) == "none") return seeds;
+  if (trim(text).empty()) throw Error("--seeds: empty, expected a seed list like 1-24 or 1,3,7-9, or none");
+  std::set<std::uint64_t> seen;
+  size_t start = 0;
+  for (;;) {
+    const size_t comma = text.find(',', start);
+    const std::string token = trim(text.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (token.empty())
+      throw Error("--seeds \"" + text + "\": an empty item, expected a seed list like 1-24 or 1,3,7-9");
+    const size_t dash = token.find('-');
+    const std::uint64_t lo = parse_seed(trim(token.substr(0, dash)), text);
+    const std::uint64_t hi = dash == std::string::npos ? lo : parse_seed(trim(token.substr(dash + 1)), text);
+    if (hi < lo) throw Error("--seeds \"" + text + "\": range " + token + " is reversed, expected low-high");
+    if (hi - lo >= kMaxSeeds || seeds.size() + (hi - lo) >= kMaxSeeds)
+      throw Error("--seeds \"" + text + "\": more than " + std::to_string(kMaxSeeds) + " seeds");
+    for (std::uint64_t s = lo;; ++s) {
+      if (!seen.insert(s).second)
+        throw Error("--seeds \"" + text + "\": seed " + std::to_string(s) + " is listed twice, expected each once");
+      seeds.push_back(s);
+      if (s == hi) break;
+    }
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return seeds;
+}
+
+TransferReport run_transfer(const TransferOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (o.seeds.empty() && o.genomes.empty()) throw Error("transfer: no genomes, expected --seeds or --genome");
+  if (o.threads < 0) throw Error("--threads " + std::to_string(o.threads) + ": expected 0 (all cores) or more");
+  if (!std::isfinite(o.nudge) || std::fabs(o.nudge) > 1)
+    throw Error("--nudge " + fmt("%g", o.nudge) + ": expected a shift in m within [-1, 1]");
+
+  if (!o.out.empty()) {  // fail now, not after the evaluations
+    const std::filesystem::path dir = std::filesystem::path(o.out).parent_path();
+    if (!dir.empty() && !std::filesystem::is_directory(dir))
+      throw Error("-o " + o.out + ": folder " + dir.string() + " does not exist, expected an existing folder");
+  }
+  const Bundle bundle = read_bundle(o.bundle);
+  std::vector<std::string> available;
+  for (const Density& d : bundle.densities) available.push_back(d.name);
+  std::vector<std::string> densities = o.densities.empty() ? available : o.densities;
+  for (size_t i = 0; i < densities.size(); ++i) {
+    if (std::find(available.begin(), available.end(), densities[i]) == available.end())
+      throw Error(o.bundle + ": no density \"" + densities[i] + "\", expected one of: " + join(available));
+    if (std::find(densities.begin(), densities.begin() + static_cast<long>(i), densities[i]) !=
+        densities.begin() + static_cast<long>(i))
+      throw Error("--densities: \"" + densities[i] + "\" is listed twice, expected each once");
+  }
+  const std::string reference = o.reference.empty() ? densities.back() : o.reference;
+  if (std::find(densities.begin(), densities.end(), reference) == densities.end())
+    throw Error("--reference \"" + reference + "\": not among the densities measured (" + join(densities) +
+                "), expected one of them");
+
+  SimSettings sim;
+  if (!o.config.empty()) sim = read_settings_file(o.config).sim;
+  if (o.steps) {
+    if (*o.steps < 1) throw Error("--steps " + std::to_string(*o.steps) + ": expected a positive integer");
+    sim.steps = *o.steps;
+  }
+  // The genomes and muscles first: a typo fails before any mesh is compiled.
+  auto muscle_names = [&](const std::string& density) {
+    std::vector<std::string> names;
+    for (const Muscle& m : bundle.density(density).muscles) names.push_back(m.name);
+    return names;
+  };
+  const std::vector<std::string> muscles = muscle_names(reference);
+  for (const std::string& d : densities)
+    if (muscle_names(d) != muscles)
+      throw Error(o.bundle + ": density \"" + d + "\" has other muscles than \"" + reference + "\" (" +
+                  std::to_string(muscle_names(d).size()) + " vs " + std::to_string(muscles.size()) +
+                  "), expected the same muscles in the same order, so that a genome runs on both");
+
+  TransferReport report;
+  report.bundle = o.bundle;
+  report.reference = reference;
+  report.steps = sim.steps;
+  report.nudge = o.nudge;
+  std::vector<Candidate> batch;
+  for (const std::uint64_t seed : o.seeds) {
+    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);  // as evaluate_genome (run.cpp) draws `eval --seed`
+    Candidate c;
+    c.gait = random_gait(rng, muscles.size());
+    c.properties = random_material(rng);
+    batch.push_back(c);
+    report.genomes.push_back("seed:" + std::to_string(seed));
+  }
+  for (const std::string& path : o.genomes) {
+    const Genome g = read_genome(path, muscles);
+    batch.push_back({g.gait, g.properties});
+    report.genomes.push_back(path);
+  }
+
+  const Problem problem(bundle, densities, sim);
+  SimSettings nudged = sim;
+  nudged.start_offset = Vec3{o.nudge, 0, 0};
+  const Problem chaos_problem(bundle, {reference}, nudged);
+
+  std::unique_ptr<Evaluator> evaluator;
+  if (o.threads == 1)
+    evaluator = std::make_unique<SerialEvaluator>();
+  else
+    evaluator = std::make_unique<ThreadEvaluator>(o.threads);
+  const size_t total = densities.size() + 1;
+  // Process CPU time (every thread's) of a batch, per evaluation.
+  auto run_batch = [&](const Problem& p, const std::string& density, double* cpu_seconds) {
+    const std::clock_t c0 = std::clock();
+    std::vector<Evaluation> out = evaluator->evaluate(p, density, batch);
+    *cpu_seconds = double(std::clock() - c0) / CLOCKS_PER_SEC / double(batch.size());
+    return out;
+  };
+  auto tell = [&](const TransferRow& row, size_t index) {
+    if (!o.progress) return;
+    char b[256];
+    std::snprintf(b, sizeof b, ": %ld runs, %.3g CPU s each, %ld diverged (%zu/%zu)", row.genomes, row.cpu_seconds,
+                  row.diverged, index + 1, total);
+    o.progress("transfer: " + row.density + (row.chaos ? " nudged " + fmt("%g", o.nudge) + " m" : "") + b);
+  };
+  auto record = [&](const std::string& density, bool is_nudged, const std::vector<Evaluation>& runs) {
+    for (size_t g = 0; g < runs.size(); ++g) {
+      TransferEvaluation e;
+      e.genome = report.genomes[g];
+      e.density = density;
+      e.nudged = is_nudged;
+      e.result = runs[g];
+      e.steps_done = steps_done(runs[g], sim.steps);
+      e.sim_seconds = double(e.steps_done) * sim.dt;
+      report.evaluations.push_back(e);
+    }
+  };
+
+  // The reference first, so that every other density can be compared as soon as it is done.
+  std::vector<std::vector<Evaluation>> runs(densities.size());
+  std::vector<double> cpu(densities.size());
+  const size_t ref_index =
+      static_cast<size_t>(std::find(densities.begin(), densities.end(), reference) - densities.begin());
+  std::vector<size_t> order{ref_index};
+  for (size_t i = 0; i < densities.size(); ++i)
+    if (i != ref_index) order.push_back(i);
+  report.rows.resize(densities.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t i = order[k];
+    runs[i] = run_batch(problem, densities[i], &cpu[i]);
+    TransferRow& row = report.rows[i];
+    row = compare_to_reference(runs[i], runs[ref_index], false);
+    row.density = densities[i];
+    row.vertices = problem.model(densities[i]).vertex_count();
+    row.cpu_seconds = cpu[i];
+    tell(row, k);
+  }
+  double chaos_cpu = 0;
+  const std::vector<Evaluation> chaos_runs = run_batch(chaos_problem, reference, &chaos_cpu);
+  report.chaos = compare_to_reference(chaos_runs, runs[ref_index], true);
+  report.chaos.density = reference;
+  report.chaos.vertices = chaos_problem.model(reference).vertex_count();
+  report.chaos.cpu_seconds = chaos_cpu;
+  tell(report.chaos, total - 1);
+
+  for (size_t i = 0; i < densities.size(); ++i) record(densities[i], false, runs[i]);
+  record(reference, true, chaos_runs);
+  report.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!o.out.empty()) write_file_atomic(o.out, format_transfer_csv(report));
+  return report;
+}
+
+std::string format_transfer_csv(const TransferReport& r) {
+  std::string out = "genome,density,nudge,distance,status,reason,substeps,discarded_steps,steps_done,sim_seconds\n";
+  for (const TransferEvaluation& e : r.evaluations) {
+    out += csv_field(e.genome) + "," + csv_field(e.density) + "," + fmt("%.10g", e.nudged ? r.nudge : 0.0) + "," +
+           fmt("%.17g", e.result.distance) + "," + (e.result.diverged ? "diverged" : "ok") + "," +
+           csv_field(e.result.reason) + "," + std::to_string(e.result.substeps) + "," +
+           std::to_string(e.result.discarded_steps) + "," + std::to_string(e.steps_done) + "," +
+           fmt("%.17g", e.sim_seconds) + "\n";
+  }
+  return out;
+}
+
+std::string format_transfer_report(const TransferReport& r, bool as_json) {
+  if (as_json) {
+    auto row_json = [](const TransferRow& row) {
+      Json o = Json::object();
+      o["density"] = row.density;
+      o["vertices"] = row.vertices;
+      o["genomes"] = row.genomes;
+      o["spearman"] = row.spearman;
+      o[row.chaos ? "median_relative_change" : "median_ratio"] = number_or_null(row.median);
+      o["compared"] = row.compared;
+      o["diverged"] = row.diverged;
+      o["collapsed"] = row.collapsed;
+      o["numerical"] = row.numerical;
+      o["cpu_seconds_per_evaluation"] = row.cpu_seconds;
+      return o;
+    };
+    Json o = Json::object();
+    o["bundle"] = r.bundle;
+    o["reference"] = r.reference;
+    o["steps"] = r.steps;
+    o["genomes"] = r.genomes;
+    Json rows = Json::array();
+    for (const TransferRow& row : r.rows) rows.push_back(row_json(row));
+    o["densities"] = rows;
+    Json chaos = row_json(r.chaos);
+    chaos["nudge"] = r.nudge;
+    o["chaos"] = chaos;
+    o["wall_seconds"] = r.wall_seconds;
+    return o.dump() + "\n";
+  }
+  std::string out = "transfer of " + std::to_string(r.genomes.size()) + " genomes, " + std::to_string(r.steps) +
+                    " steps, to " + r.reference + " (" + r.bundle + ")\n\n";
+  out += "| density | vertices | Spearman vs " + r.reference +
+         " | median ratio (n) | diverged (collapse/numerical) | CPU s/eval |\n";
+  out += "|---|---:|---:|---:|---:|---:|\n";
+  auto line = [&](const TransferRow& row, const std::string& name) {
+    const std::string median = std::isfinite(row.median) ? fmt("%.4g", row.median) : std::string("-");
+    char b[256];
+    std::snprintf(b, sizeof b, " | %d | %.3f | %s%s (%ld) | %ld (%ld/%ld) | %.3g |\n", row.vertices, row.spearman,
+                  row.chaos ? "change " : "", median.c_str(), row.compared, row.diverged, row.collapsed, row.numerical,
+                  row.cpu_seconds);
+    out += "| " + name + b;
+  };
+  for (const TransferRow& row : r.rows) line(row, row.density);
+  line(r.chaos, r.chaos.density + ", start +" + fmt("%g", r.nudge) + " m x");
+  out += "\nSpearman: over all genomes, a diverged run ranked lowest. Median ratio: distance / " + r.reference +
+         " distance, over the genomes ok on both (n). The last row is " + r.reference +
+         " again with the start shifted: its Spearman and median |relative change| are the noise floor.\n";
+  return out;
+}
+
+}  // namespace softgait::evolve
