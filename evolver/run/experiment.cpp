@@ -32,6 +32,28 @@ LinearSolve parse_linear_solve(json::Object& o, const std::string& key, LinearSo
   o.fail(key, "is \"" + s + "\", expected \"auto\", \"cg\" or \"direct\"");
 }
 
+// muscle_model and the one key of its pull: muscle_strength (stiffness) or muscle_force (force).
+void parse_muscles(json::Object& o, MuscleSettings& m) {
+  if (o.has("muscle_model")) {
+    const std::string s = o.string("muscle_model");
+    if (s == to_string(MuscleModel::Stiffness))
+      m.model = MuscleModel::Stiffness;
+    else if (s == to_string(MuscleModel::Force))
+      m.model = MuscleModel::Force;
+    else
+      o.fail("muscle_model", "is \"" + s + "\", expected \"stiffness\" or \"force\"");
+  }
+  const bool force = m.model == MuscleModel::Force;
+  const char* used = force ? "muscle_force" : "muscle_strength";
+  const char* unused = force ? "muscle_strength" : "muscle_force";
+  if (o.has(unused))
+    o.fail(unused, std::string("is not used with muscle_model \"") + to_string(m.model) + "\" (expected " + used + ")");
+  if (force)
+    m.force = o.number_in("muscle_force", 0.0, 1e6, m.force);
+  else
+    m.strength = o.number_in("muscle_strength", 0.0, 10.0, m.strength);
+}
+
 }  // namespace
 
 std::string to_string(LinearSolve l) {
@@ -112,7 +134,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
   sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
-  sim.muscles.strength = o.number_in("muscle_strength", 0.0, 10.0, sim.muscles.strength);
+  parse_muscles(o, sim.muscles);
   if (o.has("divergence")) {
     json::Object d = o.object("divergence");
     DivergenceLimits& l = sim.limits;
@@ -166,7 +188,11 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["axis_lock"] = s.sim.axis_lock;
   o["full_contact_correction"] = s.sim.full_contact_correction;
   o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;
-  o["muscle_strength"] = s.sim.muscles.strength;
+  o["muscle_model"] = to_string(s.sim.muscles.model);
+  if (s.sim.muscles.model == MuscleModel::Force)
+    o["muscle_force"] = s.sim.muscles.force;
+  else
+    o["muscle_strength"] = s.sim.muscles.strength;
   const DivergenceLimits& l = s.sim.limits;
   o["divergence"] = {{"max_extent_ratio", l.max_extent_ratio},         {"max_depth_ratio", l.max_depth_ratio},
                      {"min_volume_ratio", l.min_volume_ratio},         {"max_inverted_fraction", l.max_inverted_fraction},

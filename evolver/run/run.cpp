@@ -276,7 +276,7 @@ EvalReport evaluate_genome(const EvalOptions& options) {
     if (*options.steps < 1) throw Error("--steps: expected a positive integer");
     sim.steps = *options.steps;
   }
-  if (!options.muscles) sim.muscles.strength = 0;
+  if (!options.muscles) sim.muscles.strength = sim.muscles.force = 0;
   const Problem problem(bundle, {density}, sim);
   EvalReport report;
   report.density = density;

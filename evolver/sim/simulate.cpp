@@ -29,6 +29,13 @@
 
 namespace softgait::evolve {
 
+double muscle_pull(const MuscleSettings& settings, const Material& material) {
+  return settings.model == MuscleModel::Force ? settings.force
+                                              : settings.strength * youngs_modulus(material) * settings.reference_area;
+}
+
+std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
+
 bool muscle_active(const MuscleWave& wave, double t) {
   const double x = (t - wave.phase) / wave.period;
   return x - std::floor(x) < wave.duty;
@@ -58,6 +65,7 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   if (!(s.muscles.strength >= 0) || !std::isfinite(s.muscles.strength)) fail("muscles.strength must be a non-negative number");
   if (!(s.muscles.reference_area >= 0) || !std::isfinite(s.muscles.reference_area))
     fail("muscles.reference_area must be a non-negative number");
+  if (!(s.muscles.force >= 0) || !std::isfinite(s.muscles.force)) fail("muscles.force must be a non-negative number");
   positive(s.solver.tolerance, "solver.tolerance");
   if (s.solver.max_iterations < 1) fail("solver.max_iterations must be >= 1");
   if (s.limits.max_inverted_steps < 0) fail("limits.max_inverted_steps must be >= 0");
@@ -298,8 +306,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     w.forces.push_back(std::make_unique<btDeformableNeoHookeanForce>(nh_mu, nh_lambda, material.damping));
     world.addForce(&body, w.forces.back().get());
   }
-  const double muscle_force = s.muscles.strength * youngs_modulus(material) * s.muscles.reference_area;
-  auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_force, material.poisson_ratio);
+  auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_pull(s.muscles, material), material.poisson_ratio);
   detail::MuscleForce* muscles = muscle_owner.get();
   w.forces.push_back(std::move(muscle_owner));
   world.addForce(&body, muscles);

@@ -191,6 +191,17 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(err(R"({"linear_solver": "lu"})"), f + ": linear_solver: is \"lu\", expected \"auto\", \"cg\" or \"direct\"");
   EXPECT_EQ(err(R"({"substeps": 4, "max_substeps": 2})"),
             f + ": max_substeps: is 2, expected 0 (no retry) or at least substeps (4)");
+  EXPECT_EQ(err(R"({"muscle_model": "newtons"})"), f + ": muscle_model: is \"newtons\", expected \"stiffness\" or \"force\"");
+  EXPECT_EQ(err(R"({"muscle_model": "force", "muscle_strength": 0.1})"),
+            f + ": muscle_strength: is not used with muscle_model \"force\" (expected muscle_force)");
+  EXPECT_EQ(err(R"({"muscle_force": 60})"),
+            f + ": muscle_force: is not used with muscle_model \"stiffness\" (expected muscle_strength)");
+  EXPECT_EQ(err(R"({"muscle_model": "force", "muscle_force": -1})").rfind(f + ": muscle_force: expected a number in", 0), 0u);
+  // The muscle model and its one key round-trip.
+  const ExperimentSettings force = parse_experiment(R"({"muscle_model": "force", "muscle_force": 42.5})", "x");
+  EXPECT_EQ(force.sim.muscles.model, MuscleModel::Force);
+  EXPECT_EQ(force.sim.muscles.force, 42.5);
+  EXPECT_EQ(format_experiment(parse_experiment(format_experiment(force), "x")), format_experiment(force));
   // The shipped config is valid and holds the thesis's parameters.
   const ExperimentSettings shipped = read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/experiment.json");
   EXPECT_EQ(shipped.evolution.ga.population, 40);

@@ -249,6 +249,46 @@ TEST(Simulate, RejectsInvalidInput) {
   EXPECT_THROW(simulate(model, Material{}, quadruped_travelling_wave(0.5), bad), Error);
 }
 
+// A muscle fired alone on the free body (no gravity, no ground) until it settles: under the
+// force model it pulls with the same newtons whatever the material, so a body twice as stiff gives
+// about half the contraction; under the stiffness model the pull grows with E and the contraction
+// stays about the same.
+TEST(Simulate, MuscleModelsScaleThePullWithTheMaterialOrNot) {
+  const SoftBodyModel& model = quadruped(1);
+  const int k = 1;  // fl_back
+  std::vector<MuscleWave> waves = muscles_off(model);
+  waves[k] = {1000.0, 0.5, 0.0};
+  auto contraction = [&](MuscleModel muscle_model, double shear_modulus) {
+    SimSettings s = voxel_settings();
+    s.gravity = false;
+    s.ground = false;
+    s.steps = 240;
+    s.muscles.model = muscle_model;
+    s.muscles.force = 20.0;
+    Material m;
+    m.shear_modulus = shear_modulus;
+    m.damping = 0.05;
+    const SimResult r = simulate(model, m, waves, s);
+    EXPECT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+    const double rest = muscle_length(model, k, model.rest_positions());
+    return (rest - muscle_length(model, k, r.final_positions)) / rest;
+  };
+  const double soft_f = contraction(MuscleModel::Force, 1.0e4), stiff_f = contraction(MuscleModel::Force, 2.0e4);
+  const double soft_s = contraction(MuscleModel::Stiffness, 1.0e4), stiff_s = contraction(MuscleModel::Stiffness, 2.0e4);
+  RecordProperty("force_model_ratio", std::to_string(soft_f / stiff_f));
+  RecordProperty("stiffness_model_ratio", std::to_string(soft_s / stiff_s));
+  EXPECT_GT(stiff_f, 0.005);
+  EXPECT_NEAR(soft_f / stiff_f, 2.0, 0.3);
+  EXPECT_NEAR(soft_s / stiff_s, 1.0, 0.1);
+  // muscle_pull is the force the model names.
+  MuscleSettings ms;
+  ms.model = MuscleModel::Force;
+  ms.force = 33.0;
+  EXPECT_EQ(muscle_pull(ms, Material{}), 33.0);
+  ms.model = MuscleModel::Stiffness;
+  EXPECT_DOUBLE_EQ(muscle_pull(ms, Material{}), ms.strength * youngs_modulus(Material{}) * ms.reference_area);
+}
+
 // The thesis's axis lock keeps the walk on the x axis (without it this gait drifts sideways).
 TEST(Simulate, AxisLockKeepsTheBodyOnItsAxis) {
   const SoftBodyModel& model = quadruped(1);

@@ -21,16 +21,32 @@ struct MuscleWave {
 /// True when `wave` is high at time t (s).
 bool muscle_active(const MuscleWave& wave, double t);
 
-/// Muscle strength. While high, a muscle pulls its two ends together with
-/// F = strength * E * reference_area (E = Young's modulus of the material), so a muscle strains
-/// the body the same whatever its stiffness and mesh density. The default A_ref is sized for the
-/// shipped quadruped, whose legs (0.16 x 0.14 m, 0.0224 m^2) each carry three muscles: one muscle
-/// strains its leg by ~5% (F / (E A_leg)); at A_ref 0.04 m^2 (200 N at E 50 kPa) all three together
-/// crushed the legs (centre of mass at half height within 2-12 s on every random gait tried).
-struct MuscleSettings {
-  double strength = kDefaultMuscleStrength;         ///< dimensionless c
-  double reference_area = kMuscleReferenceArea;  ///< m^2, A_ref (about half the shipped robot's leg cross-section)
+/// How a muscle's pull is set.
+enum class MuscleModel {
+  /// F = strength * E * reference_area (E = Young's modulus of the material): a muscle strains the
+  /// body the same whatever its stiffness, so a stiffer body also pulls harder.
+  Stiffness,
+  /// F = force newtons whatever the material, as in the thesis: the material decides how far the
+  /// body gives under the same pull.
+  Force,
 };
+
+/// Muscle strength, before the bundle's per-mesh calibration (Muscle::strength_scale). The default
+/// A_ref is sized for the shipped quadruped, whose legs (0.16 x 0.14 m, 0.0224 m^2) each carry
+/// three muscles: one muscle strains its leg by ~5% (F / (E A_leg)); at A_ref 0.04 m^2 (200 N at
+/// E 50 kPa) all three together crushed the legs (centre of mass at half height within 2-12 s on
+/// every random gait tried).
+struct MuscleSettings {
+  MuscleModel model = MuscleModel::Stiffness;
+  double strength = kDefaultMuscleStrength;      ///< dimensionless c (Stiffness)
+  double reference_area = kMuscleReferenceArea;  ///< m^2, A_ref (Stiffness)
+  /// N (Force). The default is what Stiffness pulls with at the default material (E 50 kPa).
+  double force = kDefaultMuscleStrength * 50.0e3 * kMuscleReferenceArea;
+};
+/// N, the pull of one muscle (before its strength scale) under `settings` on `material`.
+double muscle_pull(const MuscleSettings& settings, const Material& material);
+/// "stiffness" or "force": the experiment key muscle_model.
+std::string to_string(MuscleModel model);
 
 /// Which elastic force and linear solver to use.
 enum class SolverKind {
