@@ -42,6 +42,8 @@ target_link_libraries(softgait_evolve PRIVATE softgait::json Threads::Threads)
 target_sources(softgait_evolve PRIVATE run/experiment_table.cpp)
 # Transfer between mesh densities ("One robot at every density"): ranks on each density vs a reference.
 target_sources(softgait_evolve PRIVATE run/transfer.cpp)
+# How alike a bundle's densities behave (settled height, each muscle on the ground and free).
+target_sources(softgait_evolve PRIVATE run/fidelity.cpp)
 # The MPI back end (issue #6): mpi.h is included by run/evaluator_mpi.cpp only.
 target_sources(softgait_evolve PRIVATE run/evaluator_mpi.cpp)
 target_link_libraries(softgait_evolve PRIVATE MPI::MPI_CXX)

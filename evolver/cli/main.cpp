@@ -14,6 +14,7 @@
 #include "softgait/error.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/experiment_table.h"
+#include "softgait/evolve/fidelity.h"
 #include "softgait/evolve/plot.h"
 #include "softgait/evolve/replay.h"
 #include "softgait/evolve/report.h"
@@ -118,6 +119,26 @@ int main(int argc, char** argv) {
   transfer_cmd->add_option("-o,--out", transfer.out, "per-evaluation CSV to write");
   transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
 
+  ev::FidelityOptions fidelity;
+  std::string fidelity_config;
+  bool fidelity_json = false;
+  CLI::App* fidelity_cmd = app.add_subcommand(
+      "fidelity", "compare a bundle's densities: volume, settled height, each muscle fired alone on the ground and free");
+  fidelity_cmd->add_option("bundle", fidelity.bundle, "bundle folder")->required();
+  fidelity_cmd->add_option("--densities", fidelity.densities, "densities to compare (default: all of the bundle's)")
+      ->delimiter(',');
+  fidelity_cmd->add_option("--reference", fidelity.reference, "density the volume and height are compared with (default: the last)");
+  fidelity_cmd->add_option("--config", fidelity_config, "simulation settings from an experiment JSON or RUN/config.json");
+  fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off")
+      ->check(CLI::PositiveNumber);
+  fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone")->check(CLI::PositiveNumber);
+  fidelity_cmd->add_option("--shear-modulus", fidelity.material.shear_modulus, "Pa, the material of every simulation")
+      ->capture_default_str();
+  fidelity_cmd->add_option("--poisson-ratio", fidelity.material.poisson_ratio, "the material's Poisson ratio")->capture_default_str();
+  fidelity_cmd->add_option("--damping", fidelity.material.damping, "s, the material's damping")->capture_default_str();
+  fidelity_cmd->add_option("--friction", fidelity.material.friction, "the ground's Coulomb coefficient")->capture_default_str();
+  fidelity_cmd->add_flag("--json", fidelity_json, "print JSON instead of markdown tables");
+
   ev::ReplayRequest replay;
   CLI::App* replay_cmd = app.add_subcommand("replay", "simulate a genome again and render frames, an MP4 and a filmstrip");
   replay_cmd->add_option("source", replay.source, "run folder (its best genome) or genome JSON")->required();
@@ -211,6 +232,11 @@ int main(int argc, char** argv) {
       if (*eval_steps_opt) eval.steps = eval_steps;
       eval.muscles = muscles == "on";
       std::cout << ev::format_eval_report(ev::evaluate_genome(eval), as_json);
+    } else if (fidelity_cmd->parsed()) {
+      if (!fidelity_config.empty()) fidelity.sim = ev::read_settings_file(fidelity_config).sim;
+      fidelity.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+      const ev::FidelityReport r = ev::measure_fidelity(fidelity);
+      std::cout << (fidelity_json ? ev::format_fidelity_json(r) : ev::format_fidelity(r));
     } else if (transfer_cmd->parsed()) {
       if (ev::mpi_launch_size() > 1) throw softgait::Error("transfer: runs on --threads, not under mpirun");
       transfer.seeds = ev::parse_seed_list(transfer_seeds);

@@ -60,6 +60,9 @@ softgait_add_test(test_experiment_table SOURCES test_experiment_table.cpp LIBS s
 add_dependencies(test_experiment_table softgait-evolve)
 target_compile_definitions(test_experiment_table PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
 # Transfer between densities ("One robot at every density"): the library on the voxel bundle, and the CLI.
+softgait_add_test(test_fidelity SOURCES test_fidelity.cpp LIBS softgait::evolve)
+add_dependencies(test_fidelity softgait-evolve)
+target_compile_definitions(test_fidelity PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
 softgait_add_test(test_transfer SOURCES test_transfer.cpp LIBS softgait::evolve softgait::json)
 add_dependencies(test_transfer softgait-evolve)
 target_compile_definitions(test_transfer PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")

@@ -43,7 +43,7 @@ struct TempDir {
   std::string operator/(const std::string& name) const { return (path / name).string(); }
 };
 
-// A bundle of the voxel quadruped: "low" (46 vertices) and "medlow" (207 vertices).
+// A bundle of the voxel quadruped: "low" (56 vertices) and "medlow" (261 vertices).
 inline std::string write_voxel_bundle(const std::string& dir) {
   Manifest m;
   m.model_name = "voxel.obj";
