@@ -11,8 +11,10 @@ target_link_libraries(softgait_author
   PRIVATE softgait_warnings assimp::assimp CGAL::CGAL)
 
 # CGAL (the only user is tetrahedralize_cgal.cpp) dominates compile time and debug-info size. g++ 12
-# reports a -Wmaybe-uninitialized inside Boost.Graph (used by CGAL's feature detection) at -O2.
-set_source_files_properties(author/src/tetrahedralize_cgal.cpp PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized")
+# reports a -Wmaybe-uninitialized inside Boost.Graph (used by CGAL's feature detection) and a
+# -Warray-bounds inside CGAL's tetrahedral remeshing (createMLSSurfaces) at -O2.
+set_source_files_properties(author/src/tetrahedralize_cgal.cpp
+                            PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized;-Wno-array-bounds")
 
 # Muscles (Embree ray casts for the mirror), the spec, previews (softgait::render) and the commands.
 target_sources(softgait_author PRIVATE

@@ -175,13 +175,24 @@ TEST(Tetrahedralize, ShippedQuadruped) {
   for (std::size_t i = 0; i < meshes.size(); ++i) {
     SCOPED_TRACE(specs[i].name);
     expect_valid(meshes[i]);
+    EXPECT_GE(min_dihedral_angle_deg(meshes[i]), 12.0);
     EXPECT_NEAR(static_cast<double>(meshes[i].vertices.size()) / specs[i].target_vertices, 1.0, 0.2);
-    // With protected features the box union is meshed exactly; without them corners are cut.
-    EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, reports[i].features_protected ? 1e-9 : 0.2);
+    // With protected features (remeshed or not) the box union is meshed exactly.
+    EXPECT_TRUE(reports[i].features_protected);
+    EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, 1e-9);
   }
-  // Protecting the thin legs' edges alone takes ~540 vertices: the coarse densities cannot keep them.
-  EXPECT_FALSE(reports[0].features_protected);
-  EXPECT_TRUE(reports[2].features_protected);
+  // Protecting the thin legs' edges alone takes ~540 vertices: the coarse densities are that mesh
+  // coarsened by remeshing, which keeps the edges with fewer vertices.
+  EXPECT_GT(reports[0].remesh_edge_length, 0);
+  EXPECT_GT(reports[1].remesh_edge_length, 0);
+  EXPECT_EQ(reports[2].remesh_edge_length, 0);
+  // The reported size, seed and edge length give the search's mesh again.
+  for (std::size_t i = 0; i < 2; ++i) {
+    MeshQuality reported;
+    reported.seed = reports[i].seed;
+    reported.remesh_edge_length = reports[i].remesh_edge_length;
+    EXPECT_EQ(format_tet(tetrahedralize(surface, reports[i].cell_size, reported)), format_tet(meshes[i])) << specs[i].name;
+  }
 }
 
 // An organic model (CGAL's elephant, 2775 vertices, a copy of its data set): on its curved thin

@@ -1,5 +1,6 @@
-// The one translation unit that includes CGAL (it dominates compile time; built with -g0):
-// Mesh_3 tetrahedralization, the cell-size search, and the self-intersection test used by import.
+// The translation unit that includes CGAL's meshers (it dominates compile time; built with -g0):
+// Mesh_3 tetrahedralization, tetrahedral remeshing of coarse densities, the size searches, and the
+// self-intersection test used by import.
 #include "softgait/author/tetrahedralize.h"
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
 #include <tuple>
@@ -24,6 +26,7 @@
 #include <CGAL/Mesh_3/Slivers_exuder.h>
 #include <CGAL/make_mesh_3.h>
 #include <CGAL/odt_optimize_mesh_3.h>
+#include <CGAL/tetrahedral_remeshing.h>
 #include <CGAL/Mesh_3/Sliver_perturber.h>
 #include <CGAL/Mesh_3/sliver_criteria.h>
 
@@ -41,11 +44,17 @@ using Triangulation = CGAL::Mesh_triangulation_3<Domain, CGAL::Default, CGAL::Se
 using Complex = CGAL::Mesh_complex_3_in_triangulation_3<Triangulation, Domain::Corner_index, Domain::Curve_index>;
 using Criteria = CGAL::Mesh_criteria_3<Triangulation>;
 using VertexHandle = Triangulation::Vertex_handle;
+// The same triangulation data structure as a plain triangulation, which tetrahedral remeshing takes.
+using RemeshTriangulation = CGAL::Triangulation_3<Triangulation::Geom_traits, Triangulation::Triangulation_data_structure>;
 
 const char* const kWhere = "tetrahedralize";
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMoreInitialPoints = 60;
 constexpr double kNotManifold = -1;  // the "angle" of a candidate whose boundary is not manifold
+// Relative volume error below which a remeshed mesh counts as keeping the volume exactly (rounding).
+constexpr double kExactVolume = 1e-9;
+// Rounds of CGAL's tetrahedral remeshing (split, collapse, flip, smooth) per remeshed mesh; its default is 1.
+constexpr int kRemeshIterations = 5;
 
 // CGAL's halfedge surface of ours; throws if the faces do not form an oriented 2-manifold.
 CgalSurface to_cgal(const SurfaceMesh& surface) {
@@ -93,21 +102,23 @@ void require_closed(const SurfaceMesh& surface) {
 // Canonical tet mesh of the complex's cells: vertices in lexicographic position order, each tet
 // positively oriented and rotated (by an even permutation) to start at its smallest index, tets
 // sorted. Independent of CGAL's container order, so equal meshes give equal bytes.
-TetMesh extract(const Complex& c3t3) {
-  std::map<VertexHandle, int> index;
-  std::vector<std::array<VertexHandle, 4>> cells;
-  for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c) {
-    std::array<VertexHandle, 4> cell;
+// `cells` are the cells to take (Mesh_3's complex, or a remeshed triangulation's inner cells).
+template <class Handle, class Cells>
+TetMesh extract_cells(const Cells& in_complex) {
+  std::map<Handle, int> index;
+  std::vector<std::array<Handle, 4>> cells;
+  for (const auto& c : in_complex) {
+    std::array<Handle, 4> cell;
     for (int i = 0; i < 4; ++i) {
       cell[i] = c->vertex(i);
       index.emplace(cell[i], 0);
     }
     cells.push_back(cell);
   }
-  std::vector<std::pair<Vec3, VertexHandle>> points;
+  std::vector<std::pair<Vec3, Handle>> points;
   points.reserve(index.size());
   for (const auto& [v, unused] : index) {
-    const Point& p = v->point().point();
+    const auto& p = v->point().point();
     points.push_back({Vec3{p.x(), p.y(), p.z()}, v});
   }
   std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) {
@@ -134,6 +145,12 @@ TetMesh extract(const Complex& c3t3) {
   }
   std::sort(mesh.tets.begin(), mesh.tets.end());
   return mesh;
+}
+
+TetMesh extract(const Complex& c3t3) {
+  std::vector<Triangulation::Cell_handle> cells;
+  for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c) cells.push_back(c);
+  return extract_cells<VertexHandle>(cells);
 }
 
 // Smallest interior dihedral angle of tet (a, b, c, d), in degrees.
@@ -452,12 +469,30 @@ class Mesher {
 
   // The canonical mesh of the complex, boundary slivers peeled; `angle` gets its smallest
   // dihedral angle, or kNotManifold if its boundary is not a closed 2-manifold (checked by the callers).
-  TetMesh finish(const Complex& c3t3, double* angle) const {
-    TetMesh mesh = extract(c3t3);
+  TetMesh finish(const Complex& c3t3, double* angle) const { return finish(extract(c3t3), angle); }
+
+  TetMesh finish(TetMesh mesh, double* angle) const {
     if (mesh.tets.empty()) throw Error(kWhere, 0, "the mesher produced no tetrahedra (expected a surface bounding a volume)");
     if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg);
     *angle = boundary_is_manifold(mesh) ? min_dihedral_angle_deg(mesh) : kNotManifold;
     return mesh;
+  }
+
+  // The mesh of `c3t3` (left as it is) coarsened by CGAL's tetrahedral remeshing towards edges of
+  // `edge_length`. The remesher keeps the boundary's topology, moves vertices only within the
+  // surface patches and along the sharp edges (the patches' borders) that Mesh_3 found, and never
+  // moves corners, so a piecewise-flat model keeps its exact shape with few vertices. Deterministic
+  // (no random choices, no time limit). `angle` as for finish.
+  TetMesh remesh(const Complex& c3t3, double edge_length, double* angle) const {
+    if (!(edge_length > 0) || !std::isfinite(edge_length))
+      throw Error(kWhere, 0, "remeshing edge length " + std::to_string(edge_length) + " (expected a positive length)");
+    RemeshTriangulation tr = CGAL::convert_to_triangulation_3(Complex(c3t3));
+    CGAL::tetrahedral_isotropic_remeshing(tr, edge_length,
+                                          CGAL::parameters::number_of_iterations(kRemeshIterations));
+    std::vector<RemeshTriangulation::Cell_handle> cells;
+    for (const auto c : tr.finite_cell_handles())
+      if (c->subdomain_index() != Triangulation::Cell::Subdomain_index()) cells.push_back(c);
+    return finish(extract_cells<RemeshTriangulation::Vertex_handle>(cells), angle);
   }
 
   void require_quality(double angle) const {
@@ -657,6 +692,66 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
   return mesh;
 }
 
+// The search of search_on for the remeshing mesher: over the edge length given to Mesher::remesh of
+// `base` (the protected complex at the coarsest size), on the final meshes' vertex counts, then a
+// few nudged lengths if the closest misses the dihedral bound or a manifold boundary.
+TetMesh search_remeshed(const Mesher& mesher, const Complex& base, int target, const TargetOptions& options,
+                        std::vector<Sample>& samples, int& runs, double& exponent, double& length_found) {
+  // ~1 vertex per (edge_length / 2)^3 of volume: measured on the shipped robot at 100 vertices.
+  const double guess = 2 * std::cbrt(mesher.enclosed_volume() / target);
+  Sample best_sample{0, 0};
+  for (const Sample& s : samples)
+    if (best_sample.vertices == 0 || deviation(s.vertices, target) < deviation(best_sample.vertices, target))
+      best_sample = s;
+  TetMesh best;
+  double best_angle = kNotManifold;
+  bool have_best = false;
+  while (runs < options.max_runs) {
+    double length;
+    if (best_sample.vertices != 0 && deviation(best_sample.vertices, target) <= options.aim) {
+      if (have_best) break;
+      length = best_sample.size;  // found by an earlier search: remesh it again
+    } else {
+      length = next_size(samples, target, guess, &exponent);
+      if (length <= 0) break;
+      length = std::min(length, mesher.diagonal());
+      if (std::any_of(samples.begin(), samples.end(), [&](const Sample& s) { return s.size == length; })) break;
+    }
+    double angle = 0;
+    TetMesh mesh = mesher.remesh(base, length, &angle);
+    ++runs;
+    const Sample s{length, static_cast<int>(mesh.vertices.size())};
+    if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
+      samples.push_back(s);
+    if (!have_best || deviation(s.vertices, target) <= deviation(best_sample.vertices, target)) {
+      best_sample = s;
+      best = std::move(mesh);
+      best_angle = angle;
+      have_best = true;
+    }
+  }
+  if (!have_best || deviation(best_sample.vertices, target) > options.tolerance)
+    throw Error(kWhere, 0, "no edge length gives " + std::to_string(target) + " vertices within " +
+                               std::to_string(static_cast<int>(std::lround(options.tolerance * 100))) +
+                               "% (closest: " + std::to_string(best_sample.vertices) + " vertices at edge length " +
+                               std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs)");
+  length_found = best_sample.size;
+  const MeshQuality& q = mesher.quality();
+  for (const double nudge : {1.01, 0.99, 1.02, 0.98, 1.035, 0.965}) {
+    if (best_angle != kNotManifold && (!q.optimize || best_angle >= q.min_dihedral_deg)) break;
+    double angle = 0;
+    TetMesh mesh = mesher.remesh(base, best_sample.size * nudge, &angle);
+    ++runs;
+    if (angle > best_angle && deviation(static_cast<int>(mesh.vertices.size()), target) <= options.tolerance) {
+      best = std::move(mesh);
+      best_angle = angle;
+      length_found = best_sample.size * nudge;
+    }
+  }
+  mesher.require_quality(best_angle);
+  return best;
+}
+
 // The meshers of one surface (with and, made when first needed, without feature protection) and
 // everything learnt about them, shared by the searches for several densities.
 class Searcher {
@@ -672,10 +767,9 @@ class Searcher {
     if (m_quality.protect_features) {
       // The fewest vertices the protected features allow: the count at the coarsest size.
       if (m_floor < 0) {
-        Complex c3t3;
-        m_first.refine(m_first.diagonal(), c3t3);
+        m_first.refine(m_first.diagonal(), m_floor_complex);
         ++runs;
-        m_floor = count_vertices(c3t3);
+        m_floor = count_vertices(m_floor_complex);
         m_first_samples.push_back({m_first.diagonal(), m_floor});
       }
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
@@ -703,14 +797,49 @@ class Searcher {
       }
     };
     bool done = false;
-    if (mesher == &m_first) {
+    double remesh_length = 0;
+    // A remeshed mesh that does not keep the volume exactly, held back to compare with the others.
+    struct Held {
+      TetMesh mesh;
+      double exponent = 3, length = 0, volume_error = 0;
+    };
+    std::optional<Held> held;
+    const auto volume_error = [&](const TetMesh& m) { return std::abs(volume(m) / m_first.enclosed_volume() - 1); };
+    if (mesher != &m_first) {
+      // The protected features need more vertices than the target allows: coarsen the protected
+      // mesh of the coarsest size by remeshing, which keeps the sharp edges and flat patches with
+      // fewer vertices. On curved parts its collapses cut chords, so unless it keeps the volume
+      // exactly (a piecewise-flat model) the meshers without features run too and the mesh closer
+      // to the surface's volume is kept.
+      int remesh_runs = 0;
+      try {
+        double length = 0;
+        TetMesh remeshed = search_remeshed(m_first, m_floor_complex, target, options, m_remesh_samples, remesh_runs,
+                                           exponent, length);
+        if (volume_error(remeshed) <= kExactVolume) {
+          mesh = std::move(remeshed);
+          size = m_first.diagonal();
+          remesh_length = length;
+          mesher = &m_first;
+          done = true;
+        } else {
+          const double error = volume_error(remeshed);
+          held = Held{std::move(remeshed), exponent, length, error};
+        }
+      } catch (const Error& e) {
+        failures = "remeshed: " + reason(e);
+      }
+      runs += remesh_runs;
+    }
+    if (!done && mesher == &m_first) {
       int first_runs = 0;
       try {
         mesh = search_on(m_first, target, options, m_quality.protect_features ? kShortRetries : kPlainRetries,
                          m_first_samples, first_runs, exponent, size, seed);
         done = true;
       } catch (const Error& e) {
-        failures = std::string(m_quality.protect_features ? "with features: " : "") + reason(e);
+        failures += std::string(failures.empty() ? "" : "; ") + (m_quality.protect_features ? "with features: " : "") +
+                    reason(e);
       }
       runs += first_runs;
     }
@@ -722,6 +851,15 @@ class Searcher {
         m_plain_manifold = std::make_unique<Mesher>(m_surface, manifold);
       }
       done = attempt(*m_plain_manifold, m_plain_manifold_samples, kShortRetries, "manifold");
+    }
+    if (held && (!done || volume_error(mesh) > held->volume_error)) {
+      mesh = std::move(held->mesh);
+      size = m_first.diagonal();
+      seed = m_quality.seed;
+      exponent = held->exponent;
+      remesh_length = held->length;
+      mesher = &m_first;
+      done = true;
     }
     if (!done) throw Error(kWhere, 0, "no mesh passes after " + std::to_string(runs) + " refinements (" + failures + ")");
     const int vertices = static_cast<int>(mesh.vertices.size());
@@ -736,6 +874,7 @@ class Searcher {
       report->cell_size_fraction = size / mesher->diagonal();
       report->features_protected = mesher->quality().protect_features;
       report->manifold = mesher->quality().manifold;
+      report->remesh_edge_length = remesh_length;
       report->runs = runs;
       report->exponent = exponent;
       report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -760,7 +899,9 @@ class Searcher {
   Mesher m_first;
   std::unique_ptr<Mesher> m_plain, m_plain_manifold;
   std::vector<Sample> m_first_samples, m_plain_samples, m_plain_manifold_samples;
+  std::vector<Sample> m_remesh_samples;  // edge lengths of the remeshing mesher
   int m_floor = -1;
+  Complex m_floor_complex;  // the protected complex at the coarsest size, which remeshing coarsens
 };
 
 }  // namespace
@@ -774,6 +915,12 @@ TetMesh tetrahedralize(const SurfaceMesh& surface, double cell_size, const MeshQ
   Mesher mesher(surface, quality);
   Complex c3t3;
   mesher.refine(cell_size, c3t3);
+  if (quality.remesh_edge_length > 0) {
+    double angle = 0;
+    TetMesh mesh = mesher.remesh(c3t3, quality.remesh_edge_length, &angle);
+    mesher.require_quality(angle);
+    return mesh;
+  }
   if (quality.optimize) mesher.optimize(c3t3, false);
   double angle = 0;
   TetMesh mesh = mesher.finish(c3t3, &angle);

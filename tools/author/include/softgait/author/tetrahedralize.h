@@ -34,6 +34,9 @@ struct MeshQuality {
   unsigned seed = 0;                    ///< seed of CGAL's random generators
   bool manifold = false;                ///< Mesh_3's manifold option: refine until the boundary is
                                         ///< manifold (more vertices where thin parts touch)
+  double remesh_edge_length = 0;        ///< tetrahedralize only: > 0 coarsens the refined mesh (no
+                                        ///< perturb/exude) by CGAL's tetrahedral remeshing towards
+                                        ///< edges of this length, keeping flat patches and sharp edges
 };
 
 /// Tet mesh of the volume bounded by `surface` (closed, outward: see check_surface) with tets of
@@ -61,6 +64,8 @@ struct TargetReport {
                                   ///< seed, protect_features = features_protected) gives the same mesh
   unsigned seed = 0;              ///< quality.seed, or another one a retry used (see below)
   bool manifold = false;          ///< true where the search needed quality.manifold (reproduces likewise)
+  double remesh_edge_length = 0;  ///< > 0 where the mesh is the protected one at cell_size coarsened by
+                                  ///< remeshing (quality.remesh_edge_length = this reproduces it)
   double cell_size_fraction = 0;  ///< cell_size / bounding-box diagonal of the surface
   bool features_protected = true; ///< false where the sharp edges need too many vertices or keep slivers
   int runs = 0;                   ///< refinements run (probe of the feature floor, search steps and
@@ -73,9 +78,11 @@ struct TargetReport {
 /// bisection search on log(cell_size) over raw refinements, then one optimization of the closest
 /// (if that misses min_dihedral_deg or has a non-manifold boundary, ODT smoothing, nearby sizes and
 /// other seeds are tried, a bounded number of them). The meshers are tried in turn until one
-/// passes: with protected sharp edges (skipped where they alone need more vertices than the target
-/// allows), without them (an organic model's few "sharp" edges keep slivers), and without them
-/// with quality.manifold. Throws Error (one line, naming each mesher's failure) if none passes.
+/// passes: with protected sharp edges; where they alone need more vertices than the target allows,
+/// instead the protected mesh of the coarsest size coarsened by remeshing (searched on the edge
+/// length; kept outright if it keeps the volume exactly, else only if no later mesher comes closer
+/// to the volume); without them (an organic model's few "sharp" edges keep slivers); and without
+/// them with quality.manifold. Throws Error (one line, naming each mesher's failure) if none passes.
 TetMesh tetrahedralize_to_target(const SurfaceMesh& surface, int target_vertices,
                                  const MeshQuality& quality = {}, const TargetOptions& options = {},
                                  TargetReport* report = nullptr);
