@@ -96,6 +96,14 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
     info.muscle_count = c.integer("muscles", 0, 100'000);
     c.finish();
     info.hash = d.string("hash");
+    if (d.has("shape")) {
+      json::Object sh = d.object("shape");
+      DensityShape shape;
+      shape.volume_ratio = sh.number_in("volume_ratio", 0, 1e6);
+      shape.hausdorff_ratio = sh.number_in("hausdorff_ratio", 0, 1e6);
+      sh.finish();
+      info.shape = shape;
+    }
     d.finish();
     m.densities.push_back(info);
   }
@@ -137,6 +145,7 @@ std::string format_manifest(const Manifest& m) {
     e["files"] = {{"obj", d.obj_file}, {"tet", d.tet_file}, {"muscles", d.muscles_file}};
     e["counts"] = {{"vertices", d.vertex_count}, {"tets", d.tet_count}, {"muscles", d.muscle_count}};
     e["hash"] = d.hash;
+    if (d.shape) e["shape"] = {{"volume_ratio", d.shape->volume_ratio}, {"hausdorff_ratio", d.shape->hausdorff_ratio}};
     list.push_back(e);
   }
   root["densities"] = list;
@@ -181,6 +190,7 @@ Bundle read_bundle(const std::string& dir) {
                                         " (files changed after export?)");
     Density d;
     d.name = info.name;
+    d.shape = info.shape;
     d.tet = parse_tet(tet_text, tet_path, limits);
     d.surface = parse_obj(obj_text, obj_path, limits);
     d.muscles = parse_muscles(mus_text, mus_path, static_cast<long long>(d.tet.vertices.size()));
@@ -227,6 +237,7 @@ void write_bundle(const std::string& dir, const Manifest& manifest_in, const std
     info.tet_count = static_cast<long long>(d.tet.tets.size());
     info.muscle_count = static_cast<long long>(d.muscles.size());
     info.hash = hash_files(f.obj, f.tet, f.muscles);
+    info.shape = d.shape;
     manifest.densities.push_back(info);
     texts.push_back(std::move(f));
   }

@@ -202,6 +202,51 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
   }
 }
 
+TEST(Bundle, DensityShapeIsRecordedAndChecked) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  std::vector<Density> densities = two_densities();
+  write_bundle(dir, manifest(), densities);
+  for (const Density& d : read_bundle(dir).densities) EXPECT_FALSE(d.shape.has_value());  // bundles before the record
+  densities[0].shape = DensityShape{0.8395, 0.0674};
+  densities[1].shape = DensityShape{1.0, 0.0};
+  write_bundle(dir, manifest(), densities);
+  const std::string mpath = dir + "/bundle.json";
+  const std::string good = read_file(mpath);
+  const Bundle b = read_bundle(dir);
+  ASSERT_TRUE(b.densities[0].shape.has_value());
+  EXPECT_EQ(b.densities[0].shape->volume_ratio, 0.8395);
+  EXPECT_EQ(b.densities[0].shape->hausdorff_ratio, 0.0674);
+  ASSERT_TRUE(b.manifest.densities[1].shape.has_value());
+  EXPECT_EQ(b.manifest.densities[1].shape->volume_ratio, 1.0);
+  EXPECT_EQ(format_manifest(b.manifest), good);
+  // Read and rewritten (as `muscles` does), the record stays.
+  write_bundle(dir, b.manifest, b.densities);
+  EXPECT_EQ(read_file(mpath), good);
+  // Not part of the bundle's identity.
+  Manifest without = b.manifest;
+  for (DensityInfo& d : without.densities) d.shape.reset();
+  EXPECT_EQ(bundle_hash(without), bundle_hash(b.manifest));
+
+  struct C { std::string from, to, expected; };
+  const std::vector<C> cases = {
+      {"\"volume_ratio\": 0.8395", "\"volume_ratio\": -1", mpath + ": densities[0].shape.volume_ratio:"},
+      {"\"hausdorff_ratio\": 0.0674", "\"hausdorff_ratio\": \"small\"", mpath + ": densities[0].shape.hausdorff_ratio:"},
+      {"\"hausdorff_ratio\": 0.0674", "\"hausdorff_ratio\": 0.0674, \"area_ratio\": 1",
+       mpath + ": densities[0].shape.area_ratio: unknown key"},
+      {"\"volume_ratio\": 0.8395,", "", mpath + ": densities[0].shape.volume_ratio:"},
+  };
+  for (const C& c : cases) {
+    std::string text = good;
+    const size_t at = text.find(c.from);
+    ASSERT_NE(at, std::string::npos) << c.from;
+    text.replace(at, c.from.size(), c.to);
+    overwrite(mpath, text);
+    const std::string msg = error_of([&] { read_bundle(dir); });
+    EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
+  }
+}
+
 TEST(Bundle, SurfaceMustBeTheTetBoundary) {
   TempDir t;
   auto dens = two_densities();

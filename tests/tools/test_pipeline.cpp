@@ -6,6 +6,7 @@
 #define STB_IMAGE_IMPLEMENTATION
 #include <stb_image.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -60,6 +61,9 @@ TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
     EXPECT_NEAR(static_cast<double>(d.vertices), d.target_vertices, 0.2 * d.target_vertices) << d.name;
     EXPECT_GE(d.min_dihedral_deg, 10.0) << d.name;
     EXPECT_EQ(d.muscles, 16) << d.name;
+    EXPECT_NEAR(d.volume_ratio, 1.0, 0.03) << d.name;  // the default shape tolerance
+    EXPECT_GE(d.hausdorff_ratio, 0.0) << d.name;
+    EXPECT_LE(d.hausdorff_ratio, 0.03) << d.name;
   }
   EXPECT_LT(r.densities[0].vertices, r.densities[1].vertices);
   // Both densities are small enough for the nonlinear match: low is matched to medlow.
@@ -116,6 +120,57 @@ TEST(Pipeline, ABadModelLeavesNoBundle) {
   EXPECT_THROW(build_bundle(s, "spec.json", (t.path / "out").string()), Error);
   EXPECT_FALSE(fs::exists(t.path / "out"));
   for (auto& e : fs::directory_iterator(t.path)) EXPECT_EQ(e.path().filename(), "open.obj");
+}
+
+TEST(Pipeline, ADensityThatStraysFromTheShapeIsRefusedUnlessAccepted) {
+  TempDir t;
+  // A UV sphere of radius 1 (8 rings of 16): at 40 vertices the tet mesh loses ~15% of its volume.
+  const fs::path model = t.path / "sphere.obj";
+  {
+    std::ofstream out(model);
+    const int rings = 8, segments = 16;
+    const double pi = 3.14159265358979323846;
+    out << "v 0 1 0\n";
+    for (int i = 1; i < rings; ++i)
+      for (int j = 0; j < segments; ++j)
+        out << "v " << std::sin(pi * i / rings) * std::cos(2 * pi * j / segments) << " " << std::cos(pi * i / rings)
+            << " " << std::sin(pi * i / rings) * std::sin(2 * pi * j / segments) << "\n";
+    out << "v 0 -1 0\n";
+    const auto v = [&](int i, int j) { return 2 + (i - 1) * segments + j % segments; };  // 1-based
+    const int last = 2 + (rings - 1) * segments;
+    for (int j = 0; j < segments; ++j) out << "f 1 " << v(1, j + 1) << " " << v(1, j) << "\n";
+    for (int i = 1; i + 1 < rings; ++i)
+      for (int j = 0; j < segments; ++j)
+        out << "f " << v(i, j) << " " << v(i, j + 1) << " " << v(i + 1, j + 1) << "\nf " << v(i, j) << " "
+            << v(i + 1, j + 1) << " " << v(i + 1, j) << "\n";
+    for (int j = 0; j < segments; ++j) out << "f " << last << " " << v(rings - 1, j) << " " << v(rings - 1, j + 1) << "\n";
+  }
+  const std::string dir = (t.path / "out").string();
+  BuildOptions options;
+  options.previews = false;
+  std::string message;
+  try {
+    tetra_bundle(model.string(), {{"low", 40}}, dir, options);
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  EXPECT_EQ(message.rfind(model.string() + ": density \"low\" strays from the model's shape: volume ratio 0.", 0), 0u)
+      << message;
+  EXPECT_NE(message.find("(expected 1 ± 0.03)"), std::string::npos) << message;
+  EXPECT_NE(message.find("(accept it with --accept-shape)"), std::string::npos) << message;
+  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+  EXPECT_FALSE(fs::exists(dir));
+  // Accepted, the bundle is written and records what was measured; info reads it back.
+  options.accept_shape = true;
+  const BuildReport r = tetra_bundle(model.string(), {{"low", 40}}, dir, options);
+  ASSERT_EQ(r.densities.size(), 1u);
+  EXPECT_LT(r.densities[0].volume_ratio, 0.97);
+  EXPECT_GT(r.densities[0].hausdorff_ratio, 0.0);
+  const BuildReport info = bundle_info(dir);
+  EXPECT_EQ(info.densities[0].volume_ratio, r.densities[0].volume_ratio);
+  EXPECT_EQ(info.densities[0].hausdorff_ratio, r.densities[0].hausdorff_ratio);
+  EXPECT_NE(format_report_json(info).find("\"hausdorff_ratio\""), std::string::npos);
+  EXPECT_NE(format_report(info).find("hausdorff-%"), std::string::npos);
 }
 
 TEST(Pipeline, InfoAndExport) {

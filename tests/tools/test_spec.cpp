@@ -36,6 +36,15 @@ TEST(Spec, DefaultsAndRelativeModelPath) {
   EXPECT_TRUE(s.muscles.list.empty());
 }
 
+TEST(Spec, ShapeTolerance) {
+  const AuthorSpec defaults = parse_author_spec("{}", "s.json");
+  EXPECT_EQ(defaults.shape_tolerance.volume, 0.03);
+  EXPECT_EQ(defaults.shape_tolerance.hausdorff, 0.03);
+  const AuthorSpec s = parse_author_spec(R"({"shape_tolerance": {"hausdorff": 0.08}})", "s.json");
+  EXPECT_EQ(s.shape_tolerance.volume, 0.03);
+  EXPECT_EQ(s.shape_tolerance.hausdorff, 0.08);
+}
+
 TEST(Spec, EndpointsAsPositionsOrVertices) {
   AuthorSpec s = parse_author_spec(
       R"({"muscles": {"list": [{"name": "a_l", "a": [1, 2, 3], "b": {"density": "low", "vertex": 4}, "mirror": true}]}})",
@@ -73,6 +82,8 @@ TEST(Spec, BadSpecsNameTheElement) {
                 "muscles": {"list": [{"name": "x", "a": [0, 0, 0], "b": [1, 0, 0]}]}})",
             "dir/spec.json: densities[1].vertices: 60000 with muscles (expected at most 50000"},
            {R"({"previews": {"views": ["back"]}})", "dir/spec.json: previews.views[0]: expected one of"},
+           {R"({"shape_tolerance": {"volume": -0.1}})", "dir/spec.json: shape_tolerance.volume: expected a number in [0"},
+           {R"({"shape_tolerance": {"hausdorf": 0.05}})", "dir/spec.json: shape_tolerance.hausdorf: unknown key"},
            {R"({"symmetry_plane": {"normal": [0, 0, 0]}})", "dir/spec.json: symmetry_plane.normal: expected a non-zero"},
            {"{\"model\": \"m.obj\",\n}", "dir/spec.json:2: column"},
        }) {

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "softgait/author/import.h"
+#include "softgait/author/shape.h"
 #include "softgait/error.h"
 #include "softgait/formats.h"
 
@@ -180,6 +181,7 @@ TEST(Tetrahedralize, ShippedQuadruped) {
     // With protected features (remeshed or not) the box union is meshed exactly.
     EXPECT_TRUE(reports[i].features_protected);
     EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, 1e-9);
+    EXPECT_LT(measure_shape(surface, boundary_surface(meshes[i])).hausdorff_ratio, 1e-9);
   }
   // Protecting the thin legs' edges alone takes ~540 vertices: the coarse densities are that mesh
   // coarsened by remeshing, which keeps the edges with fewer vertices.

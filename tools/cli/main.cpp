@@ -51,7 +51,10 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration;
   int width = 800, height = 600;
-  bool json = false, no_previews = false;
+  bool json = false, no_previews = false, accept_shape = false;
+  const char* const accept_help =
+      "Write densities that stray from the model's shape beyond the tolerance (volume within 3%, Hausdorff "
+      "distance within 3% of the bounding-box diagonal; a spec's \"shape_tolerance\" sets them) instead of failing";
 
   auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
                                             "place and mirror muscles, render previews, write the bundle");
@@ -62,6 +65,7 @@ int main(int argc, char** argv) {
                     "Muscle strength calibration, overriding the spec's muscles.calibration: nonlinear or linear "
                     "(the only one before 2026-12-21)")
       ->check(CLI::IsMember({"nonlinear", "linear"}));
+  build->add_flag("--accept-shape", accept_shape, accept_help);
   build->add_flag("--json", json, "Print the report as JSON");
 
   auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
@@ -70,6 +74,7 @@ int main(int argc, char** argv) {
   tetra->add_option("--densities", densities,
                     "Comma-separated NAME=VERTICES targets (default low=100,medlow=300,med=1000,high=3000,max=10000)");
   tetra->add_flag("--no-previews", no_previews, "Skip rendering previews/");
+  tetra->add_flag("--accept-shape", accept_shape, accept_help);
   tetra->add_flag("--json", json, "Print the report as JSON");
 
   auto* muscles = app.add_subcommand("muscles", "(Re)place the spec's muscles on every density of a bundle");
@@ -87,7 +92,7 @@ int main(int argc, char** argv) {
   preview->add_option("--height", height, "Image height in pixels")->check(CLI::Range(16, 4096));
   preview->add_option("-o,--output", out, "PNG file to write")->required();
 
-  auto* info = app.add_subcommand("info", "Densities of a bundle: counts, min dihedral angle, volume, muscle snap errors");
+  auto* info = app.add_subcommand("info", "Densities of a bundle: counts, min dihedral angle, volume, shape against the model, muscle snap errors");
   info->add_option("bundle", bundle, "Bundle folder")->required();
   info->add_flag("--json", json, "Print as JSON");
 
@@ -112,6 +117,7 @@ int main(int argc, char** argv) {
   try {
     BuildOptions options;
     options.previews = !no_previews;
+    options.accept_shape = accept_shape;
     BuildReport report;
     auto spec = [&] {
       AuthorSpec s = read_author_spec(spec_path);

@@ -12,12 +12,21 @@ namespace softgait {
 
 constexpr int kBundleFormatVersion = 1;
 
+/// How closely a density keeps the source model's shape (`bundle.json`'s per-density "shape",
+/// measured by the author; absent in bundles written before 2026-12-24).
+struct DensityShape {
+  double volume_ratio = 0;     ///< tet-mesh volume / source surface volume
+  double hausdorff_ratio = 0;  ///< two-sided Hausdorff distance between the density's surface and the
+                               ///< source's, over the source's bounding-box diagonal
+};
+
 /// Manifest entry of one density.
 struct DensityInfo {
   std::string name;       ///< [a-z0-9_-]+, unique in the bundle
   std::string obj_file, tet_file, muscles_file;
   long long vertex_count = 0, tet_count = 0, muscle_count = 0;
   std::string hash;       ///< content_hash of the three files' bytes, concatenated in that order
+  std::optional<DensityShape> shape;
 };
 
 /// How the author set the muscles' strength scales (`bundle.json`'s "muscle_calibration"; absent
@@ -46,6 +55,7 @@ struct Density {
   TetMesh tet;
   SurfaceMesh surface;   ///< boundary of `tet`, outward
   std::vector<Muscle> muscles;
+  std::optional<DensityShape> shape;  ///< recorded in the manifest (DensityInfo::shape)
 };
 
 struct Bundle {

@@ -8,6 +8,7 @@
 #include "softgait/author/calibration.h"
 #include "softgait/author/muscles.h"
 #include "softgait/author/previews.h"
+#include "softgait/author/shape.h"
 #include "softgait/bundle_json.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
@@ -23,7 +24,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-DensityReport describe(const Density& d, double source_volume) {
+DensityReport describe(const Density& d) {
   DensityReport r;
   r.name = d.name;
   r.vertices = static_cast<long long>(d.tet.vertices.size());
@@ -32,7 +33,10 @@ DensityReport describe(const Density& d, double source_volume) {
   r.muscles = static_cast<long long>(d.muscles.size());
   r.min_dihedral_deg = min_dihedral_angle_deg(d.tet);
   r.volume = volume(d.tet);
-  r.volume_ratio = source_volume > 0 ? r.volume / source_volume : 0.0;
+  if (d.shape) {
+    r.volume_ratio = d.shape->volume_ratio;
+    r.hausdorff_ratio = d.shape->hausdorff_ratio;
+  }
   std::vector<double> errors = snap_errors(d.muscles, d.tet);
   for (double e : errors) {
     r.max_snap_error = std::max(r.max_snap_error, e);
@@ -60,9 +64,12 @@ std::function<void(const std::string&)> preview_writer(const std::vector<Density
   };
 }
 
-// Mesh every density of `surface` (coarse to fine, sharing one size search); fills the reports.
+// Mesh every density of `surface` (coarse to fine, sharing one size search) and measure its shape;
+// fills the reports. A density outside `tolerance` is an error naming `where` and `how_to_accept`
+// it, unless `accept`.
 std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vector<DensitySpec>& specs,
-                                    std::vector<TargetReport>* reports) {
+                                    const ShapeTolerance& tolerance, bool accept, const std::string& where,
+                                    const std::string& how_to_accept, std::vector<TargetReport>* reports) {
   std::vector<TetMesh> meshes = tetrahedralize_densities(surface, specs, MeshQuality{}, TargetOptions{}, reports);
   std::vector<Density> out;
   for (size_t i = 0; i < meshes.size(); ++i) {
@@ -70,6 +77,11 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vecto
     d.name = specs[i].name;
     d.tet = std::move(meshes[i]);
     d.surface = checked_boundary(d.tet, d.name);
+    d.shape = measure_shape(surface, d.surface);
+    const std::string violation = shape_violation(*d.shape, tolerance);
+    if (!violation.empty() && !accept)
+      throw Error(where, 0, "density \"" + d.name + "\" strays from the model's shape: " + violation + " (" +
+                                how_to_accept + ")");
     out.push_back(std::move(d));
   }
   for (size_t i = 1; i < out.size(); ++i)
@@ -98,14 +110,14 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
 }
 
 BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::vector<Density>& densities,
-                   const std::vector<TargetReport>& meshing, double source_volume, const PreviewSpec& previews,
+                   const std::vector<TargetReport>& meshing, const PreviewSpec& previews,
                    const BuildOptions& options, Clock::time_point t0) {
   BuildReport report;
   report.bundle = out_dir;
   report.symmetry = manifest.symmetry;
   write_bundle(out_dir, manifest, densities, preview_writer(densities, previews, options.previews, &report.previews));
   for (size_t i = 0; i < densities.size(); ++i) {
-    DensityReport r = describe(densities[i], source_volume);
+    DensityReport r = describe(densities[i]);
     if (i < meshing.size()) {
       r.target_vertices = meshing[i].target_vertices;
       r.seconds = meshing[i].seconds;
@@ -135,10 +147,12 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   SurfaceMesh surface = import_model(spec.model);
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
-  std::vector<Density> densities = mesh_densities(surface, spec.densities, &meshing);
+  std::vector<Density> densities =
+      mesh_densities(surface, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
+                     "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing);
   Manifest manifest = make_manifest(spec.model, plane);
   place_muscles(densities, spec, plane, spec_file, manifest);
-  BuildReport report = finish(out_dir, manifest, densities, meshing, volume(surface), spec.previews, options, t0);
+  BuildReport report = finish(out_dir, manifest, densities, meshing, spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
   return report;
 }
@@ -149,9 +163,10 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
   SurfaceMesh surface = import_model(model);
   const Plane plane = find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
-  std::vector<Density> densities = mesh_densities(surface, specs, &meshing);
-  BuildReport report = finish(out_dir, make_manifest(model, plane), densities, meshing, volume(surface),
-                              PreviewSpec{}, options, t0);
+  std::vector<Density> densities = mesh_densities(surface, specs, ShapeTolerance{}, options.accept_shape, model,
+                                                  "accept it with --accept-shape", &meshing);
+  BuildReport report =
+      finish(out_dir, make_manifest(model, plane), densities, meshing, PreviewSpec{}, options, t0);
   report.symmetry_found = true;
   return report;
 }
@@ -164,7 +179,7 @@ BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec
   Manifest manifest = bundle.manifest;
   manifest.symmetry = plane;
   place_muscles(bundle.densities, spec, plane, spec_file, manifest);
-  return finish(bundle_dir, manifest, bundle.densities, {}, 0.0, spec.previews, options, t0);
+  return finish(bundle_dir, manifest, bundle.densities, {}, spec.previews, options, t0);
 }
 
 BuildReport bundle_info(const std::string& bundle_dir) {
@@ -173,9 +188,7 @@ BuildReport bundle_info(const std::string& bundle_dir) {
   BuildReport report;
   report.bundle = bundle_dir;
   report.symmetry = bundle.manifest.symmetry;
-  // The finest density's surface stands in for the source model's volume.
-  const double reference = volume(bundle.densities.back().surface);
-  for (const Density& d : bundle.densities) report.densities.push_back(describe(d, reference));
+  for (const Density& d : bundle.densities) report.densities.push_back(describe(d));
   report.muscles = static_cast<int>(bundle.densities.front().muscles.size());
   report.calibration = bundle.manifest.calibration;
   report.seconds = since(t0);
@@ -198,13 +211,20 @@ std::string format_report(const BuildReport& r) {
     out += "muscle calibration: not recorded (a bundle written before 2026-12-22)\n";
   }
   char line[320];
-  std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %9s\n", "density", "target", "vertices",
-                "tets", "muscles", "min-dihed", "volume-m3", "vol-ratio", "max-snap-mm", "mesh-s");
+  std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %12s %9s\n", "density", "target",
+                "vertices", "tets", "muscles", "min-dihed", "volume-m3", "vol-ratio", "hausdorff-%", "max-snap-mm",
+                "mesh-s");
   out += line;
   for (const DensityReport& d : r.densities) {
-    std::snprintf(line, sizeof line, "%-10s %8s %8lld %8lld %8lld %10.2f %10.5f %9.4f %12.2f %9.2f\n", d.name.c_str(),
-                  d.target_vertices ? std::to_string(d.target_vertices).c_str() : "-", d.vertices, d.tets, d.muscles,
-                  d.min_dihedral_deg, d.volume, d.volume_ratio, d.max_snap_error * 1000.0, d.seconds);
+    char ratio[32] = "-", hausdorff[32] = "-";  // unknown in bundles written before 2026-12-24
+    if (d.hausdorff_ratio >= 0) {
+      std::snprintf(ratio, sizeof ratio, "%.4f", d.volume_ratio);
+      std::snprintf(hausdorff, sizeof hausdorff, "%.2f", 100 * d.hausdorff_ratio);
+    }
+    std::snprintf(line, sizeof line, "%-10s %8s %8lld %8lld %8lld %10.2f %10.5f %9s %12s %12.2f %9.2f\n",
+                  d.name.c_str(), d.target_vertices ? std::to_string(d.target_vertices).c_str() : "-", d.vertices,
+                  d.tets, d.muscles, d.min_dihedral_deg, d.volume, ratio, hausdorff, d.max_snap_error * 1000.0,
+                  d.seconds);
     out += line;
   }
   for (const std::string& p : r.previews) out += "wrote " + r.bundle + "/" + p + "\n";
@@ -229,7 +249,8 @@ std::string format_report_json(const BuildReport& r) {
                     {"muscles", d.muscles},
                     {"min_dihedral_deg", d.min_dihedral_deg},
                     {"volume_m3", d.volume},
-                    {"volume_ratio", d.volume_ratio},
+                    {"volume_ratio", d.hausdorff_ratio >= 0 ? json::Json(d.volume_ratio) : json::Json()},
+                    {"hausdorff_ratio", d.hausdorff_ratio >= 0 ? json::Json(d.hausdorff_ratio) : json::Json()},
                     {"max_snap_error_m", d.max_snap_error},
                     {"mean_snap_error_m", d.mean_snap_error},
                     {"mesh_seconds", d.seconds}});

@@ -142,6 +142,12 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
     }
     p.finish();
   }
+  if (top.has("shape_tolerance")) {
+    json::Object t = top.object("shape_tolerance");
+    spec.shape_tolerance.volume = t.number_in("volume", 0, 1, spec.shape_tolerance.volume);
+    spec.shape_tolerance.hausdorff = t.number_in("hausdorff", 0, 1, spec.shape_tolerance.hausdorff);
+    t.finish();
+  }
   top.finish();
   // The strength calibration solves every density with muscles statically; the vertex target is
   // met within 20%, so refuse targets that could exceed its limit before any meshing.

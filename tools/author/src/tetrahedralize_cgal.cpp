@@ -1,6 +1,6 @@
 // The translation unit that includes CGAL's meshers (it dominates compile time; built with -g0):
 // Mesh_3 tetrahedralization, tetrahedral remeshing of coarse densities, the size searches, and the
-// self-intersection test used by import.
+// self-intersection test used by import. (shape_cgal.cpp, the other CGAL file, measures shapes.)
 #include "softgait/author/tetrahedralize.h"
 
 #include <algorithm>

@@ -18,6 +18,8 @@ struct DensityReport {
   double min_dihedral_deg = 0;
   double volume = 0;           ///< sum of tet volumes, m³
   double volume_ratio = 0;     ///< tet volume / source surface volume (0 when unknown)
+  double hausdorff_ratio = -1; ///< Hausdorff distance to the source surface / its bounding-box
+                               ///< diagonal (-1 when unknown: a bundle written before 2026-12-24)
   double max_snap_error = 0;   ///< largest muscle-anchor-to-vertex distance, m
   double mean_snap_error = 0;
   double seconds = 0;          ///< meshing time
@@ -35,15 +37,18 @@ struct BuildReport {
 };
 
 struct BuildOptions {
-  bool previews = true;  ///< render previews/ into the bundle
+  bool previews = true;       ///< render previews/ into the bundle
+  bool accept_shape = false;  ///< write densities outside the shape tolerance instead of failing
 };
 
-/// `softgait-author build`: import the spec's model, mesh every density, place and mirror the
-/// muscles, render previews, and write the bundle to `out_dir` (atomically).
+/// `softgait-author build`: import the spec's model, mesh every density, measure its shape against
+/// the model (recorded in the manifest; a density outside spec.shape_tolerance is an error unless
+/// options.accept_shape), place and mirror the muscles, render previews, and write the bundle to
+/// `out_dir` (atomically).
 BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, const std::string& out_dir,
                          const BuildOptions& options = {});
 
-/// `softgait-author tetra`: a bundle without muscles from any model file.
+/// `softgait-author tetra`: a bundle without muscles from any model file (the default shape tolerance).
 BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec>& densities,
                          const std::string& out_dir, const BuildOptions& options = {});
 

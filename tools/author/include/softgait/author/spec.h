@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "softgait/author/calibration.h"
+#include "softgait/author/shape.h"
 #include "softgait/author/tetrahedralize.h"
 #include "softgait/geometry.h"
 
@@ -42,6 +43,7 @@ struct AuthorSpec {
   std::vector<DensitySpec> densities = default_densities();
   MuscleSpec muscles;
   PreviewSpec previews;
+  ShapeTolerance shape_tolerance;    ///< how far each density may stray from the model's shape
 };
 
 /// Parse a spec; `file` names it in errors and its folder resolves `model`. Unknown keys, bad
