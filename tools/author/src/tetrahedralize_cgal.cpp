@@ -771,6 +771,7 @@ class Searcher {
         ++runs;
         m_floor = count_vertices(m_floor_complex);
         m_first_samples.push_back({m_first.diagonal(), m_floor});
+        m_floor_exact = std::abs(volume(extract(m_floor_complex)) / m_first.enclosed_volume() - 1) <= kExactVolume;
       }
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }
@@ -805,12 +806,14 @@ class Searcher {
     };
     std::optional<Held> held;
     const auto volume_error = [&](const TetMesh& m) { return std::abs(volume(m) / m_first.enclosed_volume() - 1); };
-    if (mesher != &m_first) {
+    if (mesher != &m_first && m_floor_exact) {
       // The protected features need more vertices than the target allows: coarsen the protected
       // mesh of the coarsest size by remeshing, which keeps the sharp edges and flat patches with
-      // fewer vertices. On curved parts its collapses cut chords, so unless it keeps the volume
-      // exactly (a piecewise-flat model) the meshers without features run too and the mesh closer
-      // to the surface's volume is kept.
+      // fewer vertices. Only where that mesh keeps the volume exactly (a piecewise-flat model): on
+      // curved parts the collapses cut chords and stall (CGAL's elephant: ~725 vertices for a
+      // target of 100, with slivers), at the cost of another search. Should the remeshed mesh
+      // still not keep the volume exactly, the meshers without features run too and the mesh
+      // closer to the surface's volume is kept.
       int remesh_runs = 0;
       try {
         double length = 0;
@@ -901,7 +904,8 @@ class Searcher {
   std::vector<Sample> m_first_samples, m_plain_samples, m_plain_manifold_samples;
   std::vector<Sample> m_remesh_samples;  // edge lengths of the remeshing mesher
   int m_floor = -1;
-  Complex m_floor_complex;  // the protected complex at the coarsest size, which remeshing coarsens
+  Complex m_floor_complex;     // the protected complex at the coarsest size, which remeshing coarsens
+  bool m_floor_exact = false;  // whether it keeps the surface's volume exactly (up to kExactVolume)
 };
 
 }  // namespace

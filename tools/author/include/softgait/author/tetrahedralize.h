@@ -78,11 +78,11 @@ struct TargetReport {
 /// bisection search on log(cell_size) over raw refinements, then one optimization of the closest
 /// (if that misses min_dihedral_deg or has a non-manifold boundary, ODT smoothing, nearby sizes and
 /// other seeds are tried, a bounded number of them). The meshers are tried in turn until one
-/// passes: with protected sharp edges; where they alone need more vertices than the target allows,
-/// instead the protected mesh of the coarsest size coarsened by remeshing (searched on the edge
-/// length; kept outright if it keeps the volume exactly, else only if no later mesher comes closer
-/// to the volume); without them (an organic model's few "sharp" edges keep slivers); and without
-/// them with quality.manifold. Throws Error (one line, naming each mesher's failure) if none passes.
+/// passes: with protected sharp edges; where they alone need more vertices than the target allows
+/// and the protected mesh of the coarsest size keeps the volume exactly (a piecewise-flat model),
+/// instead that mesh coarsened by remeshing (searched on the edge length; kept outright if it
+/// keeps the volume exactly, else only if no later mesher comes closer to the volume); without
+/// them (an organic model's few "sharp" edges keep slivers); and without them with quality.manifold. Throws Error (one line, naming each mesher's failure) if none passes.
 TetMesh tetrahedralize_to_target(const SurfaceMesh& surface, int target_vertices,
                                  const MeshQuality& quality = {}, const TargetOptions& options = {},
                                  TargetReport* report = nullptr);
