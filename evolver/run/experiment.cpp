@@ -132,6 +132,17 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
                                std::to_string(sim.substeps) + ")");
   sim.solver.linear = parse_linear_solve(o, "linear_solver", sim.solver.linear);
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
+  if (o.has("ground_contact")) {
+    const std::string g = o.string("ground_contact");
+    if (g == to_string(GroundContact::Coulomb))
+      sim.ground_contact = GroundContact::Coulomb;
+    else if (g == to_string(GroundContact::Bullet))
+      sim.ground_contact = GroundContact::Bullet;
+    else
+      o.fail("ground_contact", "is \"" + g + "\", expected \"coulomb\" or \"bullet\"");
+  }
+  sim.slope_deg = o.number_in("slope_deg", -60.0, 60.0, sim.slope_deg);
+  sim.slope_ramp = o.number_in("slope_ramp", 0.0, 1e6, sim.slope_ramp);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
   sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
   parse_muscles(o, sim.muscles);
@@ -186,6 +197,9 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["max_substeps"] = s.sim.max_substeps;
   o["linear_solver"] = to_string(s.sim.solver.linear);
   o["axis_lock"] = s.sim.axis_lock;
+  o["ground_contact"] = to_string(s.sim.ground_contact);
+  o["slope_deg"] = s.sim.slope_deg;
+  o["slope_ramp"] = s.sim.slope_ramp;
   o["full_contact_correction"] = s.sim.full_contact_correction;
   o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;
   o["muscle_model"] = to_string(s.sim.muscles.model);

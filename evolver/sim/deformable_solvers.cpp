@@ -48,13 +48,17 @@ double dot(const NodeVectors& a, const NodeVectors& b) {
 }  // namespace
 
 TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
-                         int max_iterations, LinearSolve linear, bool solved_contact, double contact_margin)
+                         int max_iterations, LinearSolve linear, bool solved_contact, double contact_margin,
+                         bool coulomb, bool ground, double friction)
     : m_model(model),
       m_elastic(elastic),
       m_tolerance(tolerance),
       m_max_iterations(max_iterations),
       m_solved_contact(solved_contact),
-      m_contact_margin(contact_margin) {
+      m_contact_margin(contact_margin),
+      m_coulomb(coulomb),
+      m_ground(ground),
+      m_friction(friction) {
   if (linear == LinearSolve::Cg) return;
   m_cholesky.analyze(model.vertex_count(), model.adjacency_offsets().data(), model.adjacency().data());
   const long updates = m_cholesky.factor_updates();
@@ -64,6 +68,10 @@ TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elas
 }
 
 void TunedSolver::project(NodeVectors& y) const {
+  if (m_coulomb) {
+    coulomb_project(y);
+    return;
+  }
   m_objective->project(y);
   for (const auto& [i, n] : m_bound_normals) y[i] -= y[i].dot(n) * n;
 }
@@ -74,7 +82,7 @@ void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
 }
 
 void TunedSolver::predictMotion(btScalar solverdt) {
-  if (!m_solved_contact) {
+  if (!m_solved_contact && !m_coulomb) {
     btDeformableBodySolver::predictMotion(solverdt);
     return;
   }
@@ -100,6 +108,10 @@ void TunedSolver::predictMotion(btScalar solverdt) {
   psb->m_ndbvt.m_root = nullptr;
   predictDeformableMotion(psb, solverdt);
   psb->m_ndbvt.m_root = root;
+  if (m_coulomb) {  // Bullet has no contacts to find: the ground is coulomb_contact_solve's
+    for (int i = 0; i < n; ++i) psb->m_nodes[i].m_v = m_explicit_v[i];
+    return;
+  }
   // Second, the contact test. Bullet tests each node at x + dt v*, most of which the damping solve
   // takes back: a foot pressed into the ground was tested 4 cm above it, found free, and sank
   // (docs/design.md, Ground contact). Test instead at the current position, moved along the last
@@ -121,7 +133,16 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
   m_solve_dt = solverdt;
   m_product.update(m_elastic.damping_rows());
+  m_factor_current = false;
   m_objective->computeResidual(solverdt, m_residual);
+  if (m_coulomb) {
+    const int it = coulomb_contact_solve(solverdt);
+    ++m_stats.solves;
+    m_stats.iterations += it;
+    if (!m_converged) ++m_stats.capped;
+    updateVelocity();
+    return;
+  }
   m_objective->applyDynamicFriction(m_residual);
   m_bound_normals.clear();
   int it = solve_system(m_dv, m_residual);
@@ -171,60 +192,175 @@ int TunedSolver::bind_penetrating_contacts(double dt) {
   return iterations;
 }
 
+void TunedSolver::coulomb_project(NodeVectors& y) const {
+  for (size_t i = 0; i < m_contact.size(); ++i) {
+    if (m_contact[i] == Contact::Stick)
+      y[static_cast<int>(i)].setZero();
+    else if (m_contact[i] == Contact::Slide)
+      y[static_cast<int>(i)].setY(0);
+  }
+}
+
+int TunedSolver::coulomb_contact_solve(double dt) {
+  // The ground y = 0 as a Coulomb contact on the solved velocities, by active sets. A node is free,
+  // sticks (its velocity held at the normal target, no tangential motion) or slides (its normal
+  // velocity held, a friction impulse of mu lambda_n against its slip in the rhs). The normal
+  // target brings the node to the margin by the end of the substep; one inside it is pushed out as
+  // position only (the split velocity below), so the push leaves nothing to bounce with. After each
+  // solve the impulse a held node receives is the residual lambda = (M + dt C) dv - rhs: the
+  // ground's reaction to everything the substep applies (gravity, elasticity, muscles, damping),
+  // so a body's grip is mu times its weight whatever the number of its nodes on the ground. Then:
+  // a free node the solve drives below its target sticks; a held node the ground would have to
+  // pull is freed; a sticking node whose tangential impulse exceeds mu lambda_n slides (friction
+  // along that impulse); a sliding node whose friction would reverse its slip sticks; a sliding
+  // node's friction follows its reaction and slip. Within a substep a node is not held again once
+  // freed, nor slides again once stopped, so the rounds end; the states carry over as the next
+  // substep's first guess, so a body at rest needs one solve. At most kMaxRounds solves (the last
+  // one's velocities are used). Tested: tilted slowly, the shipped robot holds at tan = 0.95 mu and
+  // slides at 1.05 mu on every density (QuadrupedSim.ABodyOnATilting...).
+  constexpr int kMaxRounds = 8;
+  constexpr char kReleased = 1, kStuck = 2;  // m_round_flags: freed, or stopped sliding, in this substep
+  const int n = m_model.vertex_count();
+  const btSoftBody* psb = m_softBodies[0];
+  m_contact.resize(n, Contact::Free);
+  m_round_flags.assign(n, 0);
+  m_friction_impulse.resize(n, btVector3(0, 0, 0));
+  if (!m_ground) m_contact.assign(n, Contact::Free);
+  m_b = m_residual;
+  m_reaction.resize(n, btVector3(0, 0, 0));
+  auto target = [&](int i) { return -(psb->m_nodes[i].m_x.getY() - m_contact_margin) / dt; };
+  int iterations = 0;
+  for (int round = 0;; ++round) {
+    for (int i = 0; i < n; ++i) {
+      const btVector3& vs = m_backupVelocity[i];
+      m_residual[i] = m_b[i];
+      if (m_contact[i] == Contact::Stick) {
+        m_dv[i] = btVector3(0, target(i), 0) - vs;
+      } else if (m_contact[i] == Contact::Slide) {
+        m_dv[i].setY(target(i) - vs.getY());
+        m_residual[i] += m_friction_impulse[i];
+      }
+    }
+    iterations += solve_system(m_dv, m_residual);
+    if (!m_ground || round + 1 == kMaxRounds) break;
+    m_product.apply(m_model.node_masses().data(), dt, m_dv, m_reaction);
+    bool pattern = false, rhs = false;
+    for (int i = 0; i < n; ++i) {
+      Contact& c = m_contact[i];
+      if (c == Contact::Free) {
+        if (!(m_round_flags[i] & kReleased) && m_backupVelocity[i].getY() + m_dv[i].getY() < target(i)) {
+          c = Contact::Stick;
+          pattern = true;
+        }
+        continue;
+      }
+      const btVector3 lambda = m_reaction[i] - m_residual[i];
+      const double normal = lambda.getY();
+      if (!(normal > 0)) {
+        c = Contact::Free;
+        m_round_flags[i] |= kReleased;
+        pattern = true;
+        continue;
+      }
+      const double limit = m_friction * normal;
+      if (c == Contact::Stick) {
+        const btVector3 tangential(lambda.getX(), 0, lambda.getZ());
+        const double t = tangential.length();
+        if (t > limit && !(m_round_flags[i] & kStuck)) {
+          c = Contact::Slide;
+          m_friction_impulse[i] = tangential * (limit / t);
+          pattern = true;
+        }
+        continue;
+      }
+      // Sliding: friction against the slip, unless it would reverse it (then the node sticks).
+      const btVector3 slip(m_backupVelocity[i].getX() + m_dv[i].getX(), 0, m_backupVelocity[i].getZ() + m_dv[i].getZ());
+      if (!(m_round_flags[i] & kStuck) && slip.dot(m_friction_impulse[i]) > 0) {
+        c = Contact::Stick;
+        m_round_flags[i] |= kStuck;
+        pattern = true;
+        continue;
+      }
+      const double speed = slip.length();
+      const btVector3 next = speed > 0 ? slip * (-limit / speed) : m_friction_impulse[i].normalized() * limit;
+      if ((next - m_friction_impulse[i]).length() > 1e-6 * limit) {
+        m_friction_impulse[i] = next;
+        rhs = true;
+      }
+    }
+    if (pattern) m_factor_current = false;
+    if (!pattern && !rhs) break;
+  }
+  // A held node inside the margin is pushed out within the substep, but as position only
+  // (Bullet's split velocity: x += dt (v + splitv), v = v* + dv - splitv), so that the push leaves
+  // no upward velocity to bounce off the ground with.
+  btSoftBody* body = m_softBodies[0];
+  for (int i = 0; i < n; ++i) {
+    const double push = m_contact[i] == Contact::Free ? 0.0 : std::max(0.0, target(i));
+    body->m_nodes[i].m_splitv = btVector3(0, push, 0);
+  }
+  return iterations;
+}
+
 int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
   const int n = m_model.vertex_count();
   const auto& mass = m_model.node_masses();
   const auto& off = m_model.adjacency_offsets();
   const auto& adj = m_model.adjacency();
   const auto& blocks = m_elastic.damping_blocks();
-  // S_i: the projection applied to the unit vectors.
-  m_projectors.resize(n);
-  for (int c = 0; c < 3; ++c) {
-    m_w.resize(n);
+  // The Coulomb contact solves the same matrix under the same projection again with another rhs:
+  // the factor is kept (m_factor_current) until the substep or the projection changes.
+  if (!m_factor_current) {
+    // S_i: the projection applied to the unit vectors.
+    m_projectors.resize(n);
+    for (int c = 0; c < 3; ++c) {
+      m_w.resize(n);
+      for (int i = 0; i < n; ++i) {
+        m_w[i].setZero();
+        m_w[i][c] = 1.0;
+      }
+      project(m_w);
+      for (int i = 0; i < n; ++i)
+        for (int r = 0; r < 3; ++r) m_projectors[i][3 * r + c] = m_w[i][r];
+    }
+    m_free.resize(n);
     for (int i = 0; i < n; ++i) {
-      m_w[i].setZero();
-      m_w[i][c] = 1.0;
+      const Block& si = m_projectors[i];
+      m_free[i] = si[0] == 1 && si[4] == 1 && si[8] == 1 && si[1] == 0 && si[2] == 0 && si[3] == 0 && si[5] == 0 &&
+                  si[6] == 0 && si[7] == 0;
     }
-    project(m_w);
-    for (int i = 0; i < n; ++i)
-      for (int r = 0; r < 3; ++r) m_projectors[i][3 * r + c] = m_w[i][r];
-  }
-  m_free.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const Block& si = m_projectors[i];
-    m_free[i] = si[0] == 1 && si[4] == 1 && si[8] == 1 && si[1] == 0 && si[2] == 0 && si[3] == 0 && si[5] == 0 &&
-                si[6] == 0 && si[7] == 0;
-  }
-  const double dt = m_solve_dt;
-  for (int i = 0; i < n; ++i) {
-    const Block& si = m_projectors[i];
-    for (int k = off[i]; k < off[i + 1]; ++k) {
-      if (!m_cholesky.reads(k)) continue;  // the upper triangle in elimination order
-      const int j = adj[k];
-      const Block& sj = m_projectors[j];
-      Block a;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) a[3 * r + c] = dt * blocks[k][at(r, c)];
-      if (j == i) {
-        a[0] += mass[i];
-        a[4] += mass[i];
-        a[8] += mass[i];
+    const double dt = m_solve_dt;
+    for (int i = 0; i < n; ++i) {
+      const Block& si = m_projectors[i];
+      for (int k = off[i]; k < off[i + 1]; ++k) {
+        if (!m_cholesky.reads(k)) continue;  // the upper triangle in elimination order
+        const int j = adj[k];
+        const Block& sj = m_projectors[j];
+        Block a;
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) a[3 * r + c] = dt * blocks[k][at(r, c)];
+        if (j == i) {
+          a[0] += mass[i];
+          a[4] += mass[i];
+          a[8] += mass[i];
+        }
+        if (m_free[i] && m_free[j]) {
+          m_cholesky.set_input(k, a);
+          continue;
+        }
+        Block t{}, out{};
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) t[3 * r + c] = si[3 * r] * a[c] + si[3 * r + 1] * a[3 + c] + si[3 * r + 2] * a[6 + c];
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) out[3 * r + c] = t[3 * r] * sj[c] + t[3 * r + 1] * sj[3 + c] + t[3 * r + 2] * sj[6 + c];
+        if (j == i)
+          for (int q = 0; q < 9; ++q) out[q] += (q % 4 == 0 ? 1.0 : 0.0) - si[q];
+        m_cholesky.set_input(k, out);
       }
-      if (m_free[i] && m_free[j]) {
-        m_cholesky.set_input(k, a);
-        continue;
-      }
-      Block t{}, out{};
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) t[3 * r + c] = si[3 * r] * a[c] + si[3 * r + 1] * a[3 + c] + si[3 * r + 2] * a[6 + c];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) out[3 * r + c] = t[3 * r] * sj[c] + t[3 * r + 1] * sj[3 + c] + t[3 * r + 2] * sj[6 + c];
-      if (j == i)
-        for (int q = 0; q < 9; ++q) out[q] += (q % 4 == 0 ? 1.0 : 0.0) - si[q];
-      m_cholesky.set_input(k, out);
     }
+    if (!m_cholesky.factor_inputs()) return deflated_cg(x, b);
+    m_factor_current = m_coulomb;
   }
-  if (!m_cholesky.factor_inputs()) return deflated_cg(x, b);
   // r = S (b - A x), delta = (S A S + I - S)^-1 r, x += S delta.
   apply_system(x, m_w);
   m_r = b;  // the CG's residual buffer, free here: S b without a new allocation each solve

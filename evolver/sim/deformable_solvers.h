@@ -36,10 +36,15 @@ struct SolveStats {
 ///  - with `solved_contact` (SimSettings::contact_on_solved_velocity), ground contacts judged on the
 ///    solved velocity rather than on Bullet's explicit prediction (predictMotion and
 ///    bind_penetrating_contacts below).
+///  - with `coulomb` (SimSettings::ground_contact Coulomb) the ground y = 0 is ours, not Bullet's
+///    (Bullet then has no contacts): coulomb_contact_solve below.
 class TunedSolver : public btDeformableBodySolver {
  public:
+  /// `friction`: the Coulomb coefficient of the ground (Coulomb contact only); `ground`: whether
+  /// there is one.
   TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations,
-              LinearSolve linear, bool solved_contact, double contact_margin);
+              LinearSolve linear, bool solved_contact, double contact_margin, bool coulomb = false,
+              bool ground = false, double friction = 0);
   /// True when the damping systems are factored rather than iterated (LinearSolve).
   bool direct() const { return m_direct; }
   void predictMotion(btScalar solverdt) override;
@@ -53,6 +58,8 @@ class TunedSolver : public btDeformableBodySolver {
   int direct_solve(NodeVectors& x, const NodeVectors& b);  // the same system, factored; returns 0
   int solve_system(NodeVectors& x, const NodeVectors& b) { return m_direct ? direct_solve(x, b) : deflated_cg(x, b); }
   int bind_penetrating_contacts(double dt);
+  int coulomb_contact_solve(double dt);
+  void coulomb_project(NodeVectors& y) const;
 
   const SoftBodyModel& m_model;
   const NeoHookeanForce& m_elastic;
@@ -74,6 +81,15 @@ class TunedSolver : public btDeformableBodySolver {
   std::vector<Block> m_projectors;    ///< per node S_i
   std::vector<char> m_free;           ///< per node: S_i = I
   std::vector<double> m_rhs, m_sol;
+  // Coulomb contact (coulomb_contact_solve): per node its state, kept from substep to substep as
+  // the next one's first guess, and the friction impulse of a sliding node.
+  enum class Contact : char { Free, Stick, Slide };
+  bool m_coulomb = false, m_ground = false;
+  double m_friction = 0;
+  std::vector<Contact> m_contact;
+  std::vector<char> m_round_flags;  ///< per node: freed / stopped sliding in this substep (not undone in it)
+  NodeVectors m_friction_impulse, m_b, m_reaction;
+  bool m_factor_current = false;  ///< the factor holds this substep's matrix under this projection
 };
 
 /// Bullet's own solve (its CG, its stop rule and cap), counting iterations: the benchmark baseline.

@@ -34,6 +34,8 @@ double muscle_pull(const MuscleSettings& settings, const Material& material) {
                                               : settings.strength * youngs_modulus(material) * settings.reference_area;
 }
 
+std::string to_string(GroundContact contact) { return contact == GroundContact::Coulomb ? "coulomb" : "bullet"; }
+
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
 
 bool muscle_active(const MuscleWave& wave, double t) {
@@ -58,6 +60,8 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
     fail("max_substeps must be in 0..1000, got " + std::to_string(s.max_substeps));
   if (s.steps < 0) fail("steps must be >= 0, got " + std::to_string(s.steps));
   if (!(s.gravity_accel >= 0) || !std::isfinite(s.gravity_accel)) fail("gravity_accel must be a non-negative number");
+  if (!(std::abs(s.slope_deg) <= 90.0)) fail("slope_deg must be in [-90, 90]");
+  if (!(s.slope_ramp >= 0) || !std::isfinite(s.slope_ramp)) fail("slope_ramp must be a non-negative number");
   positive(s.contact_margin, "contact_margin");
   positive(s.sdf_voxel, "sdf_voxel");
   if (!(s.axis_lock_rate >= 0) || !std::isfinite(s.axis_lock_rate)) fail("axis_lock_rate must be a non-negative number");
@@ -214,10 +218,12 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
   w.broadphase = std::make_unique<btDbvtBroadphase>();
   std::unique_ptr<detail::NeoHookeanForce> own_elastic;
+  const bool coulomb = tuned && s.ground_contact == GroundContact::Coulomb;
   if (tuned) {
     own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping);
     w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
-                                                     s.solver.linear, s.contact_on_solved_velocity, s.contact_margin);
+                                                     s.solver.linear, s.contact_on_solved_velocity, s.contact_margin,
+                                                     coulomb, s.ground, material.friction);
   } else {
     w.solver = std::make_unique<detail::ReferenceSolver>(s.solver.tolerance, s.solver.max_iterations);
   }
@@ -226,7 +232,11 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   w.world = std::make_unique<btDeformableMultiBodyDynamicsWorld>(w.dispatcher.get(), w.broadphase.get(),
                                                                  w.constraint_solver.get(), w.config.get(), w.solver.get());
   btDeformableMultiBodyDynamicsWorld& world = *w.world;
-  const btVector3 gravity(0, s.gravity ? -s.gravity_accel : 0.0, 0);
+  const double g = s.gravity ? s.gravity_accel : 0.0;
+  // Gravity in the ground's frame at slope angle a (SimSettings::slope, slope_ramp).
+  auto tilted = [g](double a) { return btVector3(-g * std::sin(a), -g * std::cos(a), 0); };
+  const double slope = s.slope_deg * (3.14159265358979323846 / 180.0);
+  const btVector3 gravity = tilted(s.slope_ramp > 0 ? 0.0 : slope);
   world.setGravity(gravity);
   world.getWorldInfo().m_gravity = gravity;
   world.getWorldInfo().m_sparsesdf.setDefaultVoxelsz(s.sdf_voxel);
@@ -239,7 +249,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     world.getSolverInfo().m_deformable_erp = 1.0;
   }
 
-  if (s.ground) {
+  if (s.ground && !coulomb) {  // the Coulomb contact is the solver's: Bullet sees no ground
     const double half = 50.0;
     w.ground_shape = std::make_unique<btBoxShape>(btVector3(half, 1.0, half));
     btTransform t;
@@ -295,9 +305,12 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   body.setSelfCollision(false);
   world.addSoftBody(w.body.get());
 
+  btDeformableGravityForce* gravity_force = nullptr;
   if (s.gravity) {
-    w.forces.push_back(std::make_unique<btDeformableGravityForce>(gravity));
-    world.addForce(&body, w.forces.back().get());
+    auto owner = std::make_unique<btDeformableGravityForce>(gravity);
+    gravity_force = owner.get();
+    w.forces.push_back(std::move(owner));
+    world.addForce(&body, gravity_force);
   }
   if (tuned) {
     world.addForce(&body, own_elastic.get());
@@ -331,6 +344,11 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
       const double t = double(step * s.substeps + sub) * h;
       for (size_t k = 0; k < waves.size(); ++k) active[k] = muscle_active(waves[k], t) ? 1 : 0;
       muscles->set_active(active);
+      if (gravity_force && s.slope_ramp > 0 && t <= s.slope_ramp + h) {
+        gravity_force->m_gravity = tilted(slope * std::min(1.0, t / s.slope_ramp));
+        world.setGravity(gravity_force->m_gravity);
+        world.getWorldInfo().m_gravity = gravity_force->m_gravity;
+      }
       world.stepSimulation(h, 0);
     }
     const Vec3 prev = com;

@@ -66,6 +66,41 @@ TEST(QuadrupedSim, NoCreepAtRest) {
   EXPECT_NEAR(r.com_end.y / r.com_start.y, 1.0, 0.1);
 }
 
+// The ground's grip is the body's, not its nodes': on a table tilted slowly from flat (4 s) to a
+// slope whose tangent is 5% below the friction coefficient the body at rest holds, 5% above it
+// slides, on every density up to high (Coulomb: it slides once the downhill pull m g sin exceeds
+// mu m g cos), under the Coulomb ground contact. Muscles off, default material. Bullet's contact
+// (the default) slides at 0.95 on every density.
+TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDensity) {
+  const Material material;
+  for (const char* density : {"low", "medlow", "med", "high"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    for (const double ratio : {0.95, 1.05}) {
+      SimSettings s;
+      s.ground_contact = GroundContact::Coulomb;
+      s.slope_deg = std::atan(ratio * material.friction) * (180.0 / 3.14159265358979323846);
+      s.slope_ramp = 4.0;
+      s.steps = 360;
+      const long from = 240;  // the last 2 s, at the final slope
+      double x0 = 0;
+      const SimResult r = simulate(model, material, muscles_off(model), s, [&](long step, const std::vector<Vec3>& x) {
+        if (step == from) {
+          double sx = 0;
+          for (int i = 0; i < model.vertex_count(); ++i) sx += model.node_masses()[i] * x[i].x;
+          x0 = sx / model.total_mass();
+        }
+      });
+      ASSERT_EQ(r.status, SimStatus::Ok) << density << " at " << ratio << ": " << r.diverged_reason;
+      const double moved = x0 - r.com_end.x;  // downhill is -x
+      RecordProperty(std::string(density) + (ratio < 1 ? "_hold_m" : "_slide_m"), std::to_string(moved));
+      if (ratio < 1)
+        EXPECT_LT(std::abs(moved), 0.01) << density << " slid at tan(slope) = " << ratio << " mu";
+      else
+        EXPECT_GT(moved, 0.1) << density << " held at tan(slope) = " << ratio << " mu";
+    }
+  }
+}
+
 // Random gaits (the evolver's first generation) with the default material mostly run without
 // diverging, and they move the robot.
 TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
@@ -322,6 +357,7 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
     SimSettings s;
     s.steps = 60;
     s.substeps = 4;
+    s.ground_contact = GroundContact::Bullet;
     s.contact_on_solved_velocity = false;
     s.full_contact_correction = full;
     double y = 0;
@@ -347,15 +383,16 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
 
 // Bullet tests contact at a prediction that includes the explicit elastic impulse and decides it
 // before the damping solve; contact_on_solved_velocity tests near the current position and holds
-// nodes the solve drives into the ground. Measured: this first-generation genome (eval --seed 5: a
-// stiff 28 kPa material) on `low` at the default 2 substeps, with Bullet's test, drives a foot that
-// was predicted 4 cm above the ground into it and is 10.6 cm below by step 6; with the option it
-// walks, its lowest node 2.6 mm below the ground in 2000 steps (this test runs 600).
+// nodes the solve drives into the ground (both under Bullet's ground contact). This first-generation
+// genome (eval --seed 24) on `low` at the default 2 substeps, with Bullet's test, drives a foot
+// into the ground; with the option it walks. (On the low mesh before it kept the model's shape,
+// seed 5 did the same; on today's, 1 of seeds 1-24 does.)
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
   const SoftBodyModel& model = quadruped_model("low");
-  const Genome0 g = eval_seed_genome(model, 5);
+  const Genome0 g = eval_seed_genome(model, 24);
   auto run = [&](bool solved, double& lowest) {
     SimSettings s;
+    s.ground_contact = GroundContact::Bullet;
     s.steps = 600;
     s.max_substeps = 0;
     s.contact_on_solved_velocity = solved;
@@ -376,12 +413,13 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
 // target ignores the penetration and the split impulse pushes the node out. Measured on `low` at 2
 // substeps, 600 steps, random genomes eval --seed 1..10: with Bullet's test 5 of 10 diverge (nodes
 // 11-18 cm below the ground); with the option none does, the lowest node 4.6 mm below the ground.
-// This one (seed 7) diverges at step 54 under Bullet's test; with the option its lowest node stays
-// 0.7 mm above the ground.
+// This one (seed 9; seed 7 on the low mesh before it kept the model's shape) diverges at step 8
+// under Bullet's test; with the option it holds.
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
   const SoftBodyModel& model = quadruped_model("low");
-  const Genome0 g = eval_seed_genome(model, 7);
+  const Genome0 g = eval_seed_genome(model, 9);
   SimSettings s;
+  s.ground_contact = GroundContact::Bullet;
   s.steps = 600;
   s.max_substeps = 0;
   s.full_contact_correction = false;
@@ -397,12 +435,12 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
 
 // Bullet scales a node faster than the body's size per substep back to that speed before its
 // contact test, though that velocity still carries the explicit impulse the damping solve takes
-// back: the clamp removed momentum. Measured: this random gait (eval --seed 1's) on medlow at 2
-// substeps and tolerance 1e-4 passes the clamp and drifts 2.4 mm in zero gravity in 300 steps under
-// Bullet's prediction (eval --seed 3's drifted 3.4 mm in bundles before 2026-12-21); with the
-// explicit velocity kept (contact_on_solved_velocity) it drifts nothing (0.1 pm).
+// back: the clamp removed momentum. This random gait (eval --seed 1's) on med at 2 substeps and
+// tolerance 1e-4 passes the clamp and drifts 0.76 mm in zero gravity in 300 steps under Bullet's
+// prediction (Bullet's ground contact); with the explicit velocity kept it drifts nothing. (The
+// shape-keeping low and medlow meshes have no node fast enough to be clamped.)
 TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
-  const SoftBodyModel& model = quadruped_model("medlow");
+  const SoftBodyModel& model = quadruped_model("med");
   const Gait gait = eval_seed_genome(model, 1).gait;
   SimSettings s;
   s.steps = 300;
@@ -421,9 +459,10 @@ TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
     moved = std::max(moved, norm(r.final_positions[i] - model.rest_positions()[i]));
   EXPECT_GT(moved, 0.01);
   // Bullet's prediction, clamp included, loses momentum on this gait.
+  s.ground_contact = GroundContact::Bullet;
   s.contact_on_solved_velocity = false;
   const SimResult bullet = simulate(model, Material{}, gait, s);
-  EXPECT_GT(norm(bullet.com_end - bullet.com_start), 1e-3);
+  EXPECT_GT(norm(bullet.com_end - bullet.com_start), 1e-4);
 }
 
 // A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
@@ -438,6 +477,7 @@ TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
   const Gait gait = random_gait(rng, model.muscles().size());
   SimSettings s;
   s.substeps = 4;
+  s.ground_contact = GroundContact::Bullet;
   s.full_contact_correction = false;
   s.contact_on_solved_velocity = false;
   s.steps = 30;

@@ -95,6 +95,20 @@ struct DivergenceLimits {
   double max_speed = 100.0;          ///< m/s, any node
 };
 
+/// Who holds the body on the ground.
+enum class GroundContact {
+  /// Ours (the tuned solver only): a Coulomb contact on the solved velocities, whose friction at
+  /// a node is mu times the ground's reaction there, so a body's grip is mu times its weight on any
+  /// mesh (TunedSolver::coulomb_contact_solve).
+  Coulomb,
+  /// Bullet's node contacts (full_contact_correction and contact_on_solved_velocity tune them):
+  /// friction limited by each contact's own velocity change, which holds a body on a slope only
+  /// up to 0.80-0.90 of tan = mu on the shipped robot.
+  Bullet,
+};
+/// "coulomb" or "bullet": the experiment key ground_contact.
+std::string to_string(GroundContact contact);
+
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
@@ -109,18 +123,27 @@ struct SimSettings {
   long steps = 8000;
   bool gravity = true;
   double gravity_accel = 9.81;  ///< m/s^2, along -y
+  /// degrees, in [-90, 90]: the ground rises along +x at this angle, simulated in the ground's
+  /// frame by gravity tilted towards -x (g sin along -x, g cos along -y), so walking +x is uphill.
+  /// A body at rest on it slides once tan(slope) exceeds its grip (the friction coefficient).
+  double slope_deg = 0.0;
+  /// s: the ground tilts from flat to `slope_deg` at a constant rate over this time from the start (a
+  /// tilting table: a body at rest starts to slide at the angle whose tangent is its grip), then
+  /// stays. 0: tilted from the start.
+  double slope_ramp = 0.0;
   bool ground = true;           ///< a static box whose top face is y = 0
   /// The thesis's workaround: forces that keep the centre of mass on z = 0 and stop yaw rotation.
   bool axis_lock = false;
   double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
   double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
-  /// How a node that has sunk into the ground is pushed back out. On (the default since
+  GroundContact ground_contact = GroundContact::Bullet;
+  /// GroundContact::Bullet only. How a node that has sunk into the ground is pushed back out. On (the default since
   /// 2026-12-17): within one substep (error reduction 1, no split impulse). Off (Bullet's defaults,
   /// and softgait's before): by Bullet's split impulse, at most 0.1 m/s, so feet that muscles push
   /// down sink into the ground, up to 9.9 cm on the shipped robot's `low` with random materials,
   /// against 1.5 cm with it on (docs/design.md). The runs recorded before set it off in their configs.
   bool full_contact_correction = true;
-  /// Which nodes the ground holds. On (the default since 2026-12-17; the tuned solver only): each
+  /// GroundContact::Bullet only. Which nodes the ground holds. On (the default since 2026-12-17; the tuned solver only): each
   /// substep tests nodes for contact near where they are, and a contact node that the damping solve
   /// drives into the ground is held and the solve repeated; Bullet's clamp of fast explicit
   /// velocities, which lost momentum, is skipped. Off (Bullet's, and softgait's before): contact is
