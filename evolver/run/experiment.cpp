@@ -32,6 +32,14 @@ LinearSolve parse_linear_solve(json::Object& o, const std::string& key, LinearSo
   o.fail(key, "is \"" + s + "\", expected \"auto\", \"cg\" or \"direct\"");
 }
 
+Elasticity parse_elasticity(json::Object& o, const std::string& key, Elasticity fallback) {
+  if (!o.has(key)) return fallback;
+  const std::string s = o.string(key);
+  for (Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend})
+    if (to_string(e) == s) return e;
+  o.fail(key, "is \"" + s + "\", expected \"tet\" or \"nodal\"");
+}
+
 // muscle_model and the one key of its pull: muscle_strength (stiffness) or muscle_force (force).
 void parse_muscles(json::Object& o, MuscleSettings& m) {
   if (o.has("muscle_model")) {
@@ -131,6 +139,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
     o.fail("max_substeps", "is " + std::to_string(sim.max_substeps) + ", expected 0 (no retry) or at least substeps (" +
                                std::to_string(sim.substeps) + ")");
   sim.solver.linear = parse_linear_solve(o, "linear_solver", sim.solver.linear);
+  sim.elasticity = parse_elasticity(o, "elasticity", sim.elasticity);
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
   sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
@@ -185,6 +194,7 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["substeps"] = s.sim.substeps;
   o["max_substeps"] = s.sim.max_substeps;
   o["linear_solver"] = to_string(s.sim.solver.linear);
+  o["elasticity"] = to_string(s.sim.elasticity);
   o["axis_lock"] = s.sim.axis_lock;
   o["full_contact_correction"] = s.sim.full_contact_correction;
   o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;

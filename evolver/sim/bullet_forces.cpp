@@ -33,6 +33,50 @@ inline void rest_gradients(const std::array<double, 9>& B, V3 g[4]) {
 // P g for P given by its columns p[0..2].
 inline V3 apply_columns(const V3 p[3], V3 g) { return g.x * p[0] + g.y * p[1] + g.z * p[2]; }
 
+// Elasticity::NodalBlend's terms: s Psi(F) + v kappa/2 (J - 1)^2, Psi the stable Neo-Hookean energy
+// (mu, lambda: NeoHookeanForce's). A tet's term has s = 1 - a, v = -(1 - a) ((1 - a) Psi_dev), a
+// node's s = a, v = 1 - a (a Psi_dev + Psi_vol), a the nodal deviatoric fraction.
+struct BlendTerms {
+  double mu, lambda, kappa, s, v;
+};
+inline void load_columns(const std::array<double, 9>& a, V3 c[3]) {
+  for (int j = 0; j < 3; ++j) c[j] = {a[3 * j], a[3 * j + 1], a[3 * j + 2]};
+}
+inline void store_columns(const V3 c[3], std::array<double, 9>& a) {
+  for (int j = 0; j < 3; ++j) a[3 * j] = c[j].x, a[3 * j + 1] = c[j].y, a[3 * j + 2] = c[j].z;
+}
+double blend_energy(const BlendTerms& m, const V3 f[3]) {
+  const double J = dot3(f[0], cross3(f[1], f[2]));
+  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
+  const double a = J - 1.0 - 0.75 * m.mu / m.lambda;
+  const double psi = 0.5 * m.mu * (ic - 3.0) + 0.5 * m.lambda * a * a - 0.5 * m.mu * std::log(ic + 1.0);
+  return m.s * psi + m.v * 0.5 * m.kappa * (J - 1.0) * (J - 1.0);
+}
+// First Piola stress of blend_energy, by columns.
+void blend_stress(const BlendTerms& m, const V3 f[3], V3 p[3]) {
+  const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};
+  const double J = dot3(f[0], c[0]);
+  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
+  const double c1 = m.s * m.mu * (1.0 - 1.0 / (ic + 1.0));
+  const double c2 = m.s * (m.lambda * (J - 1.0) - 0.75 * m.mu) + m.v * m.kappa * (J - 1.0);
+  for (int j = 0; j < 3; ++j) p[j] = c1 * f[j] + c2 * c[j];
+}
+// Its differential dP along dF.
+void blend_stress_differential(const BlendTerms& m, const V3 f[3], const V3 df[3], V3 dp[3]) {
+  const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};
+  const V3 dc[3] = {cross3(df[1], f[2]) + cross3(f[1], df[2]), cross3(df[2], f[0]) + cross3(f[2], df[0]),
+                    cross3(df[0], f[1]) + cross3(f[0], df[1])};
+  const double J = dot3(f[0], c[0]);
+  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
+  const double fdf = dot3(f[0], df[0]) + dot3(f[1], df[1]) + dot3(f[2], df[2]);
+  const double cdf = dot3(c[0], df[0]) + dot3(c[1], df[1]) + dot3(c[2], df[2]);
+  const double k1 = m.s * m.mu * (1.0 - 1.0 / (ic + 1.0));
+  const double k2 = m.s * 2.0 * m.mu * fdf / ((ic + 1.0) * (ic + 1.0));
+  const double k3 = (m.s * m.lambda + m.v * m.kappa) * cdf;
+  const double k4 = m.s * (m.lambda * (J - 1.0) - 0.75 * m.mu) + m.v * m.kappa * (J - 1.0);
+  for (int j = 0; j < 3; ++j) dp[j] = k1 * df[j] + k2 * f[j] + k3 * c[j] + k4 * dc[j];
+}
+
 // The damping blocks of one tet, written once for a scalar (double) and for four tets in the lanes
 // of an AVX vector (v4d): the same operations in the same order, so every lane rounds as the
 // scalar code does (this file is compiled with -ffp-contract=off, evolver/CMakeLists.txt).
@@ -196,13 +240,21 @@ __attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, co
 
 }  // namespace
 
-NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping)
+NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping,
+                                 Elasticity elasticity)
     : m_model(model),
       m_mu(mu),
       m_lambda(lambda),
       m_mu_damp(damping * mu),
       m_lambda_damp(damping * lambda),
+      m_elasticity(elasticity),
+      m_kappa(lambda - mu / 8.0),
       m_damp(model.adjacency().size()) {
+  if (elasticity == Elasticity::NodalBlend) {
+    m_node_volume.assign(model.vertex_count(), 0.0);
+    for (size_t t = 0; t < model.tets().size(); ++t)
+      for (int a = 0; a < 4; ++a) m_node_volume[model.tets()[t][a]] += model.tet_rest_volumes()[t] / 4.0;
+  }
   // assemble_damping's layout: per tet and local pair a <= b, the block of the pair's lower node
   // index as row (-1 - slot where that is K_ba, added transposed); then each block below the
   // diagonal with its mirror above it.
@@ -232,7 +284,135 @@ NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double l
     }
 }
 
+void NeoHookeanForce::nodal_deformation() const {
+  const btSoftBody* psb = m_softBodies[0];
+  const auto& tets = m_model.tets();
+  const auto& inv = m_model.tet_rest_inverse();
+  const auto& vol = m_model.tet_rest_volumes();
+  m_tet_f.resize(tets.size());
+  m_node_f.assign(m_model.vertex_count(), std::array<double, 9>{});
+  for (size_t t = 0; t < tets.size(); ++t) {
+    const auto& tet = tets[t];
+    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
+    const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
+                     from_bt(psb->m_nodes[tet[3]].m_x) - x0};
+    V3 f[3];
+    deformation_columns(e, inv[t], f);
+    store_columns(f, m_tet_f[t]);
+    const double w = vol[t] / 4.0;
+    for (int a = 0; a < 4; ++a)
+      for (int q = 0; q < 9; ++q) m_node_f[tet[a]][q] += w * m_tet_f[t][q];
+  }
+  for (size_t n = 0; n < m_node_f.size(); ++n)
+    if (m_node_volume[n] > 0)
+      for (double& q : m_node_f[n]) q /= m_node_volume[n];
+}
+
+void NeoHookeanForce::nodal_stresses() const {
+  const double a = kNodalDeviatoricFraction;
+  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  m_node_p.resize(m_node_f.size());
+  for (size_t n = 0; n < m_node_f.size(); ++n) {
+    V3 f[3], p[3];
+    load_columns(m_node_f[n], f);
+    blend_stress(per_node, f, p);
+    store_columns(p, m_node_p[n]);
+  }
+  // E_n = V_n Psi_n(F_n) with dF_n / dF_t = V_t / (4 V_n): the node's stress acts on each of its
+  // tets with weight 1/4 (times the tet's V_t, applied with the tet's own term).
+  const auto& tets = m_model.tets();
+  m_tet_p.resize(tets.size());
+  for (size_t t = 0; t < tets.size(); ++t) {
+    V3 f[3], p[3];
+    load_columns(m_tet_f[t], f);
+    blend_stress(per_tet, f, p);
+    store_columns(p, m_tet_p[t]);
+    for (int k = 0; k < 4; ++k)
+      for (int q = 0; q < 9; ++q) m_tet_p[t][q] += 0.25 * m_node_p[tets[t][k]][q];
+  }
+}
+
+void NeoHookeanForce::add_elastic_nodal(double scale, TVStack& force) const {
+  nodal_deformation();
+  nodal_stresses();
+  const auto& tets = m_model.tets();
+  const auto& inv = m_model.tet_rest_inverse();
+  const auto& vol = m_model.tet_rest_volumes();
+  for (size_t t = 0; t < tets.size(); ++t) {
+    V3 p[3], g[4];
+    load_columns(m_tet_p[t], p);
+    rest_gradients(inv[t], g);
+    const double s = -scale * vol[t];
+    for (int a = 0; a < 4; ++a) add_to(force[tets[t][a]], s, apply_columns(p, g[a]));
+  }
+}
+
+double NeoHookeanForce::nodal_energy() const {
+  nodal_deformation();
+  const double a = kNodalDeviatoricFraction;
+  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  double energy = 0;
+  for (size_t t = 0; t < m_tet_f.size(); ++t) {
+    V3 f[3];
+    load_columns(m_tet_f[t], f);
+    energy += m_model.tet_rest_volumes()[t] * blend_energy(per_tet, f);
+  }
+  for (size_t n = 0; n < m_node_f.size(); ++n) {
+    V3 f[3];
+    load_columns(m_node_f[n], f);
+    if (m_node_volume[n] > 0) energy += m_node_volume[n] * blend_energy(per_node, f);
+  }
+  return energy;
+}
+
+void NeoHookeanForce::add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const {
+  nodal_deformation();
+  const double a = kNodalDeviatoricFraction;
+  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  const auto& tets = m_model.tets();
+  const auto& inv = m_model.tet_rest_inverse();
+  const auto& vol = m_model.tet_rest_volumes();
+  std::vector<std::array<double, 9>> dft(tets.size()), dfn(m_node_f.size(), std::array<double, 9>{}), dpn(m_node_f.size());
+  for (size_t t = 0; t < tets.size(); ++t) {
+    const auto& tet = tets[t];
+    const V3 d0 = from_bt(dx[tet[0]]);
+    const V3 de[3] = {from_bt(dx[tet[1]]) - d0, from_bt(dx[tet[2]]) - d0, from_bt(dx[tet[3]]) - d0};
+    V3 d[3];
+    deformation_columns(de, inv[t], d);
+    store_columns(d, dft[t]);
+    for (int k = 0; k < 4; ++k)
+      for (int q = 0; q < 9; ++q) dfn[tet[k]][q] += vol[t] / 4.0 * dft[t][q];
+  }
+  for (size_t n = 0; n < dfn.size(); ++n) {
+    if (m_node_volume[n] > 0)
+      for (double& q : dfn[n]) q /= m_node_volume[n];
+    V3 f[3], d[3], dp[3];
+    load_columns(m_node_f[n], f);
+    load_columns(dfn[n], d);
+    blend_stress_differential(per_node, f, d, dp);
+    store_columns(dp, dpn[n]);
+  }
+  for (size_t t = 0; t < tets.size(); ++t) {
+    V3 f[3], d[3], dp[3], g[4];
+    load_columns(m_tet_f[t], f);
+    load_columns(dft[t], d);
+    blend_stress_differential(per_tet, f, d, dp);
+    std::array<double, 9> sum;
+    store_columns(dp, sum);
+    for (int k = 0; k < 4; ++k)
+      for (int q = 0; q < 9; ++q) sum[q] += 0.25 * dpn[tets[t][k]][q];
+    load_columns(sum, dp);
+    rest_gradients(inv[t], g);
+    const double s = -scale * vol[t];
+    for (int k = 0; k < 4; ++k) add_to(df[tets[t][k]], s, apply_columns(dp, g[k]));
+  }
+}
+
 void NeoHookeanForce::add_elastic(double scale, TVStack& force) const {
+  if (m_elasticity == Elasticity::NodalBlend) {
+    add_elastic_nodal(scale, force);
+    return;
+  }
   const btSoftBody* psb = m_softBodies[0];
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
@@ -265,6 +445,7 @@ void NeoHookeanForce::addScaledForces(btScalar scale, TVStack& force) {
 }
 
 double NeoHookeanForce::totalElasticEnergy(btScalar) {
+  if (m_elasticity == Elasticity::NodalBlend) return nodal_energy();
   const btSoftBody* psb = m_softBodies[0];
   const auto& tets = m_model.tets();
   double energy = 0;
@@ -285,6 +466,10 @@ double NeoHookeanForce::totalElasticEnergy(btScalar) {
 }
 
 void NeoHookeanForce::addScaledElasticForceDifferential(btScalar scale, const TVStack& dx, TVStack& df) {
+  if (m_elasticity == Elasticity::NodalBlend) {
+    add_nodal_differential(scale, dx, df);
+    return;
+  }
   const btSoftBody* psb = m_softBodies[0];
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();

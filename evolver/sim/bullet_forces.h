@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "block_matvec.h"
+#include "softgait/evolve/simulate.h"
 #include "softgait/evolve/soft_body_model.h"
 
 namespace softgait::evolve::detail {
@@ -28,10 +29,21 @@ struct DampingPairSlots {
 /// in the current frame: it vanishes for any rigid motion, so it creates no net force or torque.
 /// The damping matrix is assembled once per Bullet step (reinitialize) as 3x3 blocks on the model's
 /// node adjacency; elasticity is explicit (the deformable world's explicit scheme).
+///
+/// Elasticity::Tet integrates the energy Psi(F) = mu/2 (I_C - 3) - mu/2 log(I_C + 1) +
+/// lambda/2 (J - 1 - 3 mu / (4 lambda))^2 per tet. Elasticity::NodalBlend splits it as
+/// Psi = Psi_dev(F) + Psi_vol(J), Psi_vol = kappa/2 (J - 1)^2 with kappa = lambda - mu/8 (the small-
+/// strain bulk modulus, so that Psi_dev is deviatoric at small strain), and integrates
+///   E = sum_t (1 - a) V_t Psi_dev(F_t) + sum_n V_n [a Psi_dev(F_n) + Psi_vol(J(F_n))],
+/// a = kNodalDeviatoricFraction, V_n = sum_{t ∋ n} V_t / 4, F_n = sum_{t ∋ n} V_t F_t / (4 V_n);
+/// forces and differentials are its exact derivatives (portable code only).
 class NeoHookeanForce : public btDeformableLagrangianForce {
  public:
+  /// The deviatoric energy's share at the nodes under Elasticity::NodalBlend (alpha-FEM's 1/2).
+  static constexpr double kNodalDeviatoricFraction = 0.5;
   /// mu, lambda: Pa (Bullet's stable-Neo-Hookean parameters); damping: s (mu_d = damping mu, ...).
-  NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping);
+  NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping,
+                  Elasticity elasticity = Elasticity::Tet);
 
   void addScaledForces(btScalar scale, TVStack& force) override;
   void addScaledExplicitForce(btScalar scale, TVStack& force) override;
@@ -59,8 +71,20 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
 
  private:
   void add_elastic(double scale, TVStack& force) const;
+  // Elasticity::NodalBlend: every tet's F (m_tet_f) and every node's F_n (m_node_f) at the current
+  // positions; then the nodes' stresses (m_node_p) and per tet the first Piola stress that acts on
+  // its nodes (m_tet_p: its own term's plus a quarter of each of its nodes').
+  void nodal_deformation() const;
+  void nodal_stresses() const;
+  void add_elastic_nodal(double scale, TVStack& force) const;
+  double nodal_energy() const;
+  void add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const;
   const SoftBodyModel& m_model;
   double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
+  Elasticity m_elasticity;
+  double m_kappa;                     ///< Pa, Psi_vol's modulus (NodalBlend)
+  std::vector<double> m_node_volume;  ///< #V, V_n (NodalBlend)
+  mutable std::vector<std::array<double, 9>> m_tet_f, m_node_f, m_node_p, m_tet_p;  ///< column-major 3x3 (NodalBlend)
   std::vector<PaddedBlock> m_damp;
   std::vector<DampingPairSlots> m_pair_slots;
   std::vector<double> m_rest_lanes;  ///< per group of 4 tets: Dm^-1 entries and rest volume by lane

@@ -35,6 +35,7 @@ double muscle_pull(const MuscleSettings& settings, const Material& material) {
 }
 
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
+std::string to_string(Elasticity elasticity) { return elasticity == Elasticity::NodalBlend ? "nodal" : "tet"; }
 
 bool muscle_active(const MuscleWave& wave, double t) {
   const double x = (t - wave.phase) / wave.period;
@@ -68,6 +69,8 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   if (!(s.muscles.force >= 0) || !std::isfinite(s.muscles.force)) fail("muscles.force must be a non-negative number");
   positive(s.solver.tolerance, "solver.tolerance");
   if (s.solver.max_iterations < 1) fail("solver.max_iterations must be >= 1");
+  if (s.elasticity != Elasticity::Tet && s.solver.kind != SolverKind::Tuned)
+    fail("elasticity \"" + to_string(s.elasticity) + "\" needs the tuned solver (Bullet's reference force is per tet)");
   if (s.limits.max_inverted_steps < 0) fail("limits.max_inverted_steps must be >= 0");
   if (!(s.limits.max_fall_g >= 0)) fail("limits.max_fall_g must be a non-negative number of g");
   if (waves.size() != model.muscles().size())
@@ -215,7 +218,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   w.broadphase = std::make_unique<btDbvtBroadphase>();
   std::unique_ptr<detail::NeoHookeanForce> own_elastic;
   if (tuned) {
-    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping);
+    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping, s.elasticity);
     w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
                                                      s.solver.linear, s.contact_on_solved_velocity, s.contact_margin);
   } else {

@@ -10,8 +10,9 @@
 //    assertions hold what the model does today (stiff at every density, converging monotonically
 //    to the beam's answer; the tolerances only at the finer densities, see the bounds).
 // Prototypes of locking remedies (nodal integration of the volumetric and part of the deviatoric
-// energy) are assembled here as linear stiffness matrices, not in the production force, and
-// printed beside the model's numbers.
+// energy) are assembled here as linear stiffness matrices and printed beside the model's numbers.
+// One of them is the production force's Elasticity::NodalBlend: the same checks (finite
+// differences, its linearisation against the prototype's, the cantilever) run on it too.
 #include <gtest/gtest.h>
 
 #include <BulletSoftBody/btSoftBody.h>
@@ -21,6 +22,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <memory>
 #include <random>
 #include <string>
@@ -55,9 +57,10 @@ Material material_at(double nu) {
 
 // The force with the material's parameters mapped as the simulation maps them (simulate.cpp:
 // Smith et al. 2018, mu' = 4/3 mu, lambda' = lambda + 5/6 mu, so that small strains have E and nu).
-std::unique_ptr<NeoHookeanForce> make_force(const SoftBodyModel& model, const Material& m) {
+std::unique_ptr<NeoHookeanForce> make_force(const SoftBodyModel& model, const Material& m,
+                                            Elasticity elasticity = Elasticity::Tet) {
   const double mu = m.shear_modulus, lambda = lame_lambda(m);
-  return std::make_unique<NeoHookeanForce>(model, 4.0 / 3.0 * mu, lambda + 5.0 / 6.0 * mu, m.damping);
+  return std::make_unique<NeoHookeanForce>(model, 4.0 / 3.0 * mu, lambda + 5.0 / 6.0 * mu, m.damping, elasticity);
 }
 
 // A soft body whose node i is the model's vertex i, at positions x (#V).
@@ -198,11 +201,11 @@ struct FdWorst {
 };
 
 // Every check on one deformed mesh; returns the relative errors (max abs error / max abs value).
-FdWorst fd_errors(const TetMesh& mesh, double nu, std::mt19937& rng) {
+FdWorst fd_errors(const TetMesh& mesh, double nu, std::mt19937& rng, Elasticity elasticity = Elasticity::Tet) {
   const SoftBodyModel model(mesh, {});
   Body b(model, random_deformation(mesh, rng));
   const Material mat = material_at(nu);
-  auto nh = make_force(model, mat);
+  auto nh = make_force(model, mat, elasticity);
   nh->addSoftBody(b.body.get());
   const int n = b.n;
   std::uniform_real_distribution<double> u(-1, 1);
@@ -295,16 +298,39 @@ FdWorst fd_errors(const TetMesh& mesh, double nu, std::mt19937& rng) {
 // ---------------------------------------------------------------------------------------------
 // Linear stiffness at rest
 
-// Colours such that no two nodes within two adjacency steps share one (greedy): probing the force
-// differential with one unit displacement per node of a colour reads each touched block once.
-std::vector<int> distance2_colours(const SoftBodyModel& model, int& count) {
+// The nodes within `reach` adjacency steps of each node (itself included), sorted: the blocks of
+// K = -d(force)/dx that can be non-zero are these pairs, reach 1 for per-tet energies, 2 where an
+// energy term lives on a node's averaged F (Elasticity::NodalBlend).
+std::vector<std::vector<int>> neighbourhoods(const SoftBodyModel& model, int reach) {
   const auto& off = model.adjacency_offsets();
   const auto& adj = model.adjacency();
-  std::vector<int> colour(model.vertex_count(), -1), used;
+  std::vector<std::vector<int>> out(model.vertex_count());
   for (int i = 0; i < model.vertex_count(); ++i) {
-    for (int k = off[i]; k < off[i + 1]; ++k)
-      for (int q = off[adj[k]]; q < off[adj[k] + 1]; ++q)
-        if (colour[adj[q]] >= 0) used[colour[adj[q]]] = i;
+    std::vector<int> front{i}, all{i};
+    for (int r = 0; r < reach; ++r) {
+      std::vector<int> next;
+      for (int j : front)
+        for (int k = off[j]; k < off[j + 1]; ++k) next.push_back(adj[k]);
+      std::sort(next.begin(), next.end());
+      next.erase(std::unique(next.begin(), next.end()), next.end());
+      std::vector<int> merged;
+      std::set_union(all.begin(), all.end(), next.begin(), next.end(), std::back_inserter(merged));
+      all.swap(merged);
+      front.swap(next);
+    }
+    out[i] = all;
+  }
+  return out;
+}
+
+// Colours such that no two nodes coupled to a common node share one (greedy): probing the force
+// differential with one unit displacement per node of a colour reads each block once.
+std::vector<int> probe_colours(const std::vector<std::vector<int>>& nb, int& count) {
+  std::vector<int> colour(nb.size(), -1), used;
+  for (int i = 0; i < static_cast<int>(nb.size()); ++i) {
+    for (int j : nb[i])
+      for (int q : nb[j])
+        if (colour[q] >= 0) used[colour[q]] = i;
     int c = 0;
     while (c < static_cast<int>(used.size()) && used[c] == i) ++c;
     if (c == static_cast<int>(used.size())) used.push_back(-1);
@@ -314,12 +340,12 @@ std::vector<int> distance2_colours(const SoftBodyModel& model, int& count) {
   return colour;
 }
 
-// K = -d(elastic force)/dx at the body's positions, 3V x 3V, read from addScaledElasticForceDifferential.
-Sparse model_stiffness(NeoHookeanForce& nh, const SoftBodyModel& model) {
+// K = -d(elastic force)/dx at the body's positions, 3V x 3V, read from addScaledElasticForceDifferential
+// (reach: neighbourhoods').
+Sparse model_stiffness(NeoHookeanForce& nh, const SoftBodyModel& model, int reach = 1) {
   int colours = 0;
-  const std::vector<int> colour = distance2_colours(model, colours);
-  const auto& off = model.adjacency_offsets();
-  const auto& adj = model.adjacency();
+  const std::vector<std::vector<int>> nb = neighbourhoods(model, reach);
+  const std::vector<int> colour = probe_colours(nb, colours);
   const int n = model.vertex_count();
   Triplets trip;
   TV dx, df;
@@ -333,9 +359,9 @@ Sparse model_stiffness(NeoHookeanForce& nh, const SoftBodyModel& model) {
         if (colour[i] == c) dx[i][d] = 1.0;
       nh.addScaledElasticForceDifferential(1.0, dx, df);
       for (int j = 0; j < n; ++j)
-        for (int k = off[j]; k < off[j + 1]; ++k)
-          if (colour[adj[k]] == c)
-            for (int r = 0; r < 3; ++r) trip.emplace_back(3 * j + r, 3 * adj[k] + d, -df[j][r]);
+        for (int i : nb[j])
+          if (colour[i] == c)
+            for (int r = 0; r < 3; ++r) trip.emplace_back(3 * j + r, 3 * i + d, -df[j][r]);
     }
   Sparse k(3 * n, 3 * n);
   k.setFromTriplets(trip.begin(), trip.end());
@@ -536,10 +562,12 @@ BeamResponse respond(const TetMesh& mesh, const std::vector<double>& mass, const
 //  - HalfNodal: the volumetric term at the nodes and the deviatoric term half per tet, half at the
 //    nodes (the blend of stiff element and soft nodal integration of alpha-FEM, Liu et al. 2008,
 //    alpha = 1/2, with the volumetric term as in AveragedNodalPressure).
-enum class Model { Evolver, AveragedNodalPressure, NodalStrain, HalfNodal };
+//  - EvolverNodal: the production force's Elasticity::NodalBlend, HalfNodal's nonlinear form.
+enum class Model { Evolver, AveragedNodalPressure, NodalStrain, HalfNodal, EvolverNodal };
 const char* name(Model m) {
   switch (m) {
     case Model::Evolver: return "evolver (linear tets)";
+    case Model::EvolverNodal: return "evolver, elasticity nodal";
     case Model::AveragedNodalPressure: return "prototype: averaged nodal pressure";
     case Model::NodalStrain: return "prototype: nodal-averaged strain";
     case Model::HalfNodal: return "prototype: nodal pressure + half-nodal deviatoric strain";
@@ -548,11 +576,12 @@ const char* name(Model m) {
 }
 
 Sparse beam_stiffness(const TetMesh& mesh, const SoftBodyModel& model, const Material& mat, Model which) {
-  if (which == Model::Evolver) {
+  if (which == Model::Evolver || which == Model::EvolverNodal) {
     Body b(model, mesh.vertices);
-    auto nh = make_force(model, mat);
+    const bool nodal = which == Model::EvolverNodal;
+    auto nh = make_force(model, mat, nodal ? Elasticity::NodalBlend : Elasticity::Tet);
     nh->addSoftBody(b.body.get());
-    return model_stiffness(*nh, model);
+    return model_stiffness(*nh, model, nodal ? 2 : 1);
   }
   const double mu = mat.shear_modulus, lambda = lame_lambda(mat), kappa = lambda + 2.0 / 3.0 * mu;
   const Hessian9 dev = shear_hessian(mu) - trace_hessian(2.0 / 3.0 * mu), vol = trace_hessian(kappa);
@@ -753,6 +782,111 @@ TEST(CantileverConvergence, PrototypeRemedies) {
     if (full) {
       beam_table(nu, Split::Five, Model::NodalStrain);
       for (const Model m : {Model::AveragedNodalPressure, Model::NodalStrain, Model::HalfNodal}) beam_table(nu, Split::Six, m);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Elasticity::NodalBlend, the production force
+
+// Its force is minus the gradient of its energy and its differential the force's, at both Poisson
+// ratios on the small meshes (the single tet: every node's F is the tet's).
+TEST(ElasticFiniteDifferences, NodalBlendForcesAndDifferentials) {
+  FdWorst worst;
+  for (const double nu : {0.3, 0.45}) {
+    std::mt19937 rng(nu == 0.3 ? 41 : 43);
+    for (const TetMesh& mesh : small_meshes())
+      for (int rep = 0; rep < 2; ++rep) {
+        const FdWorst w = fd_errors(mesh, nu, rng, Elasticity::NodalBlend);
+        SCOPED_TRACE(testing::Message() << "nu " << nu << ", " << mesh.tets.size() << " tets, repeat " << rep);
+        EXPECT_LT(w.force, 1e-6);
+        EXPECT_LT(w.differential, 1e-6);
+        EXPECT_LT(w.symmetry, 1e-12);
+        worst.force = std::max(worst.force, w.force);
+        worst.differential = std::max(worst.differential, w.differential);
+        worst.symmetry = std::max(worst.symmetry, w.symmetry);
+      }
+  }
+  std::printf("elasticity nodal, worst relative errors: force %.1e, differential %.1e (asymmetry %.1e)\n", worst.force,
+              worst.differential, worst.symmetry);
+}
+
+// Under a uniform deformation every node's F is the tets' F, so the blend is the per-tet energy
+// again: the same energy and forces as Elasticity::Tet (a patch test: interior nodes feel no net
+// force); a rigid motion of the rest shape stores no energy and makes no force.
+TEST(ElasticNodalBlend, UniformDeformationIsThePerTetEnergyAndRigidMotionIsFree) {
+  const TetMesh mesh = box_mesh({3, 2, 2}, {0.3, 0.2, 0.2}, Split::Five);
+  const SoftBodyModel model(mesh, {});
+  Eigen::Matrix3d a;
+  a << 1.1, 0.2, -0.05, 0.03, 0.9, 0.1, -0.1, 0.05, 1.2;
+  const Eigen::Matrix3d rot = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  for (const double nu : {0.3, 0.45}) {
+    const Material mat = material_at(nu);
+    for (int which = 0; which < 2; ++which) {
+      const Eigen::Matrix3d& m = which == 0 ? a : rot;
+      std::vector<Vec3> x;
+      for (const Vec3& p : mesh.vertices) {
+        const Eigen::Vector3d q = m * Eigen::Vector3d(p.x, p.y, p.z);
+        x.push_back({q.x() + 0.3, q.y() - 0.2, q.z() + 1.0});
+      }
+      Body b(model, x);
+      auto tet = make_force(model, mat, Elasticity::Tet), nodal = make_force(model, mat, Elasticity::NodalBlend);
+      tet->addSoftBody(b.body.get());
+      nodal->addSoftBody(b.body.get());
+      TV ft = b.zeros(), fn = b.zeros();
+      tet->addScaledExplicitForce(1.0, ft);
+      nodal->addScaledExplicitForce(1.0, fn);
+      const double et = tet->totalElasticEnergy(0), en = nodal->totalElasticEnergy(0);
+      if (which == 0) {
+        EXPECT_NEAR(en, et, 1e-12 * std::abs(et)) << nu;
+        EXPECT_LT(max_abs_difference(fn, ft), 1e-10 * max_abs(ft)) << nu;
+      } else {
+        Body rest(model, mesh.vertices);
+        auto at_rest = make_force(model, mat, Elasticity::Tet);
+        at_rest->addSoftBody(rest.body.get());
+        // the energy's constant (its value at rest: stable Neo-Hookean's offset) is the same
+        EXPECT_NEAR(en, at_rest->totalElasticEnergy(0), 1e-12 * std::abs(at_rest->totalElasticEnergy(0))) << nu;
+        EXPECT_LT(max_abs(fn), 1e-9 * mat.shear_modulus * 0.01) << nu;  // N, against ~mu h^2 = 100 N
+      }
+    }
+  }
+}
+
+// At rest NodalBlend's stiffness is the HalfNodal prototype's (deviatoric and volumetric split at
+// the small-strain bulk modulus), so the prototype's cantilever numbers are the production force's.
+TEST(ElasticNodalBlend, AtRestIsTheHalfNodalPrototype) {
+  for (const double nu : {0.0, 0.3, 0.45})
+    for (const Split split : {Split::Five, Split::Six}) {
+      const TetMesh mesh = box_mesh({4, 2, 1}, {0.4, 0.1, 0.05}, split);
+      const SoftBodyModel model(mesh, {});
+      const Material mat = material_at(nu);
+      const Eigen::MatrixXd ours(beam_stiffness(mesh, model, mat, Model::EvolverNodal));
+      const Eigen::MatrixXd prototype(beam_stiffness(mesh, model, mat, Model::HalfNodal));
+      EXPECT_LT((ours - prototype).cwiseAbs().maxCoeff(), 1e-10 * prototype.cwiseAbs().maxCoeff()) << nu << " " << name(split);
+    }
+}
+
+// The cantilever with the production NodalBlend force: from n = 2 every density within 10% of the
+// finest and the finest within 5% of Euler-Bernoulli (tip and f1), at both Poisson ratios; n = 1
+// (one hex through the thickness) is still stiff, more so at nu 0.45 (printed, bounded loosely).
+// The finest is n = 4 (n = 6 too with SOFTGAIT_CANTILEVER_FULL=1: its distance-two stiffness
+// alone takes longer than the rest of this file).
+TEST(CantileverConvergence, EvolverNodalBlend) {
+  for (const double nu : {0.3, 0.45}) {
+    const std::vector<Row> rows =
+        beam_table(nu, Split::Five, Model::EvolverNodal, full_tables() ? kResolutions : std::vector<int>{1, 2, 3, 4});
+    const Row& fine = rows.back();
+    SCOPED_TRACE(testing::Message() << "nodal, nu " << nu);
+    EXPECT_NEAR(fine.tip, 1.0, 0.05);
+    EXPECT_NEAR(fine.f1, 1.0, 0.05);
+    for (const Row& r : rows) {
+      if (r.n >= 2) {
+        EXPECT_NEAR(r.tip / fine.tip, 1.0, 0.1) << r.n;
+        EXPECT_NEAR(r.f1 / fine.f1, 1.0, 0.1) << r.n;
+      } else {
+        EXPECT_GT(r.tip, 0.5) << r.n;  // against 0.34-0.36 with linear tets
+        EXPECT_LT(r.tip, 0.7) << r.n;
+      }
     }
   }
 }

@@ -48,6 +48,20 @@ double muscle_pull(const MuscleSettings& settings, const Material& material);
 /// "stiffness" or "force": the experiment key muscle_model.
 std::string to_string(MuscleModel model);
 
+/// How the tuned solver's elastic energy is integrated over the linear tets (the same stable
+/// Neo-Hookean material either way; SolverKind::Tuned only).
+enum class Elasticity {
+  /// Per tet, the standard linear tet: too stiff in bending on coarse meshes (locking), the more so
+  /// the closer Poisson's ratio is to 0.5.
+  Tet,
+  /// The volumetric energy and half of the deviatoric energy at the nodes, on each node's
+  /// volume-averaged deformation gradient, the other half of the deviatoric energy per tet (an
+  /// alpha-FEM / averaged-nodal-pressure blend): a coarse mesh bends nearly as a fine one does.
+  NodalBlend,
+};
+/// "tet" or "nodal": the experiment key elasticity.
+std::string to_string(Elasticity elasticity);
+
 /// Which elastic force and linear solver to use.
 enum class SolverKind {
   Tuned,            ///< our Neo-Hookean force, current-frame damping, Jacobi + rigid-mode-deflated CG
@@ -129,6 +143,7 @@ struct SimSettings {
   bool contact_on_solved_velocity = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
+  Elasticity elasticity = Elasticity::Tet;  ///< the tuned solver's element formulation
   MuscleSettings muscles;
   SolverSettings solver;
   DivergenceLimits limits;
