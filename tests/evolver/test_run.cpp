@@ -189,6 +189,7 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(err(R"({"initial_properties": {"friction": 9}})").rfind(f + ": initial_properties.friction: expected a number in", 0), 0u);
   EXPECT_EQ(err(R"({"steps": 10.5})"), f + ": steps: expected an integer");
   EXPECT_EQ(err(R"({"linear_solver": "lu"})"), f + ": linear_solver: is \"lu\", expected \"auto\", \"cg\" or \"direct\"");
+  EXPECT_EQ(err(R"({"elasticity": "hex"})"), f + ": elasticity: is \"hex\", expected \"tet\" or \"nodal\"");
   EXPECT_EQ(err(R"({"substeps": 4, "max_substeps": 2})"),
             f + ": max_substeps: is 2, expected 0 (no retry) or at least substeps (4)");
   EXPECT_EQ(err(R"({"muscle_model": "newtons"})"), f + ": muscle_model: is \"newtons\", expected \"stiffness\" or \"force\"");
@@ -243,6 +244,12 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   same.sim.solver.linear = LinearSolve::Auto;
   EXPECT_EQ(format_experiment(same), format_experiment(reference));
   EXPECT_EQ(parse_experiment(R"({"linear_solver": "direct"})", "x").sim.solver.linear, LinearSolve::Direct);
+  // The element formulation: per tet unless asked, and it round-trips.
+  EXPECT_EQ(shipped.sim.elasticity, Elasticity::Tet);
+  const ExperimentSettings nodal = parse_experiment(R"({"elasticity": "nodal"})", "x");
+  EXPECT_EQ(nodal.sim.elasticity, Elasticity::NodalBlend);
+  EXPECT_EQ(parse_experiment(format_experiment(nodal), "x").sim.elasticity, Elasticity::NodalBlend);
+  EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.elasticity, Elasticity::Tet);
   // The recorded runs' config.json files resolve to their experiment files (a config.json without
   // linear_solver reads as "cg"), and the two newest runs' (on the linear and on the nonlinear
   // bundle) to reference.json.

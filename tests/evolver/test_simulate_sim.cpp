@@ -233,6 +233,62 @@ TEST(Simulate, DivergenceIsData) {
   }
 }
 
+// Elasticity nodal at the default 2 substeps: on the free body under every muscle it keeps the
+// centre of mass and the angular momentum (the body, softer than with per-tet elasticity, turns
+// further by changing shape, as a falling cat does: the best-fit rotation is no check here), and
+// it rests on the ground without creeping, as the per-tet force does. Bullet's reference force has
+// no nodal form: refused.
+TEST(Simulate, NodalElasticityIsStableAndConservesMomentum) {
+  const SoftBodyModel& model = quadruped(1);
+  for (const Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend}) {
+    const std::string name = to_string(e);
+    SCOPED_TRACE(name);
+    SimSettings s = voxel_settings();
+    s.elasticity = e;
+    s.gravity = false;
+    s.ground = false;
+    s.steps = 2400;
+    // |sum m r x v| / sum m |r| |v| from consecutive steps' positions: 0 for motion without net
+    // angular momentum, 1 for a rigid spin.
+    std::vector<Vec3> last;
+    double max_spin = 0, max_angle = 0;
+    const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s, [&](long, const std::vector<Vec3>& x) {
+      max_angle = std::max(max_angle, rotation_angle_deg(model, x));
+      if (!last.empty()) {
+        Vec3 c{}, l{};
+        for (int i = 0; i < model.vertex_count(); ++i) c += x[i] * model.node_masses()[i];
+        c = c / model.total_mass();
+        double scale = 0;
+        for (int i = 0; i < model.vertex_count(); ++i) {
+          const Vec3 v = (x[i] - last[i]) / s.dt, rel = x[i] - c;
+          l += cross(rel, v) * model.node_masses()[i];
+          scale += model.node_masses()[i] * norm(rel) * norm(v);
+        }
+        if (scale > 0) max_spin = std::max(max_spin, norm(l) / scale);
+      }
+      last = x;
+    });
+    ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+    RecordProperty(name + "_max_spin", std::to_string(max_spin));
+    RecordProperty(name + "_max_rotation_deg", std::to_string(max_angle));
+    std::printf("%s: max angular momentum / scale %.2e, best-fit rotation up to %.2f deg\n", name.c_str(), max_spin, max_angle);
+    EXPECT_EQ(r.substeps, s.substeps);
+    EXPECT_LT(norm(r.com_end - r.com_start), 0.01);
+    EXPECT_LT(max_spin, 0.002);  // measured 2.8e-4 (tet) and 2.5e-4 (nodal)
+  }
+  SimSettings g = voxel_settings();
+  g.elasticity = Elasticity::NodalBlend;
+  g.steps = 4000;
+  const SimResult rest = simulate(model, Material{}, muscles_off(model), g);
+  ASSERT_EQ(rest.status, SimStatus::Ok) << rest.diverged_reason;
+  EXPECT_EQ(rest.substeps, g.substeps);
+  EXPECT_LT(rest.distance, 0.01);
+  EXPECT_NEAR(rest.com_end.y / rest.com_start.y, 1.0, 0.05);
+  g.solver.kind = SolverKind::BulletReference;
+  g.steps = 1;
+  EXPECT_THROW(simulate(model, Material{}, muscles_off(model), g), Error);
+}
+
 TEST(Simulate, RejectsInvalidInput) {
   const SoftBodyModel& model = quadruped(1);
   SimSettings s = voxel_settings();
