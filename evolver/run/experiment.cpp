@@ -1,5 +1,7 @@
 #include "softgait/evolve/experiment.h"
 
+#include <initializer_list>
+
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
@@ -8,49 +10,25 @@ namespace softgait::evolve {
 
 namespace {
 
-Mode parse_mode(json::Object& o, const std::string& key, Mode fallback) {
+// The value of `key` among `choices` (each named by to_string), or `fallback` when absent; any
+// other string is an error that lists the choices.
+template <class T>
+T parse_choice(json::Object& o, const std::string& key, T fallback, std::initializer_list<T> choices) {
   if (!o.has(key)) return fallback;
   const std::string s = o.string(key);
-  for (Mode m : {Mode::Coevolution, Mode::Joint, Mode::GaitOnly, Mode::PropertiesOnly})
-    if (to_string(m) == s) return m;
-  o.fail(key, "is \"" + s + "\", expected \"coevolution\", \"joint\", \"gait-only\" or \"properties-only\"");
-}
-
-Phase parse_phase(json::Object& o, const std::string& key, Phase fallback) {
-  if (!o.has(key)) return fallback;
-  const std::string s = o.string(key);
-  if (s == "gait") return Phase::Gait;
-  if (s == "properties") return Phase::Properties;
-  o.fail(key, "is \"" + s + "\", expected \"gait\" or \"properties\"");
-}
-
-LinearSolve parse_linear_solve(json::Object& o, const std::string& key, LinearSolve fallback) {
-  if (!o.has(key)) return fallback;
-  const std::string s = o.string(key);
-  for (LinearSolve l : {LinearSolve::Auto, LinearSolve::Cg, LinearSolve::Direct})
-    if (to_string(l) == s) return l;
-  o.fail(key, "is \"" + s + "\", expected \"auto\", \"cg\" or \"direct\"");
-}
-
-Elasticity parse_elasticity(json::Object& o, const std::string& key, Elasticity fallback) {
-  if (!o.has(key)) return fallback;
-  const std::string s = o.string(key);
-  for (Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend})
-    if (to_string(e) == s) return e;
-  o.fail(key, "is \"" + s + "\", expected \"tet\" or \"nodal\"");
+  std::string expected;
+  size_t k = 0;
+  for (T c : choices) {
+    if (to_string(c) == s) return c;
+    expected += std::string(k == 0 ? "" : k + 1 == choices.size() ? " or " : ", ") + "\"" + to_string(c) + "\"";
+    ++k;
+  }
+  o.fail(key, "is \"" + s + "\", expected " + expected);
 }
 
 // muscle_model and the one key of its pull: muscle_strength (stiffness) or muscle_force (force).
 void parse_muscles(json::Object& o, MuscleSettings& m) {
-  if (o.has("muscle_model")) {
-    const std::string s = o.string("muscle_model");
-    if (s == to_string(MuscleModel::Stiffness))
-      m.model = MuscleModel::Stiffness;
-    else if (s == to_string(MuscleModel::Force))
-      m.model = MuscleModel::Force;
-    else
-      o.fail("muscle_model", "is \"" + s + "\", expected \"stiffness\" or \"force\"");
-  }
+  m.model = parse_choice(o, "muscle_model", m.model, {MuscleModel::Stiffness, MuscleModel::Force});
   const bool force = m.model == MuscleModel::Force;
   const char* used = force ? "muscle_force" : "muscle_strength";
   const char* unused = force ? "muscle_strength" : "muscle_force";
@@ -78,13 +56,13 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   ExperimentSettings out;
   EvolutionSettings& e = out.evolution;
   SimSettings& sim = out.sim;
-  e.mode = parse_mode(o, "mode", e.mode);
+  e.mode = parse_choice(o, "mode", e.mode, {Mode::Coevolution, Mode::Joint, Mode::GaitOnly, Mode::PropertiesOnly});
   e.seed = static_cast<std::uint64_t>(o.integer("seed", 0, (1LL << 53), static_cast<long long>(e.seed)));
   e.ga.population = static_cast<int>(o.integer("population", 2, 100000, e.ga.population));
   e.generations = o.integer("generations", 0, 100000000, e.generations);
   e.hours = o.number_in("hours", 0, 1e6, e.hours);
   e.generations_per_phase = static_cast<int>(o.integer("generations_per_phase", 1, 100000000, e.generations_per_phase));
-  e.first_phase = parse_phase(o, "first_phase", e.first_phase);
+  e.first_phase = parse_choice(o, "first_phase", e.first_phase, {Phase::Gait, Phase::Properties});
   e.ga.cull_fraction = o.number_in("cull_fraction", 0.0, 0.95, e.ga.cull_fraction);
   e.ga.mutation_scale = o.number_in("mutation_scale", 1e-6, 1.0, e.ga.mutation_scale);
   if (o.has("initial_properties")) {
@@ -138,18 +116,10 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   if (sim.max_substeps != 0 && sim.max_substeps < sim.substeps)
     o.fail("max_substeps", "is " + std::to_string(sim.max_substeps) + ", expected 0 (no retry) or at least substeps (" +
                                std::to_string(sim.substeps) + ")");
-  sim.solver.linear = parse_linear_solve(o, "linear_solver", sim.solver.linear);
-  sim.elasticity = parse_elasticity(o, "elasticity", sim.elasticity);
+  sim.solver.linear = parse_choice(o, "linear_solver", sim.solver.linear, {LinearSolve::Auto, LinearSolve::Cg, LinearSolve::Direct});
+  sim.elasticity = parse_choice(o, "elasticity", sim.elasticity, {Elasticity::Tet, Elasticity::NodalBlend});
   sim.axis_lock = o.boolean("axis_lock", sim.axis_lock);
-  if (o.has("ground_contact")) {
-    const std::string g = o.string("ground_contact");
-    if (g == to_string(GroundContact::Coulomb))
-      sim.ground_contact = GroundContact::Coulomb;
-    else if (g == to_string(GroundContact::Bullet))
-      sim.ground_contact = GroundContact::Bullet;
-    else
-      o.fail("ground_contact", "is \"" + g + "\", expected \"coulomb\" or \"bullet\"");
-  }
+  sim.ground_contact = parse_choice(o, "ground_contact", sim.ground_contact, {GroundContact::Coulomb, GroundContact::Bullet});
   sim.slope_deg = o.number_in("slope_deg", -60.0, 60.0, sim.slope_deg);
   sim.slope_ramp = o.number_in("slope_ramp", 0.0, 1e6, sim.slope_ramp);
   sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
