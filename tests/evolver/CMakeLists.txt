@@ -2,7 +2,7 @@
 # (ctest -LE slow skips it).
 softgait_add_test(test_soft_body_model_sim SOURCES test_soft_body_model_sim.cpp LIBS softgait::evolve)
 softgait_add_test(test_simulate_sim SOURCES test_simulate_sim.cpp LIBS softgait::evolve Eigen3::Eigen Threads::Threads)
-softgait_add_test(test_walk_sim SOURCES test_walk_sim.cpp LIBS softgait::evolve LABELS slow)
+softgait_add_test(test_walk_sim SOURCES test_walk_sim.cpp LIBS softgait::evolve Eigen3::Eigen LABELS slow)
 # Viewing tools (evolver/viz): replays, fitness plots, HTML reports.
 softgait_add_test(test_replay SOURCES test_replay.cpp LIBS softgait::evolve softgait::render softgait_stb Eigen3::Eigen)
 # White-box test of the internal Bullet forces (evolver/sim is its include directory).

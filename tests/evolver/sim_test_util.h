@@ -2,6 +2,7 @@
 // Helpers shared by the simulation tests: muscle lengths, best-fit rotations, result hashes, and the
 // shipped robot (the bundle the CTest fixture builds, its models, a hand-written gait).
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -143,5 +144,30 @@ inline std::vector<MuscleWave> quadruped_leg_wave(const SoftBodyModel& model, do
     }
   return waves;
 }
+
+/// A walk's posture over a whole run, fed by simulate()'s step callback: the lowest centre-of-mass
+/// height relative to the rest one, and the most tets inverted (signed volume <= 0) at any step, so
+/// that a body that flattened or turned inside out cannot pass a walking test by sliding. Counts
+/// the run that counts: a retry at more substeps (SimSettings::max_substeps) starts it again.
+struct Posture {
+  explicit Posture(const SoftBodyModel& model) : m_model(&model) {}
+  void operator()(long step, const std::vector<Vec3>& x) {
+    if (step == 1) *this = Posture(*m_model);  // a retry at more substeps starts over
+    double y = 0;
+    for (int i = 0; i < m_model->vertex_count(); ++i) y += m_model->node_masses()[i] * x[i].y;
+    min_com_ratio = std::min(min_com_ratio, y / m_model->total_mass() / m_model->rest_com().y);
+    int inverted = 0;
+    for (const auto& t : m_model->tets()) {
+      const Vec3 a = x[t[1]] - x[t[0]], b = x[t[2]] - x[t[0]], c = x[t[3]] - x[t[0]];
+      inverted += a.x * (b.y * c.z - b.z * c.y) - a.y * (b.x * c.z - b.z * c.x) + a.z * (b.x * c.y - b.y * c.x) <= 0;
+    }
+    max_inverted = std::max(max_inverted, inverted);
+  }
+  double min_com_ratio = 1e300;
+  int max_inverted = 0;
+
+ private:
+  const SoftBodyModel* m_model;
+};
 
 }  // namespace softgait::evolve::test

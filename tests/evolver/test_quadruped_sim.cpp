@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -286,9 +287,15 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   const SoftBodyModel& model = quadruped_model("low");
   SimSettings s;
   s.steps = 8000;
-  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s);
+  Posture posture(model);
+  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s, std::ref(posture));
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
+  RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
+  // Upright all the way (Posture): a flattened body cannot pass by sliding. Measured: its centre
+  // of mass never below 0.85 of its rest height, no tet inverted.
+  EXPECT_GT(posture.min_com_ratio, 0.6);
+  EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   EXPECT_GE(r.distance, model.rest_box().size().x);
   EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y);
   EXPECT_LT(r.cap_fraction, 0.01);

@@ -2,6 +2,7 @@
 // its own executable with CTest label "slow".
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <string>
 
 #include "sim_test_util.h"
@@ -15,9 +16,15 @@ TEST(QuadrupedSimSlow, LegWaveWalksOneBodyLengthOnMed) {
   const SoftBodyModel& model = quadruped_model("med");
   SimSettings s;
   s.steps = 8000;
-  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s);
+  Posture posture(model);
+  const SimResult r = simulate(model, Material{}, quadruped_leg_wave(model, kLegWavePeriod), s, std::ref(posture));
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
+  RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
+  // Upright all the way (Posture): measured, its centre of mass dips to 0.66 of its rest height
+  // and 3 of 3339 tets invert for a moment, against a collapse at 0.5 (SimSettings limits).
+  EXPECT_GT(posture.min_com_ratio, 0.6);
+  EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   EXPECT_GE(r.distance, model.rest_box().size().x);
   EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y);
   EXPECT_LT(r.cap_fraction, 0.01);
