@@ -483,19 +483,8 @@ void NeoHookeanForce::addScaledElasticForceDifferential(btScalar scale, const TV
     V3 f[3], dfm[3];
     deformation_columns(e, inv[t], f);
     deformation_columns(de, inv[t], dfm);
-    const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};
-    const V3 dc[3] = {cross3(dfm[1], f[2]) + cross3(f[1], dfm[2]), cross3(dfm[2], f[0]) + cross3(f[2], dfm[0]),
-                      cross3(dfm[0], f[1]) + cross3(f[0], dfm[1])};
-    const double J = dot3(f[0], c[0]);
-    const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-    const double fdf = dot3(f[0], dfm[0]) + dot3(f[1], dfm[1]) + dot3(f[2], dfm[2]);
-    const double cdf = dot3(c[0], dfm[0]) + dot3(c[1], dfm[1]) + dot3(c[2], dfm[2]);
-    const double k1 = m_mu * (1.0 - 1.0 / (ic + 1.0));
-    const double k2 = 2.0 * m_mu * fdf / ((ic + 1.0) * (ic + 1.0));
-    const double k3 = m_lambda * cdf;
-    const double k4 = m_lambda * (J - 1.0) - 0.75 * m_mu;
     V3 dp[3];
-    for (int j = 0; j < 3; ++j) dp[j] = k1 * dfm[j] + k2 * f[j] + k3 * c[j] + k4 * dc[j];
+    blend_stress_differential(BlendTerms{m_mu, m_lambda, 0.0, 1.0, 0.0}, f, dfm, dp);  // the whole energy per tet
     V3 g[4];
     rest_gradients(inv[t], g);
     const double s = -scale * m_model.tet_rest_volumes()[t];

@@ -71,7 +71,7 @@ TEST(QuadrupedSim, NoCreepAtRest) {
 // slope whose tangent is 5% below the friction coefficient the body at rest holds, 5% above it
 // slides, on every density up to high (Coulomb: it slides once the downhill pull m g sin exceeds
 // mu m g cos), under the Coulomb ground contact. Muscles off, default material. Bullet's contact
-// (the default) slides at 0.95 on every density.
+// (the default) slides at 0.95 on low, medlow and med.
 TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDensity) {
   const Material material;
   for (const char* density : {"low", "medlow", "med", "high"}) {

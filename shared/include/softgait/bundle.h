@@ -13,7 +13,7 @@ namespace softgait {
 constexpr int kBundleFormatVersion = 1;
 
 /// How closely a density keeps the source model's shape (`bundle.json`'s per-density "shape",
-/// measured by the author; absent in bundles written before 2026-12-24).
+/// measured by the author; absent in bundles written before commit 611a44c).
 struct DensityShape {
   double volume_ratio = 0;     ///< tet-mesh volume / source surface volume
   double hausdorff_ratio = 0;  ///< two-sided Hausdorff distance between the density's surface and the

@@ -216,7 +216,7 @@ std::string format_report(const BuildReport& r) {
                 "mesh-s");
   out += line;
   for (const DensityReport& d : r.densities) {
-    char ratio[32] = "-", hausdorff[32] = "-";  // unknown in bundles written before 2026-12-24
+    char ratio[32] = "-", hausdorff[32] = "-";  // unknown in bundles written before commit 611a44c
     if (d.hausdorff_ratio >= 0) {
       std::snprintf(ratio, sizeof ratio, "%.4f", d.volume_ratio);
       std::snprintf(hausdorff, sizeof hausdorff, "%.2f", 100 * d.hausdorff_ratio);

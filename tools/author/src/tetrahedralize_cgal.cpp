@@ -524,6 +524,14 @@ double deviation(int vertices, int target) { return std::abs(static_cast<double>
 // Next cell size to try for `target` from the samples so far (all of the same surface and
 // quality): interpolation in log-log between the tightest bracketing pair, else extrapolation
 // with the local exponent of the nearest two samples. Returns 0 when the search is exhausted.
+// The sample whose vertex count is nearest `target` (the first of equals; {0, 0} when none).
+Sample closest_sample(const std::vector<Sample>& samples, int target) {
+  Sample best{0, 0};
+  for (const Sample& s : samples)
+    if (best.vertices == 0 || deviation(s.vertices, target) < deviation(best.vertices, target)) best = s;
+  return best;
+}
+
 double next_size(const std::vector<Sample>& samples, int target, double first_guess, double* exponent) {
   if (samples.empty()) return first_guess;
   const double lt = std::log(static_cast<double>(target));
@@ -619,10 +627,7 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
                            ? options.initial_cell_size
                            : std::min(mesher.diagonal() / 2, std::cbrt(mesher.enclosed_volume() / target));
   Complex best;
-  Sample best_sample{0, 0};
-  for (const Sample& s : samples)
-    if (best_sample.vertices == 0 || deviation(s.vertices, target) < deviation(best_sample.vertices, target))
-      best_sample = s;
+  Sample best_sample = closest_sample(samples, target);
   bool have_best_complex = false;
   while (runs < options.max_runs) {
     double size;
@@ -699,10 +704,7 @@ TetMesh search_remeshed(const Mesher& mesher, const Complex& base, int target, c
                         std::vector<Sample>& samples, int& runs, double& exponent, double& length_found) {
   // ~1 vertex per (edge_length / 2)^3 of volume: measured on the shipped robot at 100 vertices.
   const double guess = 2 * std::cbrt(mesher.enclosed_volume() / target);
-  Sample best_sample{0, 0};
-  for (const Sample& s : samples)
-    if (best_sample.vertices == 0 || deviation(s.vertices, target) < deviation(best_sample.vertices, target))
-      best_sample = s;
+  Sample best_sample = closest_sample(samples, target);
   TetMesh best;
   double best_angle = kNotManifold;
   bool have_best = false;

@@ -19,7 +19,7 @@ struct DensityReport {
   double volume = 0;           ///< sum of tet volumes, m³
   double volume_ratio = 0;     ///< tet volume / source surface volume (0 when unknown)
   double hausdorff_ratio = -1; ///< Hausdorff distance to the source surface / its bounding-box
-                               ///< diagonal (-1 when unknown: a bundle written before 2026-12-24)
+                               ///< diagonal (-1 when unknown: a bundle written before commit 611a44c)
   double max_snap_error = 0;   ///< largest muscle-anchor-to-vertex distance, m
   double mean_snap_error = 0;
   double seconds = 0;          ///< meshing time
