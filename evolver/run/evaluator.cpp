@@ -13,6 +13,12 @@ namespace softgait::evolve {
 
 Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim)
     : m_sim(sim) {
+  // Muscle strength scales hold for the formulation they were computed in (calibration.h).
+  if (bundle.manifest.calibration && bundle.manifest.calibration->elasticity != sim.elasticity)
+    throw Error("bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"" +
+                to_string(bundle.manifest.calibration->elasticity) + "\", the experiment's elasticity is \"" +
+                to_string(sim.elasticity) + "\" (expected the same: set the experiment's, or rebuild the bundle with " +
+                "softgait-author build --elasticity " + to_string(sim.elasticity) + ")");
   for (const std::string& name : densities) {
     if (m_models.count(name)) continue;
     const Density& d = bundle.density(name);

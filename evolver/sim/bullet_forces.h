@@ -35,12 +35,10 @@ struct DampingPairSlots {
 /// Psi = Psi_dev(F) + Psi_vol(J), Psi_vol = kappa/2 (J - 1)^2 with kappa = lambda - mu/8 (the small-
 /// strain bulk modulus, so that Psi_dev is deviatoric at small strain), and integrates
 ///   E = sum_t (1 - a) V_t Psi_dev(F_t) + sum_n V_n [a Psi_dev(F_n) + Psi_vol(J(F_n))],
-/// a = kNodalDeviatoricFraction, V_n = sum_{t ∋ n} V_t / 4, F_n = sum_{t ∋ n} V_t F_t / (4 V_n);
+/// a = kNodalDeviatoricFraction (softgait/elasticity.h), V_n = sum_{t ∋ n} V_t / 4, F_n = sum_{t ∋ n} V_t F_t / (4 V_n);
 /// forces and differentials are its exact derivatives (portable code only).
 class NeoHookeanForce : public btDeformableLagrangianForce {
  public:
-  /// The deviatoric energy's share at the nodes under Elasticity::NodalBlend (alpha-FEM's 1/2).
-  static constexpr double kNodalDeviatoricFraction = 0.5;
   /// mu, lambda: Pa (Bullet's stable-Neo-Hookean parameters); damping: s (mu_d = damping mu, ...).
   NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping,
                   Elasticity elasticity = Elasticity::Tet);

@@ -37,7 +37,6 @@ double muscle_pull(const MuscleSettings& settings, const Material& material) {
 std::string to_string(GroundContact contact) { return contact == GroundContact::Coulomb ? "coulomb" : "bullet"; }
 
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
-std::string to_string(Elasticity elasticity) { return elasticity == Elasticity::NodalBlend ? "nodal" : "tet"; }
 
 bool muscle_active(const MuscleWave& wave, double t) {
   const double x = (t - wave.phase) / wave.period;

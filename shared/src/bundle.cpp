@@ -124,6 +124,12 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
       cal.match = density("match_density");
       cal.matched_strength = c.number_in("matched_strength", 1e-12, 1e6);
     }
+    if (c.has("elasticity")) {
+      const std::string e = c.string("elasticity");
+      const std::optional<Elasticity> named = elasticity_named(e);
+      if (!named) c.fail("elasticity", "\"" + e + "\" is not an elastic formulation, expected \"tet\" or \"nodal\"");
+      cal.elasticity = *named;
+    }
     c.finish();
     m.calibration = cal;
   }
@@ -157,6 +163,7 @@ json::Json json::calibration_json(const MuscleCalibration& calibration) {
   Json c;
   c["method"] = calibration.method;
   c["reference_density"] = calibration.reference;
+  c["elasticity"] = to_string(calibration.elasticity);
   if (!calibration.match.empty()) {
     c["match_density"] = calibration.match;
     c["matched_strength"] = calibration.matched_strength;

@@ -253,10 +253,12 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
 
 // The author's nonlinear calibration rests on its static solve giving the contraction the
 // simulation settles to: each of the two muscles fired alone on the free body (default material) on
-// low and med, static against 90 simulated steps. Measured: they agree to 4 digits (bl_front_r on
-// low 0.2668 both).
+// low and med at the strength the calibration matches at, static against 90 simulated steps, under
+// either elastic formulation. Measured: they agree to 4 digits (tet: bl_front_r on low 0.2668 both
+// at strength 0.1).
 TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
   const Material material;
+  for (const Elasticity elasticity : {Elasticity::Tet, Elasticity::NodalBlend})
   for (const char* density : {"low", "med"}) {
     const SoftBodyModel& model = quadruped_model(density);
     const Density& d = quadruped_bundle().density(density);
@@ -268,16 +270,19 @@ TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
       s.steps = 90;
       s.gravity = false;
       s.ground = false;
+      s.elasticity = elasticity;
+      s.muscles.strength = author::kDefaultMatchStrength;  // where the calibration solves
       const SimResult r = simulate(model, material, waves, s);
       ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
       const double rest = muscle_length(model, k, model.rest_positions());
       const double simulated = (rest - muscle_length(model, k, r.final_positions)) / rest;
       const Muscle& m = d.muscles[static_cast<size_t>(k)];
       const double load = s.muscles.strength * s.muscles.reference_area * strength_scale_at(m.strength_scale, material.poisson_ratio);
-      const double statics = author::muscle_contraction(d.tet, {m}, material.poisson_ratio, {load})[0];
-      RecordProperty(std::string(density) + "_" + name, std::to_string(statics) + " static, " + std::to_string(simulated) + " simulated");
-      EXPECT_GT(statics, 0.1) << density << " " << name;
-      EXPECT_NEAR(statics / simulated, 1.0, 2e-3) << density << " " << name << ": " << statics << " static, " << simulated << " simulated";
+      const double statics = author::muscle_contraction(d.tet, {m}, material.poisson_ratio, {load}, elasticity)[0];
+      const std::string what = to_string(elasticity) + " " + density + " " + name;
+      RecordProperty(to_string(elasticity) + "_" + density + "_" + name, std::to_string(statics) + " static, " + std::to_string(simulated) + " simulated");
+      EXPECT_GT(statics, 0.05) << what;
+      EXPECT_NEAR(statics / simulated, 1.0, 2e-3) << what << ": " << statics << " static, " << simulated << " simulated";
     }
   }
 }

@@ -380,3 +380,24 @@ TEST(Run, CommandLineErrorsAreOneLine) {
   EXPECT_TRUE(r["status"] == "ok" || r["status"] == "diverged");
   EXPECT_EQ(r["steps"], 20);
 }
+
+// A bundle's muscle scales hold for the elastic formulation they were calibrated for: a Problem
+// under another one is refused with a line naming the manifest's element and both formulations.
+TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
+  TempDir t;
+  Bundle b = read_bundle(write_voxel_bundle(t));
+  b.manifest.calibration = MuscleCalibration{"linear", "medlow", "", 0.0, Elasticity::NodalBlend};
+  SimSettings sim;
+  sim.elasticity = Elasticity::Tet;
+  try {
+    const Problem problem(b, {"low"}, sim);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"nodal\", the experiment's "
+              "elasticity is \"tet\" (expected the same: set the experiment's, or rebuild the bundle with "
+              "softgait-author build --elasticity tet)");
+  }
+  sim.elasticity = Elasticity::NodalBlend;
+  EXPECT_NO_THROW(Problem(b, {"low"}, sim));
+}

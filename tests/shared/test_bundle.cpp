@@ -162,7 +162,7 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
   Manifest m = manifest();
   write_bundle(dir, m, two_densities());
   EXPECT_FALSE(read_bundle(dir).manifest.calibration.has_value());  // bundles before the record
-  m.calibration = MuscleCalibration{"nonlinear", "med", "med", 0.1};
+  m.calibration = MuscleCalibration{"nonlinear", "med", "med", 0.1, Elasticity::NodalBlend};
   write_bundle(dir, m, two_densities());
   const std::string mpath = dir + "/bundle.json";
   const std::string good = read_file(mpath);
@@ -172,6 +172,7 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
   EXPECT_EQ(b.manifest.calibration->reference, "med");
   EXPECT_EQ(b.manifest.calibration->match, "med");
   EXPECT_EQ(b.manifest.calibration->matched_strength, 0.1);
+  EXPECT_EQ(b.manifest.calibration->elasticity, Elasticity::NodalBlend);
   EXPECT_EQ(format_manifest(b.manifest), good);
   // The record is not part of the bundle's identity (the files are the same muscles).
   Manifest without = b.manifest;
@@ -190,6 +191,8 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
        mpath + ": muscle_calibration.match_density: only a nonlinear calibration matches densities"},
       {"\"matched_strength\": 0.1", "\"matched_strength\": -0.1", mpath + ": muscle_calibration.matched_strength:"},
       {"\"matched_strength\": 0.1", "\"matched_strength\": 0.1, \"when\": 1", mpath + ": muscle_calibration.when: unknown key"},
+      {"\"elasticity\": \"nodal\"", "\"elasticity\": \"hex\"",
+       mpath + ": muscle_calibration.elasticity: \"hex\" is not an elastic formulation, expected \"tet\" or \"nodal\""},
   };
   for (const C& c : cases) {
     std::string text = good;
@@ -200,6 +203,14 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
     const std::string msg = error_of([&] { read_bundle(dir); });
     EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << "got: " << msg;
   }
+  // Bundles written before the formulation was recorded were calibrated for the only one then.
+  std::string old = good;
+  const std::string key = "\"elasticity\": \"nodal\",";
+  const size_t at = old.find(key);
+  ASSERT_NE(at, std::string::npos);
+  old.erase(at, key.size());
+  overwrite(mpath, old);
+  EXPECT_EQ(read_bundle(dir).manifest.calibration->elasticity, Elasticity::Tet);
 }
 
 TEST(Bundle, DensityShapeIsRecordedAndChecked) {

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <optional>
 #include <string>
 
 #include "softgait/author/calibration.h"
@@ -30,14 +31,17 @@ std::vector<Muscle> axial_muscle(const TetMesh& mesh, double length) {
 // A 2 m bar of 0.1 x 0.1 m pulled together from its two ends: between the ends' force regions it is
 // under uniform compression, strain F / (E A) = 100 per newton at E = 1 with nu = 0 (no lateral
 // coupling); the end regions (0.15 m of 2 m at each end) make the measured strain a little smaller.
+// Either elastic formulation: both represent a uniform strain exactly.
 TEST(Calibration, BarStrainsAsFOverEA) {
   const TetMesh bar = box_mesh(2.0, 0.1, 0.1, {40, 2, 2});
-  const std::vector<double> c = muscle_compliance(bar, axial_muscle(bar, 2.0), 0.0);
-  ASSERT_EQ(c.size(), 1u);
-  EXPECT_NEAR(c[0], 100.0, 10.0);
-  EXPECT_LT(c[0], 100.0);
-  // A larger Poisson ratio at the same Young's modulus changes little for a free bar in compression.
-  EXPECT_NEAR(muscle_compliance(bar, axial_muscle(bar, 2.0), 0.3)[0] / c[0], 1.0, 0.1);
+  for (const Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend}) {
+    const std::vector<double> c = muscle_compliance(bar, axial_muscle(bar, 2.0), 0.0, e);
+    ASSERT_EQ(c.size(), 1u);
+    EXPECT_NEAR(c[0], 100.0, 10.0) << to_string(e);
+    EXPECT_LT(c[0], 100.0) << to_string(e);
+    // A larger Poisson ratio at the same Young's modulus changes little for a free bar in compression.
+    EXPECT_NEAR(muscle_compliance(bar, axial_muscle(bar, 2.0), 0.3, e)[0] / c[0], 1.0, 0.1) << to_string(e);
+  }
 }
 
 // Linear tets represent a uniform strain exactly: a coarse bar strains like a fine one, so its
@@ -71,16 +75,18 @@ TEST(Calibration, ScalesMatchTheDensestMesh) {
 TEST(Calibration, StaticContractionIsLinearAtSmallLoads) {
   const TetMesh bar = box_mesh(1.0, 0.2, 0.2, {10, 2, 2});
   const std::vector<Muscle> m = axial_muscle(bar, 1.0);
-  for (double nu : {0.0, 0.25, 0.45}) {
-    const double linear = muscle_compliance(bar, m, nu)[0];
-    EXPECT_NEAR(muscle_contraction(bar, m, nu, {1e-6})[0] / (1e-6 * linear), 1.0, 1e-3) << nu;
-    const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
-    const double strong = muscle_contraction(bar, m, nu, {load})[0];
-    EXPECT_GT(strong, 0.02) << nu;
-    if (nu < 0.3) {
-      EXPECT_GT(strong, 1.1 * load * linear) << nu;
+  for (const Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend})
+    for (double nu : {0.0, 0.25, 0.45}) {
+      const std::string what = to_string(e) + " at nu " + std::to_string(nu);
+      const double linear = muscle_compliance(bar, m, nu, e)[0];
+      EXPECT_NEAR(muscle_contraction(bar, m, nu, {1e-6}, e)[0] / (1e-6 * linear), 1.0, 1e-3) << what;
+      const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
+      const double strong = muscle_contraction(bar, m, nu, {load}, e)[0];
+      EXPECT_GT(strong, 0.02) << what;
+      if (nu < 0.3) {
+        EXPECT_GT(strong, 1.1 * load * linear) << what;
+      }
     }
-  }
 }
 
 // Nonlinear calibration on four bars and two muscles (an axial and a diagonal one): the densest
@@ -103,25 +109,31 @@ TEST(Calibration, NonlinearScalesMatchTheContractionOfTheMatchMesh) {
   }
   ASSERT_GT(ds[3].tet.vertices.size(), static_cast<size_t>(kMaxNonlinearCalibrationVertices));
   ASSERT_LE(ds[2].tet.vertices.size(), static_cast<size_t>(kMaxNonlinearCalibrationVertices));
+  const std::vector<Density> bars = ds;
+  for (const Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend}) {
+  ds = bars;
   std::vector<Density> linear = ds, two = ds;
-  calibrate_muscles(ds, 1, CalibrationMethod::Nonlinear);
-  calibrate_muscles(two, 2, CalibrationMethod::Nonlinear);
-  calibrate_muscles(linear, 1, CalibrationMethod::Linear);
+  const std::optional<MuscleCalibration> record = calibrate_muscles(ds, 1, CalibrationMethod::Nonlinear, e, kDefaultMuscleStrength);
+  ASSERT_TRUE(record.has_value());
+  EXPECT_EQ(record->elasticity, e);
+  EXPECT_EQ(record->matched_strength, kDefaultMuscleStrength);
+  calibrate_muscles(two, 2, CalibrationMethod::Nonlinear, e, kDefaultMuscleStrength);
+  calibrate_muscles(linear, 1, CalibrationMethod::Linear, e);
   const double load = kDefaultMuscleStrength * kMuscleReferenceArea;
   std::array<double, 2> departure{0.0, 0.0};  // largest relative difference from the linear scale, per coarse bar
   for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n) {
     const double nu = kCalibrationPoissonRatios[n];
     for (size_t k = 0; k < 2; ++k) {
-      const std::string what = ds[0].muscles[k].name + " at nu " + std::to_string(nu);
+      const std::string what = to_string(e) + " " + ds[0].muscles[k].name + " at nu " + std::to_string(nu);
       EXPECT_EQ(ds[3].muscles[k].strength_scale[n], 1.0) << what;
       const double match_scale = ds[2].muscles[k].strength_scale[n];
       EXPECT_EQ(match_scale, linear[2].muscles[k].strength_scale[n]) << what;
       EXPECT_NE(match_scale, 1.0) << what;
-      const double target = muscle_contraction(ds[2].tet, {ds[2].muscles[k]}, nu, {match_scale * load})[0];
+      const double target = muscle_contraction(ds[2].tet, {ds[2].muscles[k]}, nu, {match_scale * load}, e)[0];
       EXPECT_GT(target, 0.01) << what;
       for (size_t c = 0; c < 2; ++c) {
         const double s = ds[c].muscles[k].strength_scale[n];
-        EXPECT_NEAR(muscle_contraction(ds[c].tet, {ds[c].muscles[k]}, nu, {s * load})[0] / target, 1.0, 1e-5) << what << " " << c;
+        EXPECT_NEAR(muscle_contraction(ds[c].tet, {ds[c].muscles[k]}, nu, {s * load}, e)[0] / target, 1.0, 1e-5) << what << " " << c;
         departure[c] = std::max(departure[c], std::abs(s / linear[c].muscles[k].strength_scale[n] - 1.0));
         EXPECT_EQ(two[c].muscles[k].strength_scale[n], s) << what << " " << c;
       }
@@ -129,7 +141,8 @@ TEST(Calibration, NonlinearScalesMatchTheContractionOfTheMatchMesh) {
   }
   // At these bars' 3-4% strain the meshes differ little; the diagonal muscle's scales move most
   // (measured: 3.1% and 2.3% at nu 0).
-  for (size_t c = 0; c < 2; ++c) EXPECT_GT(departure[c], 0.01) << "bar" << c;
+  for (size_t c = 0; c < 2; ++c) EXPECT_GT(departure[c], 0.01) << to_string(e) << " bar" << c;
+  }
 }
 
 // Densities must carry the same muscles in the same order.

@@ -71,7 +71,8 @@ TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
   EXPECT_EQ(r.calibration->method, "nonlinear");
   EXPECT_EQ(r.calibration->reference, "medlow");
   EXPECT_EQ(r.calibration->match, "medlow");
-  EXPECT_EQ(r.calibration->matched_strength, kDefaultMuscleStrength);
+  EXPECT_EQ(r.calibration->matched_strength, kDefaultMatchStrength);
+  EXPECT_EQ(r.calibration->elasticity, kDefaultElasticity);
 
   Bundle b = read_bundle((t.path / "a").string());
   ASSERT_TRUE(b.manifest.calibration.has_value());
@@ -184,8 +185,8 @@ TEST(Pipeline, InfoAndExport) {
   EXPECT_GT(info.densities[1].volume_ratio, 0.8);
   EXPECT_LT(info.densities[1].max_snap_error, 0.1);
   EXPECT_NE(format_report_json(info).find("\"max_snap_error_m\""), std::string::npos);
-  EXPECT_NE(format_report(info).find("muscle calibration: nonlinear, scales relative to medlow, coarser densities "
-                                     "matched to medlow at strength 0.1\n"),
+  EXPECT_NE(format_report(info).find("muscle calibration: nonlinear for elasticity " + to_string(kDefaultElasticity) +
+                                     ", scales relative to medlow, coarser densities matched to medlow at strength 0.05\n"),
             std::string::npos)
       << format_report(info);
   EXPECT_NE(format_report_json(info).find("\"match_density\": \"medlow\""), std::string::npos);
@@ -197,7 +198,7 @@ TEST(Pipeline, InfoAndExport) {
   ASSERT_TRUE(info.calibration.has_value());
   EXPECT_EQ(info.calibration->method, "linear");
   EXPECT_EQ(info.calibration->match, "");
-  EXPECT_NE(format_report(info).find("muscle calibration: linear, scales relative to medlow\n"), std::string::npos);
+  EXPECT_NE(format_report(info).find("muscle calibration: linear for elasticity " + to_string(kDefaultElasticity) + ", scales relative to medlow\n"), std::string::npos);
   auto files = export_density(dir, "low", "tetgen", (t.path / "low").string());
   ASSERT_EQ(files.size(), 2u);
   EXPECT_EQ(read_file(files[0]).rfind(std::to_string(info.densities[0].vertices) + " 3 0 0\n", 0), 0u);

@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
                "muscles, previews)"};
   app.require_subcommand(1);
-  std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration;
+  std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration, elasticity;
   int width = 800, height = 600;
   bool json = false, no_previews = false, accept_shape = false;
   const char* const accept_help =
@@ -65,6 +65,10 @@ int main(int argc, char** argv) {
                     "Muscle strength calibration, overriding the spec's muscles.calibration: nonlinear or linear "
                     "(the only one before 2026-12-21)")
       ->check(CLI::IsMember({"nonlinear", "linear"}));
+  const char* const elasticity_help =
+      "Elastic formulation the muscles are calibrated for, overriding the spec's muscles.elasticity: tet or nodal "
+      "(the evolver's experiment key elasticity must match it)";
+  build->add_option("--elasticity", elasticity, elasticity_help)->check(CLI::IsMember({"tet", "nodal"}));
   build->add_flag("--accept-shape", accept_shape, accept_help);
   build->add_flag("--json", json, "Print the report as JSON");
 
@@ -82,6 +86,7 @@ int main(int argc, char** argv) {
   muscles->add_option("spec", spec_path, "Spec with a \"muscles\" section")->required();
   muscles->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   muscles->add_option("--calibration", calibration, "As for build")->check(CLI::IsMember({"nonlinear", "linear"}));
+  muscles->add_option("--elasticity", elasticity, "As for build")->check(CLI::IsMember({"tet", "nodal"}));
   muscles->add_flag("--json", json, "Print the report as JSON");
 
   auto* preview = app.add_subcommand("preview", "Render a density (or, without --density, a contact sheet of all)");
@@ -122,6 +127,7 @@ int main(int argc, char** argv) {
     auto spec = [&] {
       AuthorSpec s = read_author_spec(spec_path);
       if (!calibration.empty()) s.muscles.calibration = *calibration_method(calibration);  // checked by CLI11 above
+      if (!elasticity.empty()) s.muscles.elasticity = *elasticity_named(elasticity);
       return s;
     };
     if (*build) {

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "softgait/elasticity.h"
 #include "softgait/geometry.h"
 #include "softgait/muscle.h"
 
@@ -36,6 +37,9 @@ struct MuscleCalibration {
   std::string reference;        ///< the density whose scales are 1 (the one with the most vertices)
   std::string match;            ///< nonlinear: the density coarser ones were matched to; empty if none was
   double matched_strength = 0;  ///< with `match`: the muscle strength the match was made at
+  /// The elastic formulation the scales were computed for ("elasticity"; absent, in bundles written
+  /// before it was recorded: Tet, the only one calibrated then).
+  Elasticity elasticity = Elasticity::Tet;
 };
 
 /// `bundle.json`.

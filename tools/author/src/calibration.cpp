@@ -37,69 +37,31 @@ bool connected(const TetMesh& mesh) {
   return true;
 }
 
-// Lower triangle of the linear-elastic stiffness matrix (3 dofs per node, node-major) at E = 1,
-// plus a uniform diagonal shift far below every elastic eigenvalue that makes the free body's
-// matrix definite. A self-equilibrated load has no rigid-mode part, so with the shift its solution
-// has none either and its elastic part is scaled by lambda / (lambda + shift) per mode: 1 to
-// within 1e-9 here.
-SparseMatrix stiffness_lower(const TetMesh& mesh, double nu) {
-  const double mu = 1.0 / (2.0 * (1.0 + nu));
-  const double lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(mesh.tets.size() * 78 + 3 * mesh.vertices.size());
-  std::vector<double> diagonal(3 * mesh.vertices.size(), 0.0);
-  for (size_t t = 0; t < mesh.tets.size(); ++t) {
-    const auto& tet = mesh.tets[t];
-    const Vec3 x0 = mesh.vertices[tet[0]], e1 = mesh.vertices[tet[1]] - x0, e2 = mesh.vertices[tet[2]] - x0,
-               e3 = mesh.vertices[tet[3]] - x0;
-    const double det = dot(e1, cross(e2, e3));
-    if (!(det > 0))
-      throw Error("muscle calibration: tet " + std::to_string(t) + " has volume " + std::to_string(det / 6) +
-                  " (expected positive)");
-    const double volume = det / 6.0;
-    // Shape-function gradients: rows of the inverse edge matrix, and minus their sum.
-    Eigen::Vector3d g[4];
-    const Vec3 r1 = cross(e2, e3) / det, r2 = cross(e3, e1) / det, r3 = cross(e1, e2) / det;
-    g[1] = {r1.x, r1.y, r1.z};
-    g[2] = {r2.x, r2.y, r2.z};
-    g[3] = {r3.x, r3.y, r3.z};
-    g[0] = -(g[1] + g[2] + g[3]);
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) {
-        const int i = tet[a], j = tet[b];
-        if (i < j) continue;  // lower triangle of node blocks; the diagonal block's upper part is skipped below
-        const Eigen::Matrix3d k = volume * (lambda * g[a] * g[b].transpose() + mu * g[b] * g[a].transpose() +
-                                            mu * g[a].dot(g[b]) * Eigen::Matrix3d::Identity());
-        for (int p = 0; p < 3; ++p)
-          for (int q = 0; q < 3; ++q) {
-            const int row = 3 * i + p, col = 3 * j + q;
-            if (row < col) continue;
-            entries.emplace_back(row, col, k(p, q));
-            if (row == col) diagonal[row] += k(p, q);
-          }
-      }
-  }
-  const double shift = 1e-10 * *std::max_element(diagonal.begin(), diagonal.end());
-  for (size_t d = 0; d < diagonal.size(); ++d) entries.emplace_back(static_cast<int>(d), static_cast<int>(d), shift);
-  const auto n = static_cast<Eigen::Index>(3 * mesh.vertices.size());
-  SparseMatrix k(n, n);
-  k.setFromTriplets(entries.begin(), entries.end());
-  return k;
-}
-
 // The stable Neo-Hookean solid of the evolver (Smith et al. 2018, with its parameters mapped so
-// that small strains have Young's modulus 1 and Poisson ratio nu) on the free body, and one muscle
-// pulling its two end centroids together with a constant force: energy
-//   E(x) = sum_t V_t psi(F_t) + load * |c1(x) - c0(x)|,
-// whose gradient is the evolver's elastic force plus its muscle force (so its minima are the
-// evolver's static equilibria).
+// that small strains have Young's modulus 1 and Poisson ratio nu), integrated over the mesh as the
+// evolver integrates it (softgait/elasticity.h), on the free body. A muscle term is added by
+// MuscleStatics; the elastic energy's gradient is the evolver's elastic force.
+//
+// The energy is a sum over elements: an element is a deformation gradient F = sum_j x_j g_j^T that
+// is linear in the positions of its nodes, with a weight w (a volume) and the energy
+//   w [ s Psi(F) + v kappa/2 (J - 1)^2 ],
+// Psi the stable Neo-Hookean energy less its value at rest. Elasticity::Tet: one element per tet
+// (its volume, s 1, v 0). Elasticity::NodalBlend, a = kNodalDeviatoricFraction: per tet (1 - a) of
+// the deviatoric energy Psi - kappa/2 (J - 1)^2 (s 1 - a, v -(1 - a)); per node n, on its volume-
+// averaged F_n = sum_{t ∋ n} V_t F_t / (4 V_n) and V_n = sum_{t ∋ n} V_t / 4, a of the deviatoric
+// and all of the volumetric energy (s a, v 1 - a). kappa = lambda - mu/8 (Bullet's parameters).
 class NeoHookeanStatics {
  public:
-  NeoHookeanStatics(const TetMesh& mesh, double nu) : m_mesh(mesh) {
+  NeoHookeanStatics(const TetMesh& mesh, double nu, Elasticity elasticity) {
     const double mu = 1.0 / (2.0 * (1.0 + nu)), lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
     m_mu = 4.0 / 3.0 * mu;
     m_lambda = lambda + 5.0 / 6.0 * mu;
     m_alpha = 1.0 + 0.75 * m_mu / m_lambda;
+    m_kappa = m_lambda - m_mu / 8.0;
+    const bool nodal = elasticity == Elasticity::NodalBlend;
+    const double a = kNodalDeviatoricFraction;
+    std::vector<double> node_volume(mesh.vertices.size(), 0.0);
+    std::vector<std::vector<std::pair<int, Eigen::RowVector3d>>> node_terms(nodal ? mesh.vertices.size() : 0);
     for (const auto& tet : mesh.tets) {
       Eigen::Matrix3d dm;
       for (int c = 0; c < 3; ++c) {
@@ -107,63 +69,106 @@ class NeoHookeanStatics {
         dm.col(c) << e.x, e.y, e.z;
       }
       const Eigen::Matrix3d inv = dm.inverse();
-      Eigen::Matrix<double, 4, 3> g;  // rows: shape-function gradients of the tet's four nodes
-      g.bottomRows<3>() = inv;
-      g.row(0) = -inv.colwise().sum();
-      m_grad.push_back(g);
-      m_volume.push_back(dm.determinant() / 6.0);
+      Element el;
+      el.grad.resize(4, 3);  // rows: shape-function gradients of the tet's four nodes
+      el.grad.bottomRows<3>() = inv;
+      el.grad.row(0) = -inv.colwise().sum();
+      const double volume = dm.determinant() / 6.0;
+      el.nodes.assign(tet.begin(), tet.end());
+      el.weight = volume;
+      el.s = nodal ? 1.0 - a : 1.0;
+      el.v = nodal ? -(1.0 - a) : 0.0;
+      if (nodal)
+        for (int k = 0; k < 4; ++k) {
+          node_volume[tet[k]] += volume / 4.0;
+          for (int b = 0; b < 4; ++b) node_terms[tet[k]].emplace_back(tet[b], volume / 4.0 * el.grad.row(b));
+        }
+      m_elements.push_back(std::move(el));
+    }
+    for (size_t n = 0; n < node_terms.size(); ++n) {
+      if (!(node_volume[n] > 0)) continue;
+      auto& terms = node_terms[n];
+      std::sort(terms.begin(), terms.end(), [](const auto& p, const auto& q) { return p.first < q.first; });
+      Element el;
+      for (const auto& [node, g] : terms)
+        if (el.nodes.empty() || el.nodes.back() != node) el.nodes.push_back(node);
+      el.grad = Eigen::MatrixX3d::Zero(static_cast<Eigen::Index>(el.nodes.size()), 3);
+      size_t row = 0;
+      for (const auto& [node, g] : terms) {
+        while (el.nodes[row] != node) ++row;
+        el.grad.row(static_cast<Eigen::Index>(row)) += g / node_volume[n];
+      }
+      el.weight = node_volume[n];
+      el.s = a;
+      el.v = 1.0 - a;
+      m_elements.push_back(std::move(el));
     }
   }
 
-  // Energy of the elastic body at x (3 per node), or +inf where a tet is inverted.
+  // Energy of the elastic body at x (3 per node), or +inf where an element is inverted.
   double elastic_energy(const Eigen::VectorXd& x) const {
     double e = 0;
-    for (size_t t = 0; t < m_volume.size(); ++t) {
-      const Eigen::Matrix3d f = deformation(x, t);
+    for (const Element& el : m_elements) {
+      const Eigen::Matrix3d f = deformation(x, el);
       const double j = f.determinant(), ic = f.squaredNorm();
       if (!(j > 0)) return std::numeric_limits<double>::infinity();
       // psi, less its value at rest, 0.5 lambda (1 - alpha)^2
-      e += m_volume[t] * (0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - 1.0) * (j + 1.0 - 2.0 * m_alpha) -
-                          0.5 * m_mu * std::log((ic + 1.0) / 4.0));
+      const double psi = 0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - 1.0) * (j + 1.0 - 2.0 * m_alpha) -
+                         0.5 * m_mu * std::log((ic + 1.0) / 4.0);
+      e += el.weight * (el.s * psi + el.v * 0.5 * m_kappa * (j - 1.0) * (j - 1.0));
     }
     return e;
   }
 
   // Adds the elastic energy's gradient to `gradient` and the lower triangle of its Hessian to
-  // `entries` (rows, columns as in stiffness_lower).
+  // `entries` (3 dofs per node, node-major).
   void add_derivatives(const Eigen::VectorXd& x, Eigen::VectorXd& gradient, std::vector<Eigen::Triplet<double>>& entries) const {
-    for (size_t t = 0; t < m_volume.size(); ++t) {
-      const auto& tet = m_mesh.tets[t];
-      const auto& g = m_grad[t];
-      const Eigen::Matrix3d f = deformation(x, t);
+    for (const Element& el : m_elements) {
+      const auto& g = el.grad;
+      const auto m = static_cast<Eigen::Index>(el.nodes.size());
+      const Eigen::Matrix3d f = deformation(x, el);
       const Eigen::Matrix3d cof = cofactor(f);
       const double j = f.determinant(), ic = f.squaredNorm();
-      const double c1 = m_mu * (1.0 - 1.0 / (ic + 1.0)), c2 = m_lambda * (j - m_alpha);
+      const double c1 = el.s * m_mu * (1.0 - 1.0 / (ic + 1.0));
+      const double c2 = el.s * m_lambda * (j - m_alpha) + el.v * m_kappa * (j - 1.0);
+      const double c3 = el.s * m_lambda + el.v * m_kappa;
       const Eigen::Matrix3d p = c1 * f + c2 * cof;
-      for (int a = 0; a < 4; ++a) gradient.segment<3>(3 * tet[a]) += m_volume[t] * p * g.row(a).transpose();
+      for (Eigen::Index r = 0; r < m; ++r) gradient.segment<3>(3 * el.nodes[r]) += el.weight * p * g.row(r).transpose();
       // Hessian column by column: the change of every node's gradient for a unit move of node b along q.
-      for (int b = 0; b < 4; ++b)
+      for (Eigen::Index b = 0; b < m; ++b)
         for (int q = 0; q < 3; ++q) {
           const Eigen::Matrix3d df = Eigen::Vector3d::Unit(q) * g.row(b);
           const Eigen::Matrix3d dcof = cofactor_change(f, df);
-          const Eigen::Matrix3d dp = c1 * df + (2.0 * m_mu * (f.array() * df.array()).sum() / ((ic + 1.0) * (ic + 1.0))) * f +
-                                     c2 * dcof + m_lambda * (cof.array() * df.array()).sum() * cof;
-          const int col = 3 * tet[b] + q;
-          for (int a = 0; a < 4; ++a) {
-            const Eigen::Vector3d h = m_volume[t] * dp * g.row(a).transpose();
+          const Eigen::Matrix3d dp = c1 * df + (2.0 * el.s * m_mu * (f.array() * df.array()).sum() / ((ic + 1.0) * (ic + 1.0))) * f +
+                                     c2 * dcof + c3 * (cof.array() * df.array()).sum() * cof;
+          const int col = 3 * el.nodes[b] + q;
+          for (Eigen::Index a = 0; a < m; ++a) {
+            if (3 * el.nodes[a] + 2 < col) continue;
+            const Eigen::Vector3d h = el.weight * dp * g.row(a).transpose();
             for (int r = 0; r < 3; ++r)
-              if (3 * tet[a] + r >= col) entries.emplace_back(3 * tet[a] + r, col, h(r));
+              if (3 * el.nodes[a] + r >= col) entries.emplace_back(3 * el.nodes[a] + r, col, h(r));
           }
         }
     }
   }
 
  private:
-  Eigen::Matrix3d deformation(const Eigen::VectorXd& x, size_t t) const {
-    const auto& tet = m_mesh.tets[t];
-    Eigen::Matrix<double, 3, 4> xs;
-    for (int a = 0; a < 4; ++a) xs.col(a) = x.segment<3>(3 * tet[a]);
-    return xs * m_grad[t];
+  struct Element {
+    std::vector<int> nodes;
+    Eigen::MatrixX3d grad;  // F = sum_r x_{nodes[r]} grad.row(r)
+    double weight = 0, s = 1, v = 0;
+  };
+
+  static Eigen::Matrix3d deformation(const Eigen::VectorXd& x, const Element& el) {
+    if (el.nodes.size() == 4) {  // a tet (or a node in one tet): the fixed-size product
+      Eigen::Matrix<double, 3, 4> xs;
+      for (int a = 0; a < 4; ++a) xs.col(a) = x.segment<3>(3 * el.nodes[a]);
+      return xs * Eigen::Matrix<double, 4, 3>(el.grad);
+    }
+    Eigen::Matrix3d f = Eigen::Matrix3d::Zero();
+    for (size_t r = 0; r < el.nodes.size(); ++r)
+      f += x.segment<3>(3 * el.nodes[r]) * el.grad.row(static_cast<Eigen::Index>(r));
+    return f;
   }
   static Eigen::Matrix3d cofactor(const Eigen::Matrix3d& f) {
     Eigen::Matrix3d c;
@@ -181,17 +186,43 @@ class NeoHookeanStatics {
     return c;
   }
 
-  const TetMesh& m_mesh;
-  double m_mu, m_lambda, m_alpha;
-  std::vector<Eigen::Matrix<double, 4, 3>> m_grad;
-  std::vector<double> m_volume;
+  double m_mu, m_lambda, m_alpha, m_kappa;
+  std::vector<Element> m_elements;
 };
+
+// Lower triangle of the linear-elastic stiffness matrix at E = 1 (3 dofs per node, node-major): the
+// Hessian at rest of NeoHookeanStatics, whose small-strain moduli are linear elasticity's, plus a
+// uniform diagonal shift far below every elastic eigenvalue that makes the free body's matrix
+// definite. A self-equilibrated load has no rigid-mode part, so with the shift its solution has
+// none either and its elastic part is scaled by lambda / (lambda + shift) per mode: 1 to within
+// 1e-9 here.
+SparseMatrix stiffness_lower(const TetMesh& mesh, double nu, Elasticity elasticity) {
+  for (size_t t = 0; t < mesh.tets.size(); ++t) {
+    const auto& tet = mesh.tets[t];
+    const Vec3 x0 = mesh.vertices[tet[0]];
+    const double det = dot(mesh.vertices[tet[1]] - x0, cross(mesh.vertices[tet[2]] - x0, mesh.vertices[tet[3]] - x0));
+    if (!(det > 0))
+      throw Error("muscle calibration: tet " + std::to_string(t) + " has volume " + std::to_string(det / 6) +
+                  " (expected positive)");
+  }
+  const auto n = static_cast<Eigen::Index>(3 * mesh.vertices.size());
+  Eigen::VectorXd rest(n), gradient = Eigen::VectorXd::Zero(n);
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) rest.segment<3>(3 * i) << mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z;
+  std::vector<Eigen::Triplet<double>> entries;
+  NeoHookeanStatics(mesh, nu, elasticity).add_derivatives(rest, gradient, entries);
+  SparseMatrix k(n, n);
+  k.setFromTriplets(entries.begin(), entries.end());
+  entries = {};
+  const double shift = 1e-10 * k.diagonal().maxCoeff();
+  for (Eigen::Index d = 0; d < n; ++d) k.coeffRef(d, d) += shift;
+  return k;
+}
 
 // Static equilibria of one mesh's muscles, one muscle pulling at a time (NeoHookeanStatics).
 class MuscleStatics {
  public:
-  MuscleStatics(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu)
-      : m_statics(mesh, nu), m_rest(3 * mesh.vertices.size()) {
+  MuscleStatics(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu, Elasticity elasticity)
+      : m_statics(mesh, nu, elasticity), m_rest(3 * mesh.vertices.size()) {
     for (size_t i = 0; i < mesh.vertices.size(); ++i) m_rest.segment<3>(3 * i) << mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z;
     const std::vector<double> volumes = lumped_volumes(mesh);
     for (const Muscle& m : muscles) m_ends.push_back(muscle_ends(mesh.vertices, volumes, m, kMuscleRadius));
@@ -315,9 +346,9 @@ std::optional<CalibrationMethod> calibration_method(const std::string& name) {
 }
 
 std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
-                                       const std::vector<double>& load) {
+                                       const std::vector<double>& load, Elasticity elasticity) {
   if (load.size() != muscles.size()) throw Error("muscle calibration: expected one load per muscle");
-  MuscleStatics statics(mesh, muscles, nu);
+  MuscleStatics statics(mesh, muscles, nu, elasticity);
   std::vector<double> out;
   for (size_t k = 0; k < muscles.size(); ++k) {
     Eigen::VectorXd x;
@@ -326,14 +357,15 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
   return out;
 }
 
-std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu) {
+std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                                      Elasticity elasticity) {
   if (mesh.vertices.size() > static_cast<size_t>(kMaxCalibrationVertices))
     throw Error("muscle calibration: the mesh has " + std::to_string(mesh.vertices.size()) +
                 " vertices (expected at most " + std::to_string(kMaxCalibrationVertices) +
                 ": its static solve grows about as vertices^2.2; use fewer vertices for this density)");
   // In pieces, a load across two of them has no static solution (it would read as a huge strain).
   if (!connected(mesh)) throw Error("muscle calibration: the mesh is not one connected piece (expected one body)");
-  const SparseMatrix k = stiffness_lower(mesh, nu);
+  const SparseMatrix k = stiffness_lower(mesh, nu, elasticity);
   Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> ldlt(k);
   if (ldlt.info() != Eigen::Success)
     throw Error("muscle calibration: the stiffness matrix at Poisson ratio " + format_double(nu) + " could not be factored");
@@ -408,9 +440,6 @@ void run_tasks(size_t count, int threads, const std::function<void(size_t)>& tas
     if (!f.empty()) throw Error(f);
 }
 
-// The load at which coarse meshes are matched to the reference mesh's nonlinear contraction.
-double calibration_load() { return kDefaultMuscleStrength * kMuscleReferenceArea; }
-
 // Relative accuracy of a matched contraction; the static solves are accurate to about 1e-9.
 constexpr double kMatchTolerance = 1e-6;
 
@@ -446,7 +475,9 @@ double matching_scale(MuscleStatics& statics, size_t k, double load, double targ
 }  // namespace
 
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads,
-                                                  CalibrationMethod method) {
+                                                  CalibrationMethod method, Elasticity elasticity, double match_strength) {
+  if (!(match_strength > 0) || !std::isfinite(match_strength))
+    throw Error("muscle calibration: match strength " + format_double(match_strength) + " (expected a positive number)");
   if (densities.empty() || densities.front().muscles.empty()) return std::nullopt;
   const size_t nm = densities.front().muscles.size();
   for (const Density& d : densities) {
@@ -463,6 +494,7 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
   MuscleCalibration record;
   record.method = method == CalibrationMethod::Linear ? "linear" : "nonlinear";
   record.reference = densities[ref].name;
+  record.elasticity = elasticity;
   auto where = [&](size_t d, size_t n) {
     return "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
            format_double(kCalibrationPoissonRatios[n]) + ": ";
@@ -474,7 +506,8 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
       nd * nn, threads,
       [&](size_t t) {
         const size_t d = density_of_task(t), n = t % nn;
-        compliance[d * nn + n] = muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n]);
+        compliance[d * nn + n] =
+            muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n], elasticity);
       },
       [&](size_t t) { return where(density_of_task(t), t % nn); });
   for (size_t d = 0; d < nd; ++d)
@@ -496,13 +529,13 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
   for (size_t d = 0; d < nd; ++d)
     if (densities[d].tet.vertices.size() < densities[match].tet.vertices.size()) coarser.push_back(d);
   if (coarser.empty()) return record;
-  const double load = calibration_load();
+  const double load = match_strength * kMuscleReferenceArea;  // N at Young's modulus 1
   std::vector<double> target(nn * nm);
   run_tasks(
       nn * nm, threads,
       [&](size_t t) {
         const size_t n = t / nm, k = t % nm;
-        MuscleStatics statics(densities[match].tet, {densities[match].muscles[k]}, kCalibrationPoissonRatios[n]);
+        MuscleStatics statics(densities[match].tet, {densities[match].muscles[k]}, kCalibrationPoissonRatios[n], elasticity);
         Eigen::VectorXd x;
         target[t] = statics.contraction(0, densities[match].muscles[k].strength_scale[n] * load, x);
       },
@@ -513,7 +546,7 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
       [&](size_t t) {
         const size_t c = t / nn, n = t % nn;
         Density& d = densities[coarser[c]];
-        MuscleStatics statics(d.tet, d.muscles, kCalibrationPoissonRatios[n]);
+        MuscleStatics statics(d.tet, d.muscles, kCalibrationPoissonRatios[n], elasticity);
         for (size_t k = 0; k < nm; ++k)
           scale[c * nm + k][n] =
               matching_scale(statics, k, load, target[n * nm + k], d.muscles[k].strength_scale[n], densities[match].name);
@@ -522,7 +555,7 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
   for (size_t c = 0; c < coarser.size(); ++c)
     for (size_t k = 0; k < nm; ++k) densities[coarser[c]].muscles[k].strength_scale = scale[c * nm + k];
   record.match = densities[match].name;
-  record.matched_strength = kDefaultMuscleStrength;
+  record.matched_strength = match_strength;
   return record;
 }
 

@@ -102,7 +102,8 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
       resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
   try {
-    manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration);
+    manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration, spec.muscles.elasticity,
+                                             spec.muscles.match_strength);
   } catch (const Error& e) {
     throw Error(spec_file, 0, std::string("muscles: ") + e.what());  // the spec's muscles are what failed
   }
@@ -203,7 +204,7 @@ std::string format_report(const BuildReport& r) {
                     "\n";
   if (r.calibration) {
     const MuscleCalibration& c = *r.calibration;
-    out += "muscle calibration: " + c.method + ", scales relative to " + c.reference;
+    out += "muscle calibration: " + c.method + " for elasticity " + to_string(c.elasticity) + ", scales relative to " + c.reference;
     if (!c.match.empty())
       out += ", coarser densities matched to " + c.match + " at strength " + format_double(c.matched_strength);
     out += "\n";

@@ -87,6 +87,13 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
       if (!method) m.fail("calibration", "is \"" + c + "\", expected \"nonlinear\" or \"linear\"");
       spec.muscles.calibration = *method;
     }
+    if (m.has("elasticity")) {
+      const std::string e = m.string("elasticity");
+      const std::optional<Elasticity> named = elasticity_named(e);
+      if (!named) m.fail("elasticity", "is \"" + e + "\", expected \"tet\" or \"nodal\"");
+      spec.muscles.elasticity = *named;
+    }
+    if (m.has("match_strength")) spec.muscles.match_strength = m.number_in("match_strength", 1e-6, 10.0);
     if (m.has("mirror_suffix")) {
       json::Object s = m.object("mirror_suffix");
       spec.muscles.mirror_from = s.string("from");

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "softgait/elasticity.h"
 #include "softgait/evolve/material.h"
 #include "softgait/evolve/soft_body_model.h"
 #include "softgait/geometry.h"
@@ -49,18 +50,9 @@ double muscle_pull(const MuscleSettings& settings, const Material& material);
 std::string to_string(MuscleModel model);
 
 /// How the tuned solver's elastic energy is integrated over the linear tets (the same stable
-/// Neo-Hookean material either way; SolverKind::Tuned only).
-enum class Elasticity {
-  /// Per tet, the standard linear tet: too stiff in bending on coarse meshes (locking), the more so
-  /// the closer Poisson's ratio is to 0.5.
-  Tet,
-  /// The volumetric energy and half of the deviatoric energy at the nodes, on each node's
-  /// volume-averaged deformation gradient, the other half of the deviatoric energy per tet (an
-  /// alpha-FEM / averaged-nodal-pressure blend): a coarse mesh bends nearly as a fine one does.
-  NodalBlend,
-};
-/// "tet" or "nodal": the experiment key elasticity.
-std::string to_string(Elasticity elasticity);
+/// Neo-Hookean material either way; SolverKind::Tuned only): softgait/elasticity.h.
+using softgait::Elasticity;
+using softgait::to_string;
 
 /// Which elastic force and linear solver to use.
 enum class SolverKind {
@@ -166,7 +158,7 @@ struct SimSettings {
   bool contact_on_solved_velocity = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
-  Elasticity elasticity = Elasticity::Tet;  ///< the tuned solver's element formulation
+  Elasticity elasticity = kDefaultElasticity;  ///< the tuned solver's element formulation
   MuscleSettings muscles;
   SolverSettings solver;
   DivergenceLimits limits;

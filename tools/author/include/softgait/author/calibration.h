@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "softgait/bundle.h"
+#include "softgait/elasticity.h"
 
 namespace softgait::author {
 
@@ -22,6 +23,12 @@ inline constexpr int kMaxCalibrationVertices = 60000;
 /// ratio; the solve's first version took about 0.4 s a muscle at 975 vertices and 10 s at 2977).
 inline constexpr int kMaxNonlinearCalibrationVertices = 1500;
 
+/// The muscle strength at which the nonlinear calibration matches coarse meshes: half the evolver's
+/// default. At the default itself several of the shipped robot's muscles have no static equilibrium
+/// under Elasticity::NodalBlend at Poisson ratio 0 and 0.25 (the body folds: a limit point near
+/// 0.35 contraction), so the match would fail there.
+inline constexpr double kDefaultMatchStrength = 0.5 * kDefaultMuscleStrength;
+
 enum class CalibrationMethod {
   Linear,     ///< linear-elastic static strain, densest mesh / this mesh (bundles before 2026-12-21)
   Nonlinear,  ///< Linear, then coarse meshes matched in the nonlinear material (see calibrate_muscles)
@@ -31,31 +38,35 @@ enum class CalibrationMethod {
 std::optional<CalibrationMethod> calibration_method(const std::string& name);
 
 /// Static strain of each muscle per unit force on the free body (no gravity, no ground, rest
-/// shape), linear elasticity at Young's modulus 1 and Poisson ratio `nu`: the relative shortening
+/// shape), linear elasticity at Young's modulus 1 and Poisson ratio `nu`, integrated over the mesh as
+/// `elasticity` says (as the evolver will simulate it): the relative shortening
 /// of the distance between its two end centroids (ends as muscle_ends at kMuscleRadius) when
 /// equal and opposite unit forces pull them together, spread over each end's nodes by mass.
 /// Throws Error if the mesh is larger than kMaxCalibrationVertices, is not one connected piece, or
 /// its stiffness matrix cannot be factored.
-std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu);
+std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                                      Elasticity elasticity = kDefaultElasticity);
 
 /// Static contraction of each muscle on the free body when it alone pulls with `load[k]` (N at
 /// Young's modulus 1): the relative shortening of the distance between its end centroids at the
 /// equilibrium of the evolver's material (stable Neo-Hookean, small-strain Young's modulus 1 and
-/// Poisson ratio nu), found by Newton's method from the rest shape. At small loads it is
-/// muscle_compliance times the load. Throws Error if a solve does not converge.
+/// Poisson ratio nu, integrated as `elasticity` says), found by Newton's method from the rest
+/// shape. At small loads it is muscle_compliance times the load. Throws Error if a solve does not converge.
 std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
-                                       const std::vector<double>& load);
+                                       const std::vector<double>& load, Elasticity elasticity = kDefaultElasticity);
 
 /// Sets every muscle's strength_scale on every density, at each of kCalibrationPoissonRatios.
 /// Linear: the compliance on the density with the most vertices over the compliance on that
 /// density. Nonlinear: the same on the match mesh (the density with the most vertices up to
 /// kMaxNonlinearCalibrationVertices) and every denser one; on each coarser density, the scale at
-/// which the muscle's muscle_contraction at the default strength (kDefaultMuscleStrength *
-/// kMuscleReferenceArea) equals the match mesh's at its scale. All densities must hold the same
+/// which the muscle's muscle_contraction at `match_strength` (times kMuscleReferenceArea) equals
+/// the match mesh's at its scale. All densities must hold the same
 /// muscles in the same order. Runs the solves on up to `threads` threads (0: all cores); the result
 /// does not depend on the number. Returns what was done, for the bundle's manifest (none when the
 /// densities have no muscles); `match` stays empty when no density is coarser than the match mesh.
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads = 0,
-                                                  CalibrationMethod method = CalibrationMethod::Nonlinear);
+                                                  CalibrationMethod method = CalibrationMethod::Nonlinear,
+                                                  Elasticity elasticity = kDefaultElasticity,
+                                                  double match_strength = kDefaultMatchStrength);
 
 }  // namespace softgait::author
