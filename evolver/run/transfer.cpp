@@ -8,8 +8,10 @@
 #include <ctime>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <memory>
 #include <set>
+#include <tuple>
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
@@ -63,6 +65,69 @@ std::string trim(const std::string& s) {
   const size_t a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
   return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
 }
+
+// The checkpoint of a transfer writing `out`: every evaluation done so far, one JSON object a line
+// after a first line {"key": K} that identifies the measurement (bundle, settings, nudge, genomes),
+// so a run started again with the same arguments continues where the last one stopped.
+struct Checkpoint {
+  struct Entry {
+    Evaluation result;
+    double cpu_seconds = 0;  // process CPU time of the entry's batch, per evaluation
+  };
+  std::string path, key, text;
+  std::map<std::tuple<size_t, std::string, bool>, Entry> done;  // (genome, density, nudged)
+
+  void load() {
+    if (path.empty() || !std::filesystem::exists(path)) return;
+    const std::string all = read_file(path);
+    size_t line = 0, at = 0;
+    while (at < all.size()) {
+      const size_t end = all.find('\n', at);
+      if (end == std::string::npos) break;  // a torn last line: written again below
+      const std::string row = all.substr(at, end - at);
+      ++line;
+      const std::string where = path + ": line " + std::to_string(line);
+      const Json j = json::parse(row, where);
+      json::Object o(j, where, "");
+      if (line == 1) {
+        if (o.string("key") != key)
+          throw Error(where + ": made with other settings (bundle, config, steps, nudge or genomes), expected the same " +
+                      "as this command's; delete the file to start over");
+      } else {
+        const size_t genome = static_cast<size_t>(o.integer("genome", 0, 1 << 30));
+        Entry e;
+        e.result.fitness = o.number("fitness");
+        e.result.distance = o.number("distance");
+        e.result.diverged = o.boolean("diverged", false);
+        e.result.reason = o.string("reason");
+        e.result.substeps = static_cast<int>(o.integer("substeps", 0, 1 << 20));
+        e.result.discarded_steps = static_cast<long>(o.integer("discarded_steps", 0, 1LL << 50));
+        e.cpu_seconds = o.number("cpu_seconds");
+        done[{genome, o.string("density"), o.boolean("nudged", false)}] = e;
+      }
+      o.finish();
+      text += row + "\n";
+      at = end + 1;
+    }
+  }
+  const Entry* find(size_t genome, const std::string& density, bool nudged) const {
+    auto it = done.find({genome, density, nudged});
+    return it == done.end() ? nullptr : &it->second;
+  }
+  void add(size_t genome, const std::string& density, bool nudged, const Entry& e) {
+    done[{genome, density, nudged}] = e;
+    if (path.empty()) return;
+    if (text.empty()) text = Json{{"key", key}}.dump() + "\n";  // one object a line
+    Json row{{"genome", genome}, {"density", density}, {"nudged", nudged}, {"fitness", e.result.fitness},
+             {"distance", e.result.distance}, {"diverged", e.result.diverged}, {"reason", e.result.reason},
+             {"substeps", e.result.substeps}, {"discarded_steps", e.result.discarded_steps},
+             {"cpu_seconds", e.cpu_seconds}};
+    text += row.dump() + "\n";
+  }
+  void save() const {
+    if (!path.empty()) write_file_atomic(path, text);
+  }
+};
 
 // Steps of the run that counts: simulate() words a divergence "step N: why".
 long steps_done(const Evaluation& e, long steps) {
@@ -227,11 +292,42 @@ TransferReport run_transfer(const TransferOptions& o) {
   else
     evaluator = std::make_unique<ThreadEvaluator>(o.threads);
   const size_t total = densities.size() + 1;
-  // Process CPU time (every thread's) of a batch, per evaluation.
-  auto run_batch = [&](const Problem& p, const std::string& density, double* cpu_seconds) {
-    const std::clock_t c0 = std::clock();
-    std::vector<Evaluation> out = evaluator->evaluate(p, density, batch);
-    *cpu_seconds = double(std::clock() - c0) / CLOCKS_PER_SEC / double(batch.size());
+
+  Checkpoint checkpoint;
+  if (!o.out.empty()) {
+    checkpoint.path = o.out + ".checkpoint";
+    ExperimentSettings identity;
+    identity.sim = sim;
+    std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
+    for (size_t g = 0; g < report.genomes.size(); ++g)
+      key += "\n" + report.genomes[g] + (g < o.seeds.size() ? "" : " " + content_hash(read_file(report.genomes[g])));
+    checkpoint.key = content_hash(key);
+    checkpoint.load();
+  }
+  // Every genome on `density` (the ones the checkpoint lacks in batches of one per worker, each
+  // batch checkpointed), and the process CPU time (every thread's) per evaluation.
+  auto run_batch = [&](const Problem& p, const std::string& density, bool is_nudged, double* cpu_seconds) {
+    std::vector<size_t> missing;
+    for (size_t g = 0; g < batch.size(); ++g)
+      if (!checkpoint.find(g, density, is_nudged)) missing.push_back(g);
+    const size_t chunk = static_cast<size_t>(std::max(1, evaluator->workers()));
+    for (size_t a = 0; a < missing.size(); a += chunk) {
+      std::vector<Candidate> part;
+      for (size_t k = a; k < std::min(missing.size(), a + chunk); ++k) part.push_back(batch[missing[k]]);
+      const std::clock_t c0 = std::clock();
+      const std::vector<Evaluation> out = evaluator->evaluate(p, density, part);
+      const double each = double(std::clock() - c0) / CLOCKS_PER_SEC / double(part.size());
+      for (size_t k = 0; k < part.size(); ++k) checkpoint.add(missing[a + k], density, is_nudged, {out[k], each});
+      checkpoint.save();
+    }
+    std::vector<Evaluation> out;
+    double cpu = 0;
+    for (size_t g = 0; g < batch.size(); ++g) {
+      const Checkpoint::Entry* e = checkpoint.find(g, density, is_nudged);
+      out.push_back(e->result);
+      cpu += e->cpu_seconds;
+    }
+    *cpu_seconds = cpu / double(batch.size());
     return out;
   };
   auto tell = [&](const TransferRow& row, size_t index) {
@@ -265,7 +361,7 @@ TransferReport run_transfer(const TransferOptions& o) {
   report.rows.resize(densities.size());
   for (size_t k = 0; k < order.size(); ++k) {
     const size_t i = order[k];
-    runs[i] = run_batch(problem, densities[i], &cpu[i]);
+    runs[i] = run_batch(problem, densities[i], false, &cpu[i]);
     TransferRow& row = report.rows[i];
     row = compare_to_reference(runs[i], runs[ref_index], false);
     row.density = densities[i];
@@ -274,7 +370,7 @@ TransferReport run_transfer(const TransferOptions& o) {
     tell(row, k);
   }
   double chaos_cpu = 0;
-  const std::vector<Evaluation> chaos_runs = run_batch(chaos_problem, reference, &chaos_cpu);
+  const std::vector<Evaluation> chaos_runs = run_batch(chaos_problem, reference, true, &chaos_cpu);
   report.chaos = compare_to_reference(chaos_runs, runs[ref_index], true);
   report.chaos.density = reference;
   report.chaos.vertices = chaos_problem.model(reference).vertex_count();
@@ -284,7 +380,10 @@ TransferReport run_transfer(const TransferOptions& o) {
   for (size_t i = 0; i < densities.size(); ++i) record(densities[i], false, runs[i]);
   record(reference, true, chaos_runs);
   report.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!o.out.empty()) write_file_atomic(o.out, format_transfer_csv(report));
+  if (!o.out.empty()) {
+    write_file_atomic(o.out, format_transfer_csv(report));
+    std::filesystem::remove(checkpoint.path);
+  }
   return report;
 }
 

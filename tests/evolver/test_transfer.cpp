@@ -183,6 +183,41 @@ TEST(Transfer, SameReportAndCsvOnOneAndTwoThreads) {
   EXPECT_EQ(j.at("reference").get<std::string>(), "medlow");
 }
 
+// A transfer writing a CSV checkpoints its evaluations; one stopped part-way (here: its checkpoint
+// cut to its first five evaluations and a torn line) continues from them and gives the CSV of an
+// uninterrupted one, and the checkpoint is removed once the CSV is written. A checkpoint of other
+// settings is refused in one line.
+TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t);
+  TransferOptions whole = small(bundle, 2), part = small(bundle, 2);
+  whole.out = t / "whole.csv";
+  part.out = t / "part.csv";
+  std::string cut;  // the checkpoint after its first chunk
+  part.progress = [&](const std::string&) {
+    if (cut.empty()) cut = text(part.out + ".checkpoint");
+  };
+  run_transfer(whole);
+  EXPECT_FALSE(std::filesystem::exists(whole.out + ".checkpoint"));
+  run_transfer(part);  // the same; `cut` holds the checkpoint after the first density
+  ASSERT_EQ(count_lines(cut), 1 + 4);
+  size_t at = 0;
+  for (int line = 0; line < 3; ++line) at = cut.find('\n', at) + 1;
+  std::ofstream(part.out + ".checkpoint") << cut.substr(0, at) << cut.substr(at, 20);  // key, 2 runs, a torn third
+  std::filesystem::remove(part.out);
+  std::vector<std::string> lines;
+  part.progress = [&](const std::string& line) { lines.push_back(line); };
+  run_transfer(part);
+  EXPECT_EQ(text(part.out), text(whole.out));
+  EXPECT_FALSE(std::filesystem::exists(part.out + ".checkpoint"));
+
+  std::ofstream(part.out + ".checkpoint") << cut;
+  part.steps = 151;
+  const std::string e = error_of([&] { run_transfer(part); });
+  EXPECT_EQ(e, part.out + ".checkpoint: line 1: made with other settings (bundle, config, steps, nudge or genomes), "
+               "expected the same as this command's; delete the file to start over");
+}
+
 TEST(Transfer, ZeroNudgeReproducesTheReference) {
   TempDir t;
   TransferOptions o = small(write_voxel_bundle(t), 2);

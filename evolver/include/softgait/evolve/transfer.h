@@ -28,7 +28,10 @@ struct TransferOptions {
   /// is unshifted and must reproduce the reference exactly.
   double nudge = 1e-6;
   int threads = 0;            ///< evaluation threads (0: all cores)
-  std::string out;            ///< per-evaluation CSV to write (empty: none)
+  /// Per-evaluation CSV to write (empty: none). With it, the evaluations done so far are kept in
+  /// `out`.checkpoint (after every batch of one genome per thread; removed once `out` is written),
+  /// and a transfer started again with the same arguments continues from it.
+  std::string out;
   std::function<void(const std::string&)> progress;  ///< one line per density evaluated
 };
 
