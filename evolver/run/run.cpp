@@ -146,6 +146,8 @@ RunConfig read_run_config(const std::string& path) {
   if (!root.contains("contact_on_solved_velocity")) rc.settings.sim.contact_on_solved_velocity = false;
   // Likewise the linear solve (2026-12-18): before it, every damping system was iterated.
   if (!root.contains("linear_solver")) rc.settings.sim.solver.linear = LinearSolve::Cg;
+  // And the elastic formulation (commit 0d5d6e7): before it, every tet integrated its own energy.
+  if (!root.contains("elasticity")) rc.settings.sim.elasticity = Elasticity::Tet;
   return rc;
 }
 

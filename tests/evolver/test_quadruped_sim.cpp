@@ -271,7 +271,7 @@ TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
       s.gravity = false;
       s.ground = false;
       s.elasticity = elasticity;
-      s.muscles.strength = author::kDefaultMatchStrength;  // where the calibration solves
+      s.muscles.strength = author::default_match_strength(elasticity);  // where the calibration solves
       const SimResult r = simulate(model, material, waves, s);
       ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
       const double rest = muscle_length(model, k, model.rest_positions());

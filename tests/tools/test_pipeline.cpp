@@ -71,7 +71,7 @@ TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
   EXPECT_EQ(r.calibration->method, "nonlinear");
   EXPECT_EQ(r.calibration->reference, "medlow");
   EXPECT_EQ(r.calibration->match, "medlow");
-  EXPECT_EQ(r.calibration->matched_strength, kDefaultMatchStrength);
+  EXPECT_EQ(r.calibration->matched_strength, default_match_strength(kDefaultElasticity));
   EXPECT_EQ(r.calibration->elasticity, kDefaultElasticity);
 
   Bundle b = read_bundle((t.path / "a").string());
@@ -186,7 +186,7 @@ TEST(Pipeline, InfoAndExport) {
   EXPECT_LT(info.densities[1].max_snap_error, 0.1);
   EXPECT_NE(format_report_json(info).find("\"max_snap_error_m\""), std::string::npos);
   EXPECT_NE(format_report(info).find("muscle calibration: nonlinear for elasticity " + to_string(kDefaultElasticity) +
-                                     ", scales relative to medlow, coarser densities matched to medlow at strength 0.05\n"),
+                                     ", scales relative to medlow, coarser densities matched to medlow at strength 0.1\n"),
             std::string::npos)
       << format_report(info);
   EXPECT_NE(format_report_json(info).find("\"match_density\": \"medlow\""), std::string::npos);

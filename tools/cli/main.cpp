@@ -69,6 +69,10 @@ int main(int argc, char** argv) {
       "Elastic formulation the muscles are calibrated for, overriding the spec's muscles.elasticity: tet or nodal "
       "(the evolver's experiment key elasticity must match it)";
   build->add_option("--elasticity", elasticity, elasticity_help)->check(CLI::IsMember({"tet", "nodal"}));
+  double match_strength = 0;
+  build->add_option("--match-strength", match_strength,
+                    "Muscle strength of the nonlinear calibration's match, overriding the spec's muscles.match_strength")
+      ->check(CLI::Range(1e-6, 10.0));
   build->add_flag("--accept-shape", accept_shape, accept_help);
   build->add_flag("--json", json, "Print the report as JSON");
 
@@ -87,6 +91,7 @@ int main(int argc, char** argv) {
   muscles->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   muscles->add_option("--calibration", calibration, "As for build")->check(CLI::IsMember({"nonlinear", "linear"}));
   muscles->add_option("--elasticity", elasticity, "As for build")->check(CLI::IsMember({"tet", "nodal"}));
+  muscles->add_option("--match-strength", match_strength, "As for build")->check(CLI::Range(1e-6, 10.0));
   muscles->add_flag("--json", json, "Print the report as JSON");
 
   auto* preview = app.add_subcommand("preview", "Render a density (or, without --density, a contact sheet of all)");
@@ -128,6 +133,7 @@ int main(int argc, char** argv) {
       AuthorSpec s = read_author_spec(spec_path);
       if (!calibration.empty()) s.muscles.calibration = *calibration_method(calibration);  // checked by CLI11 above
       if (!elasticity.empty()) s.muscles.elasticity = *elasticity_named(elasticity);
+      if (match_strength > 0) s.muscles.match_strength = match_strength;
       return s;
     };
     if (*build) {

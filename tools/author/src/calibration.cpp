@@ -475,7 +475,9 @@ double matching_scale(MuscleStatics& statics, size_t k, double load, double targ
 }  // namespace
 
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads,
-                                                  CalibrationMethod method, Elasticity elasticity, double match_strength) {
+                                                  CalibrationMethod method, Elasticity elasticity,
+                                                  std::optional<double> strength) {
+  const double match_strength = strength ? *strength : default_match_strength(elasticity);
   if (!(match_strength > 0) || !std::isfinite(match_strength))
     throw Error("muscle calibration: match strength " + format_double(match_strength) + " (expected a positive number)");
   if (densities.empty() || densities.front().muscles.empty()) return std::nullopt;

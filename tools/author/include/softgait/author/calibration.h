@@ -23,11 +23,13 @@ inline constexpr int kMaxCalibrationVertices = 60000;
 /// ratio; the solve's first version took about 0.4 s a muscle at 975 vertices and 10 s at 2977).
 inline constexpr int kMaxNonlinearCalibrationVertices = 1500;
 
-/// The muscle strength at which the nonlinear calibration matches coarse meshes: half the evolver's
-/// default. At the default itself several of the shipped robot's muscles have no static equilibrium
-/// under Elasticity::NodalBlend at Poisson ratio 0 and 0.25 (the body folds: a limit point near
-/// 0.35 contraction), so the match would fail there.
-inline constexpr double kDefaultMatchStrength = 0.5 * kDefaultMuscleStrength;
+/// The muscle strength at which the nonlinear calibration matches coarse meshes under `elasticity`
+/// by default: the evolver's default strength per tet; half of it under Elasticity::NodalBlend,
+/// where at the default several of the shipped robot's leg muscles have no static equilibrium at
+/// Poisson ratio 0 and 0.25 (the softer body folds: a limit point near 0.35 contraction).
+inline double default_match_strength(Elasticity elasticity) {
+  return elasticity == Elasticity::NodalBlend ? 0.5 * kDefaultMuscleStrength : kDefaultMuscleStrength;
+}
 
 enum class CalibrationMethod {
   Linear,     ///< linear-elastic static strain, densest mesh / this mesh (bundles before 2026-12-21)
@@ -59,14 +61,14 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
 /// Linear: the compliance on the density with the most vertices over the compliance on that
 /// density. Nonlinear: the same on the match mesh (the density with the most vertices up to
 /// kMaxNonlinearCalibrationVertices) and every denser one; on each coarser density, the scale at
-/// which the muscle's muscle_contraction at `match_strength` (times kMuscleReferenceArea) equals
-/// the match mesh's at its scale. All densities must hold the same
+/// which the muscle's muscle_contraction at `match_strength` (times kMuscleReferenceArea; none:
+/// default_match_strength) equals the match mesh's at its scale. All densities must hold the same
 /// muscles in the same order. Runs the solves on up to `threads` threads (0: all cores); the result
 /// does not depend on the number. Returns what was done, for the bundle's manifest (none when the
 /// densities have no muscles); `match` stays empty when no density is coarser than the match mesh.
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads = 0,
                                                   CalibrationMethod method = CalibrationMethod::Nonlinear,
                                                   Elasticity elasticity = kDefaultElasticity,
-                                                  double match_strength = kDefaultMatchStrength);
+                                                  std::optional<double> match_strength = std::nullopt);
 
 }  // namespace softgait::author

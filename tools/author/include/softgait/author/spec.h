@@ -29,7 +29,7 @@ struct MuscleSpec {
   bool surface_only = true;                   ///< snap to surface vertices only
   CalibrationMethod calibration = CalibrationMethod::Nonlinear;  ///< strength calibration (calibration.h)
   Elasticity elasticity = kDefaultElasticity;  ///< the elastic formulation the calibration is for
-  double match_strength = kDefaultMatchStrength;  ///< the nonlinear calibration's muscle strength
+  std::optional<double> match_strength;  ///< the nonlinear calibration's (none: default_match_strength)
   std::string mirror_from = "_l", mirror_to = "_r";  ///< name suffixes of a muscle and its mirror
   std::vector<MuscleSpecEntry> list;
 };
