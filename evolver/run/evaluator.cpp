@@ -15,7 +15,8 @@ Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities
     : m_sim(sim) {
   // Muscle strength scales hold for the formulation they were computed in (calibration.h).
   if (bundle.manifest.calibration && bundle.manifest.calibration->elasticity != sim.elasticity)
-    throw Error("bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"" +
+    throw Error((bundle.manifest_path.empty() ? std::string("bundle.json") : bundle.manifest_path) +
+                ": muscle_calibration.elasticity: the muscles are calibrated for \"" +
                 to_string(bundle.manifest.calibration->elasticity) + "\", the experiment's elasticity is \"" +
                 to_string(sim.elasticity) + "\" (expected the same: set the experiment's, or rebuild the bundle with " +
                 "softgait-author build --elasticity " + to_string(sim.elasticity) + ")");

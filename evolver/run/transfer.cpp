@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <limits>
@@ -66,6 +67,17 @@ std::string trim(const std::string& s) {
   return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
 }
 
+// A number the checkpoint writes as text ("%.17g": exact, and nan or inf as the simulation left it;
+// checkpoints of the first version wrote finite JSON numbers).
+double number_of(const Json& row, json::Object& o, const std::string& key, const std::string& where) {
+  if (row.contains(key) && row.at(key).is_number()) return o.number(key);
+  const std::string text = o.string(key);
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0') throw Error(where + ": " + key + ": \"" + text + "\" is not a number");
+  return v;
+}
+
 // The checkpoint of a transfer writing `out`: every evaluation done so far, one JSON object a line
 // after a first line {"key": K} that identifies the measurement (bundle, settings, nudge, genomes),
 // so a run started again with the same arguments continues where the last one stopped.
@@ -96,8 +108,8 @@ struct Checkpoint {
       } else {
         const size_t genome = static_cast<size_t>(o.integer("genome", 0, 1 << 30));
         Entry e;
-        e.result.fitness = o.number("fitness");
-        e.result.distance = o.number("distance");
+        e.result.fitness = number_of(j, o, "fitness", where);
+        e.result.distance = number_of(j, o, "distance", where);
         e.result.diverged = o.boolean("diverged", false);
         e.result.reason = o.string("reason");
         e.result.substeps = static_cast<int>(o.integer("substeps", 0, 1 << 20));
@@ -118,8 +130,8 @@ struct Checkpoint {
     done[{genome, density, nudged}] = e;
     if (path.empty()) return;
     if (text.empty()) text = Json{{"key", key}}.dump() + "\n";  // one object a line
-    Json row{{"genome", genome}, {"density", density}, {"nudged", nudged}, {"fitness", e.result.fitness},
-             {"distance", e.result.distance}, {"diverged", e.result.diverged}, {"reason", e.result.reason},
+    Json row{{"genome", genome}, {"density", density}, {"nudged", nudged}, {"fitness", fmt("%.17g", e.result.fitness)},
+             {"distance", fmt("%.17g", e.result.distance)}, {"diverged", e.result.diverged}, {"reason", e.result.reason},
              {"substeps", e.result.substeps}, {"discarded_steps", e.result.discarded_steps},
              {"cpu_seconds", e.cpu_seconds}};
     text += row.dump() + "\n";

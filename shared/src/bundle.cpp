@@ -182,6 +182,7 @@ Bundle read_bundle(const std::string& dir) {
   if (!fs::is_directory(dir)) throw Error(dir, 0, "is not a bundle folder (expected a folder with bundle.json)");
   Bundle b;
   b.manifest = parse_manifest(read_file(manifest_path, 1 << 20), manifest_path);
+  b.manifest_path = manifest_path;
   for (const DensityInfo& info : b.manifest.densities) {
     const std::string obj_path = (fs::path(dir) / info.obj_file).string();
     const std::string tet_path = (fs::path(dir) / info.tet_file).string();

@@ -385,7 +385,8 @@ TEST(Run, CommandLineErrorsAreOneLine) {
 // under another one is refused with a line naming the manifest's element and both formulations.
 TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
   TempDir t;
-  Bundle b = read_bundle(write_voxel_bundle(t));
+  const std::string dir = write_voxel_bundle(t);
+  Bundle b = read_bundle(dir);
   b.manifest.calibration = MuscleCalibration{"linear", "medlow", "", 0.0, Elasticity::NodalBlend};
   SimSettings sim;
   sim.elasticity = Elasticity::Tet;
@@ -394,7 +395,7 @@ TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_EQ(std::string(e.what()),
-              "bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"nodal\", the experiment's "
+              dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"nodal\", the experiment's "
               "elasticity is \"tet\" (expected the same: set the experiment's, or rebuild the bundle with "
               "softgait-author build --elasticity tet)");
   }

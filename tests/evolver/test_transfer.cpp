@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -184,9 +185,10 @@ TEST(Transfer, SameReportAndCsvOnOneAndTwoThreads) {
 }
 
 // A transfer writing a CSV checkpoints its evaluations; one stopped part-way (here: its checkpoint
-// cut to its first five evaluations and a torn line) continues from them and gives the CSV of an
-// uninterrupted one, and the checkpoint is removed once the CSV is written. A checkpoint of other
-// settings is refused in one line.
+// cut to its first two evaluations and a torn line) continues from them and gives the CSV of an
+// uninterrupted one, and the checkpoint is removed once the CSV is written. What the checkpoint
+// holds is used, not evaluated again (a kept entry's distance edited to a marker, and one that is
+// not a number, reach the CSV). A checkpoint of other settings is refused in one line.
 TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);
@@ -205,11 +207,28 @@ TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
   for (int line = 0; line < 3; ++line) at = cut.find('\n', at) + 1;
   std::ofstream(part.out + ".checkpoint") << cut.substr(0, at) << cut.substr(at, 20);  // key, 2 runs, a torn third
   std::filesystem::remove(part.out);
-  std::vector<std::string> lines;
-  part.progress = [&](const std::string& line) { lines.push_back(line); };
+  part.progress = nullptr;
   run_transfer(part);
   EXPECT_EQ(text(part.out), text(whole.out));
   EXPECT_FALSE(std::filesystem::exists(part.out + ".checkpoint"));
+
+  // Checkpoints of the first version wrote the numbers as JSON numbers.
+  const std::string numeric = std::regex_replace(cut.substr(0, at), std::regex("\"(fitness|distance)\":\"([^\"]*)\""), "\"$1\":$2");
+  ASSERT_NE(numeric, cut.substr(0, at));
+  std::ofstream(part.out + ".checkpoint") << numeric;
+  run_transfer(part);
+  EXPECT_EQ(text(part.out), text(whole.out));
+
+  for (const std::string marker : {"123.5", "nan"}) {
+    std::string edited = cut.substr(0, at);
+    const size_t d = edited.find("\"distance\":\"");
+    ASSERT_NE(d, std::string::npos) << edited;
+    const size_t v = d + 12, q = edited.find('"', v);
+    edited.replace(v, q - v, marker);
+    std::ofstream(part.out + ".checkpoint") << edited;
+    run_transfer(part);
+    EXPECT_NE(text(part.out).find(",0," + marker + ","), std::string::npos) << marker << "\n" << text(part.out);
+  }
 
   std::ofstream(part.out + ".checkpoint") << cut;
   part.steps = 151;

@@ -64,6 +64,7 @@ struct Density {
 
 struct Bundle {
   Manifest manifest;
+  std::string manifest_path;  ///< the bundle.json read_bundle read (errors name it); empty if built in memory
   std::vector<Density> densities;  ///< same order as manifest.densities
   /// The density called `name`; throws Error listing the available names.
   const Density& density(const std::string& name) const;

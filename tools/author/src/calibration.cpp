@@ -290,7 +290,8 @@ class MuscleStatics {
       x += t * dx;
     }
     throw Error("muscle calibration: the static solve of muscle \"" + m_names[k] + "\" did not converge (does the body buckle " +
-                "under it? \"calibration\": \"linear\" in the spec's muscles, or --calibration linear, skips the nonlinear solve)");
+                "under it? a smaller \"match_strength\" in the spec's muscles or --match-strength matches at a weaker pull; " +
+                "\"calibration\": \"linear\" or --calibration linear skips the nonlinear solve)");
   }
 
  private:

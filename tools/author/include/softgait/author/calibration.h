@@ -16,7 +16,9 @@
 namespace softgait::author {
 
 /// The largest mesh calibrated (its sparse factorization grows about as vertices^2.2; at 10 000
-/// vertices one takes about 4 s).
+/// vertices one takes about 4 s per tet. Under Elasticity::NodalBlend each node couples to its
+/// neighbours' neighbours, so the factor is larger: the shipped robot's build with a 9 996-vertex
+/// max took about 75 s instead of 17 s).
 inline constexpr int kMaxCalibrationVertices = 60000;
 
 /// The largest mesh calibrated in the nonlinear material (a Newton solve per muscle and Poisson
