@@ -215,10 +215,14 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   // along that impulse); a sliding node whose friction would reverse its slip sticks; a sliding
   // node's friction follows its reaction and slip. Within a substep a node is not held again once
   // freed, nor slides again once stopped, so the rounds end; the states carry over as the next
-  // substep's first guess, so a body at rest needs one solve. At most kMaxRounds solves (the last
-  // one's velocities are used). Tested: tilted slowly, the shipped robot holds at tan = 0.95 mu and
-  // slides at 1.05 mu on every density (QuadrupedSim.ABodyOnATilting...).
-  constexpr int kMaxRounds = 8;
+  // substep's first guess, so a body at rest needs one solve. Rounds that would only move sliding
+  // nodes' friction impulses are solved at most kFrictionRounds times a substep: as a fixed point
+  // within the substep those impulses do not settle (docs/journal/2026-12-24-nodal-calibration.md),
+  // so past that they (mu lambda_n against the slip just solved) carry over to the next substep.
+  // At most kMaxRounds solves (the last one's velocities are used). Tested: tilted slowly, the shipped robot holds at
+  // tan = 0.95 mu and slides at 1.05 mu on every density (QuadrupedSim.ABodyOnATilting...).
+  constexpr int kMaxRounds = 32, kFrictionRounds = 2;
+  int friction_rounds = 0;
   constexpr char kReleased = 1, kStuck = 2;  // m_round_flags: freed, or stopped sliding, in this substep
   const int n = m_model.vertex_count();
   const btSoftBody* psb = m_softBodies[0];
@@ -288,8 +292,10 @@ int TunedSolver::coulomb_contact_solve(double dt) {
         rhs = true;
       }
     }
-    if (pattern) m_factor_current = false;
-    if (!pattern && !rhs) break;
+    if (pattern)
+      m_factor_current = false;
+    else if (!rhs || ++friction_rounds > kFrictionRounds)
+      break;
   }
   // A held node inside the margin is pushed out within the substep, but as position only
   // (Bullet's split velocity: x += dt (v + splitv), v = v* + dv - splitv), so that the push leaves
