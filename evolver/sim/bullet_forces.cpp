@@ -25,6 +25,14 @@ inline void add_to(btVector3& out, double s, V3 v) {
 inline void deformation_columns(const V3 e[3], const std::array<double, 9>& B, V3 f[3]) {
   for (int j = 0; j < 3; ++j) f[j] = B[j] * e[0] + B[3 + j] * e[1] + B[6 + j] * e[2];
 }
+// Columns of tet `tet`'s deformation gradient at the soft body's current node positions.
+inline void current_deformation(const btSoftBody* psb, const std::array<int, 4>& tet, const std::array<double, 9>& B,
+                                V3 f[3]) {
+  const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
+  const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
+                   from_bt(psb->m_nodes[tet[3]].m_x) - x0};
+  deformation_columns(e, B, f);
+}
 // Rest shape-function gradients g[1..3] = rows of Dm^-1, g[0] = -(g1+g2+g3).
 inline void rest_gradients(const std::array<double, 9>& B, V3 g[4]) {
   for (int a = 0; a < 3; ++a) g[a + 1] = {B[3 * a], B[3 * a + 1], B[3 * a + 2]};
@@ -293,11 +301,8 @@ void NeoHookeanForce::nodal_deformation() const {
   m_node_f.assign(m_model.vertex_count(), std::array<double, 9>{});
   for (size_t t = 0; t < tets.size(); ++t) {
     const auto& tet = tets[t];
-    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
-    const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
-                     from_bt(psb->m_nodes[tet[3]].m_x) - x0};
     V3 f[3];
-    deformation_columns(e, inv[t], f);
+    current_deformation(psb, tet, inv[t], f);
     store_columns(f, m_tet_f[t]);
     const double w = vol[t] / 4.0;
     for (int a = 0; a < 4; ++a)
@@ -450,12 +455,8 @@ double NeoHookeanForce::totalElasticEnergy(btScalar) {
   const auto& tets = m_model.tets();
   double energy = 0;
   for (size_t t = 0; t < tets.size(); ++t) {
-    const auto& tet = tets[t];
-    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
-    const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
-                     from_bt(psb->m_nodes[tet[3]].m_x) - x0};
     V3 f[3];
-    deformation_columns(e, m_model.tet_rest_inverse()[t], f);
+    current_deformation(psb, tets[t], m_model.tet_rest_inverse()[t], f);
     const double J = dot3(f[0], cross3(f[1], f[2]));
     const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
     const double a = J - 1.0 - 0.75 * m_mu / m_lambda;
@@ -475,13 +476,10 @@ void NeoHookeanForce::addScaledElasticForceDifferential(btScalar scale, const TV
   const auto& inv = m_model.tet_rest_inverse();
   for (size_t t = 0; t < tets.size(); ++t) {
     const auto& tet = tets[t];
-    const V3 x0 = from_bt(psb->m_nodes[tet[0]].m_x);
-    const V3 e[3] = {from_bt(psb->m_nodes[tet[1]].m_x) - x0, from_bt(psb->m_nodes[tet[2]].m_x) - x0,
-                     from_bt(psb->m_nodes[tet[3]].m_x) - x0};
     const V3 d0 = from_bt(dx[tet[0]]);
     const V3 de[3] = {from_bt(dx[tet[1]]) - d0, from_bt(dx[tet[2]]) - d0, from_bt(dx[tet[3]]) - d0};
     V3 f[3], dfm[3];
-    deformation_columns(e, inv[t], f);
+    current_deformation(psb, tet, inv[t], f);
     deformation_columns(de, inv[t], dfm);
     V3 dp[3];
     blend_stress_differential(BlendTerms{m_mu, m_lambda, 0.0, 1.0, 0.0}, f, dfm, dp);  // the whole energy per tet
