@@ -45,6 +45,15 @@ double dot(const NodeVectors& a, const NodeVectors& b) {
   return s;
 }
 
+/// Node i's own block C_ii of the damping matrix (each node is its own neighbour in the adjacency).
+const PaddedBlock& own_damping(const SoftBodyModel& model, const NeoHookeanForce& elastic, int i) {
+  const auto& off = model.adjacency_offsets();
+  const auto& adj = model.adjacency();
+  int k = off[i];
+  while (adj[k] != i) ++k;
+  return elastic.damping_blocks()[k];
+}
+
 }  // namespace
 
 TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
@@ -78,7 +87,16 @@ void TunedSolver::project(NodeVectors& y) const {
 
 void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
   m_product.apply(m_model.node_masses().data(), m_solve_dt, x, y);
+  if (m_coulomb) add_tangential_penalty(x, y);
   project(y);
+}
+
+void TunedSolver::add_tangential_penalty(const NodeVectors& x, NodeVectors& y) const {
+  for (size_t i = 0; i < m_contact.size(); ++i)
+    if (m_contact[i] == Contact::Held) {
+      const int k = static_cast<int>(i);
+      y[k] += m_penalty[i] * btVector3(x[k].getX(), 0, x[k].getZ());
+    }
 }
 
 void TunedSolver::predictMotion(btScalar solverdt) {
@@ -193,110 +211,115 @@ int TunedSolver::bind_penetrating_contacts(double dt) {
 }
 
 void TunedSolver::coulomb_project(NodeVectors& y) const {
-  for (size_t i = 0; i < m_contact.size(); ++i) {
-    if (m_contact[i] == Contact::Stick)
-      y[static_cast<int>(i)].setZero();
-    else if (m_contact[i] == Contact::Slide)
-      y[static_cast<int>(i)].setY(0);
-  }
+  for (size_t i = 0; i < m_contact.size(); ++i)
+    if (m_contact[i] == Contact::Held) y[static_cast<int>(i)].setY(0);
 }
 
 int TunedSolver::coulomb_contact_solve(double dt) {
-  // The ground y = 0 as a Coulomb contact on the solved velocities, by active sets. A node is free,
-  // sticks (its velocity held at the normal target, no tangential motion) or slides (its normal
-  // velocity held, a friction impulse of mu lambda_n against its slip in the rhs). The normal
-  // target brings the node to the margin by the end of the substep; one inside it is pushed out as
-  // position only (the split velocity below), so the push leaves nothing to bounce with. After each
-  // solve the impulse a held node receives is the residual lambda = (M + dt C) dv - rhs: the
-  // ground's reaction to everything the substep applies (gravity, elasticity, muscles, damping),
-  // so a body's grip is mu times its weight whatever the number of its nodes on the ground. Then:
-  // a free node the solve drives below its target sticks; a held node the ground would have to
-  // pull is freed; a sticking node whose tangential impulse exceeds mu lambda_n slides (friction
-  // along that impulse); a sliding node whose friction would reverse its slip sticks; a sliding
-  // node's friction follows its reaction and slip. Within a substep a node is not held again once
-  // freed, nor slides again once stopped, so the rounds end; the states carry over as the next
-  // substep's first guess, so a body at rest needs one solve. Rounds that would only move sliding
-  // nodes' friction impulses are solved at most kFrictionRounds times a substep: as a fixed point
-  // within the substep those impulses do not settle (docs/journal/2026-12-24-nodal-calibration.md),
-  // so past that they (mu lambda_n against the slip just solved) carry over to the next substep.
-  // At most kMaxRounds solves (the last one's velocities are used). Tested: tilted slowly, the shipped robot holds at
-  // tan = 0.95 mu and slides at 1.05 mu on every density (QuadrupedSim.ABodyOnATilting...).
-  constexpr int kMaxRounds = 32, kFrictionRounds = 2;
-  int friction_rounds = 0;
-  constexpr char kReleased = 1, kStuck = 2;  // m_round_flags: freed, or stopped sliding, in this substep
+  // The ground y = 0 as a Coulomb contact on the solved velocities. A node is free or held. A held
+  // node's normal velocity is fixed at the target that brings it to the margin by the end of the
+  // substep (one inside it is pushed out as position only: the split velocity below), and the
+  // ground gives it a tangential friction impulse f. Its normal impulse lambda_n is the residual
+  // (M + dt C) dv - rhs: the ground's reaction to everything the substep applies (gravity,
+  // elasticity, muscles, damping), so a body's grip is mu times its weight whatever the number of
+  // its nodes on the ground.
+  //
+  // With the normals fixed, Coulomb's law is the minimum over the velocities of the substep's
+  // quadratic (0.5 dv^T (M + dt C) dv - rhs^T dv) plus the friction's dissipation, the sum of
+  // mu lambda_n |v_t| over the held nodes. It is solved by ADMM on the split v_t = u: a solve with
+  // a tangential penalty rho on the held nodes (M + dt C + rho, factored once while no node is
+  // held or freed), then u = the shrinkage of v_t + w by mu lambda_n / rho (0 for a node that
+  // sticks), then w += v_t - u; the friction impulse is f = -rho w. With rho 0.3 of the node's own
+  // diagonal of M + dt C, a substep of a random gait takes about 20 solves on low to med, where a
+  // projected gradient on f took 50-200 (the damping couples the contact nodes stiffly). A free
+  // node the solve drives below its target is held; a held node the ground would have to pull is
+  // freed and not held again in this substep, so the rounds end. They stop when the split's gap |v_t - u| and the last change of u,
+  // both times rho, are below kTolerance of every disc's radius mu lambda_n, or after kMaxRounds.
+  // States, f and u are the next substep's first guess.
+  //
+  // The former active set (stick, slide, and a node stuck for the rest of the substep once its
+  // slip reversed) let such a node take any tangential impulse: at mu 0.3 the shipped robot held
+  // on slopes of 1.05 mu (low) to over 1.2 mu (med) (docs/journal/2026-12-24-coulomb-friction.md).
+  // Tested: tilted slowly, the shipped robot holds at tan = 0.95 mu and at 1.05 mu slides as a
+  // rigid block with a coefficient within 2% of mu, on every density, at mu 0.3 and 0.5
+  // (QuadrupedSim.ABodyOnATilting...).
+  constexpr int kMaxRounds = 64;
+  constexpr double kTolerance = 1e-3;
+  constexpr double kPenalty = 0.3;  // rho over the node's own row (0.1 and 1.0 took twice the rounds)
+  constexpr char kReleased = 1;  // m_round_flags: freed in this substep
   const int n = m_model.vertex_count();
+  const auto& mass = m_model.node_masses();
   const btSoftBody* psb = m_softBodies[0];
+  if (!m_ground) m_contact.assign(n, Contact::Free);
   m_contact.resize(n, Contact::Free);
   m_round_flags.assign(n, 0);
   m_friction_impulse.resize(n, btVector3(0, 0, 0));
-  if (!m_ground) m_contact.assign(n, Contact::Free);
+  m_slip.resize(n, btVector3(0, 0, 0));
+  m_scaled_dual.resize(n);
   m_b = m_residual;
   m_reaction.resize(n, btVector3(0, 0, 0));
+  m_penalty.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const PaddedBlock& c = own_damping(m_model, m_elastic, i);
+    m_penalty[i] = kPenalty * (mass[i] + dt * 0.5 * (c[at(0, 0)] + c[at(2, 2)]));
+    m_scaled_dual[i] = m_friction_impulse[i] / -m_penalty[i];
+  }
+  m_factor_current = false;  // the penalty is this substep's
   auto target = [&](int i) { return -(psb->m_nodes[i].m_x.getY() - m_contact_margin) / dt; };
   int iterations = 0;
   for (int round = 0;; ++round) {
     for (int i = 0; i < n; ++i) {
-      const btVector3& vs = m_backupVelocity[i];
       m_residual[i] = m_b[i];
-      if (m_contact[i] == Contact::Stick) {
-        m_dv[i] = btVector3(0, target(i), 0) - vs;
-      } else if (m_contact[i] == Contact::Slide) {
+      if (m_contact[i] == Contact::Held) {
+        const btVector3& vs = m_backupVelocity[i];
         m_dv[i].setY(target(i) - vs.getY());
-        m_residual[i] += m_friction_impulse[i];
+        const btVector3 pull = m_slip[i] - m_scaled_dual[i] - btVector3(vs.getX(), 0, vs.getZ());
+        m_residual[i] += m_penalty[i] * btVector3(pull.getX(), 0, pull.getZ());
       }
     }
     iterations += solve_system(m_dv, m_residual);
     if (!m_ground || round + 1 == kMaxRounds) break;
-    m_product.apply(m_model.node_masses().data(), dt, m_dv, m_reaction);
-    bool pattern = false, rhs = false;
+    m_product.apply(mass.data(), dt, m_dv, m_reaction);
+    bool pattern = false, moved = false;
     for (int i = 0; i < n; ++i) {
       Contact& c = m_contact[i];
+      const btVector3 v = m_backupVelocity[i] + m_dv[i];
       if (c == Contact::Free) {
-        if (!(m_round_flags[i] & kReleased) && m_backupVelocity[i].getY() + m_dv[i].getY() < target(i)) {
-          c = Contact::Stick;
+        if (!(m_round_flags[i] & kReleased) && v.getY() < target(i)) {
+          c = Contact::Held;
+          m_slip[i].setZero();
+          m_scaled_dual[i].setZero();
           pattern = true;
         }
         continue;
       }
-      const btVector3 lambda = m_reaction[i] - m_residual[i];
-      const double normal = lambda.getY();
+      const double normal = m_reaction[i].getY() - m_residual[i].getY();
       if (!(normal > 0)) {
         c = Contact::Free;
         m_round_flags[i] |= kReleased;
+        m_slip[i].setZero();
+        m_scaled_dual[i].setZero();
         pattern = true;
         continue;
       }
+      const double rho = m_penalty[i];
       const double limit = m_friction * normal;
-      if (c == Contact::Stick) {
-        const btVector3 tangential(lambda.getX(), 0, lambda.getZ());
-        const double t = tangential.length();
-        if (t > limit && !(m_round_flags[i] & kStuck)) {
-          c = Contact::Slide;
-          m_friction_impulse[i] = tangential * (limit / t);
-          pattern = true;
-        }
-        continue;
-      }
-      // Sliding: friction against the slip, unless it would reverse it (then the node sticks).
-      const btVector3 slip(m_backupVelocity[i].getX() + m_dv[i].getX(), 0, m_backupVelocity[i].getZ() + m_dv[i].getZ());
-      if (!(m_round_flags[i] & kStuck) && slip.dot(m_friction_impulse[i]) > 0) {
-        c = Contact::Stick;
-        m_round_flags[i] |= kStuck;
-        pattern = true;
-        continue;
-      }
-      const double speed = slip.length();
-      const btVector3 next = speed > 0 ? slip * (-limit / speed) : m_friction_impulse[i].normalized() * limit;
-      if ((next - m_friction_impulse[i]).length() > 1e-6 * limit) {
-        m_friction_impulse[i] = next;
-        rhs = true;
-      }
+      const btVector3 vt(v.getX(), 0, v.getZ());
+      const btVector3 x = vt + m_scaled_dual[i];
+      const double size = x.length();
+      const btVector3 u = size > limit / rho ? x * (1.0 - limit / (rho * size)) : btVector3(0, 0, 0);
+      const double gap = rho * (vt - u).length(), change = rho * (u - m_slip[i]).length();
+      if (std::max(gap, change) > kTolerance * limit) moved = true;
+      m_scaled_dual[i] += vt - u;
+      m_slip[i] = u;
     }
     if (pattern)
       m_factor_current = false;
-    else if (!rhs || ++friction_rounds > kFrictionRounds)
+    else if (!moved)
       break;
   }
+  for (int i = 0; i < n; ++i)
+    m_friction_impulse[i] = m_contact[i] == Contact::Held ? -m_penalty[i] * m_scaled_dual[i] : btVector3(0, 0, 0);
   // A held node inside the margin is pushed out within the substep, but as position only
   // (Bullet's split velocity: x += dt (v + splitv), v = v* + dv - splitv), so that the push leaves
   // no upward velocity to bounce off the ground with.
@@ -349,6 +372,10 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
           a[0] += mass[i];
           a[4] += mass[i];
           a[8] += mass[i];
+          if (m_coulomb && m_contact[i] == Contact::Held) {
+            a[0] += m_penalty[i];
+            a[8] += m_penalty[i];
+          }
         }
         if (m_free[i] && m_free[j]) {
           m_cholesky.set_input(k, a);
@@ -391,16 +418,11 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   // Jacobi preconditioner of M + dt C. (A 3x3 block-Jacobi one saved 2-3% of the iterations,
   // measured at 261 and 712 nodes, and cost 3x more per application: not kept.)
   m_inv_diag.resize(n);
-  {
-    const auto& off = m_model.adjacency_offsets();
-    const auto& adj = m_model.adjacency();
-    const auto& blocks = m_elastic.damping_blocks();
-    for (int i = 0; i < n; ++i) {
-      double tr = 0;
-      for (int k = off[i]; k < off[i + 1]; ++k)
-        if (adj[k] == i) tr = blocks[k][at(0, 0)] + blocks[k][at(1, 1)] + blocks[k][at(2, 2)];
-      m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0);
-    }
+  for (int i = 0; i < n; ++i) {
+    const PaddedBlock& c = own_damping(m_model, m_elastic, i);
+    const double tr = c[at(0, 0)] + c[at(1, 1)] + c[at(2, 2)];
+    m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0 +
+                           (m_coulomb && m_contact[i] == Contact::Held ? 2.0 / 3.0 * m_penalty[i] : 0.0));
   }
 
   // The stop rule's scale: max(|b|, |r0|), the start being the contact solve's dv (b ~ 0 for a
@@ -457,6 +479,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
                                         b[at(0, 2)] * d.getX() + b[at(1, 2)] * d.getY() + b[at(2, 2)] * d.getZ());
       }
     }
+    if (m_coulomb) add_tangential_penalty(w, aw);
     project(aw);
   }
   // All 36 products W_k . AW_l in one pass over the nodes (each summed in node order, as dot()).

@@ -54,6 +54,7 @@ class TunedSolver : public btDeformableBodySolver {
  private:
   void project(NodeVectors& y) const;  // Bullet's contact projection, then the normals bound here
   void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = project()
+  void add_tangential_penalty(const NodeVectors& x, NodeVectors& y) const;  // y += rho x_t on held nodes (Coulomb)
   int deflated_cg(NodeVectors& x, const NodeVectors& b);
   int direct_solve(NodeVectors& x, const NodeVectors& b);  // the same system, factored; returns 0
   int solve_system(NodeVectors& x, const NodeVectors& b) { return m_direct ? direct_solve(x, b) : deflated_cg(x, b); }
@@ -81,14 +82,15 @@ class TunedSolver : public btDeformableBodySolver {
   std::vector<Block> m_projectors;    ///< per node S_i
   std::vector<char> m_free;           ///< per node: S_i = I
   std::vector<double> m_rhs, m_sol;
-  // Coulomb contact (coulomb_contact_solve): per node its state, kept from substep to substep as
-  // the next one's first guess, and the friction impulse of a sliding node.
-  enum class Contact : char { Free, Stick, Slide };
+  // Coulomb contact (coulomb_contact_solve): per node its state and friction impulse, kept from
+  // substep to substep as the next one's first guess.
+  enum class Contact : char { Free, Held };
   bool m_coulomb = false, m_ground = false;
   double m_friction = 0;
   std::vector<Contact> m_contact;
-  std::vector<char> m_round_flags;  ///< per node: freed / stopped sliding in this substep (not undone in it)
-  NodeVectors m_friction_impulse, m_b, m_reaction;
+  std::vector<char> m_round_flags;  ///< per node: freed in this substep (not undone in it)
+  NodeVectors m_friction_impulse, m_slip, m_scaled_dual, m_b, m_reaction;
+  std::vector<double> m_penalty;  ///< per node: the ADMM penalty rho of a held node
   bool m_factor_current = false;  ///< the factor holds this substep's matrix under this projection
 };
 

@@ -70,10 +70,34 @@ TEST(QuadrupedSim, NoCreepAtRest) {
 // The ground's grip is the body's, not its nodes': on a table tilted slowly from flat (4 s) to a
 // slope whose tangent is 5% below the friction coefficient the body at rest holds, 5% above it
 // slides, on every density up to high (Coulomb: it slides once the downhill pull m g sin exceeds
-// mu m g cos), under the Coulomb ground contact. Muscles off, default material. Bullet's contact
-// (the default) slides at 0.95 on low, medlow and med.
-TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDensity) {
-  const Material material;
+// mu m g cos), under the Coulomb ground contact. Muscles off, default material but for the
+// friction. Measured over the last second (the body's shear settles within about half a second of
+// the ramp's end). At mu 0.3 the Coulomb contact's former active set held at 1.05 mu on every
+// density. Not at the default mu 0.8: on a slope of 37 degrees the body tumbles forward over its
+// front feet on the meshes that bend as the finest do (max, and med and high under the nodal
+// element; docs/journal/2026-12-24-coulomb-friction.md), a fall, not a slide.
+namespace {
+
+// How far a rigid block slides on that table between t0 and t1: it starts once tan(slope) exceeds
+// mu, then accelerates at g (sin - mu cos) (slope linear in time up to the ramp's end).
+double rigid_block_slide(double mu, double slope_deg, double ramp, double t0, double t1) {
+  const double g = 9.81, h = 1e-4, final_slope = slope_deg * (3.14159265358979323846 / 180.0);
+  double x = 0, v = 0, x0 = 0;
+  for (double t = 0; t < t1; t += h) {
+    if (t < t0) x0 = x;
+    const double slope = final_slope * std::min(t / ramp, 1.0);
+    const double a = g * (std::sin(slope) - mu * std::cos(slope));
+    if (v > 0 || a > 0) {
+      v = std::max(0.0, v + a * h);
+      x += v * h;
+    }
+  }
+  return x - x0;
+}
+
+void expect_grip_is_mu_m_g(double friction) {
+  Material material;
+  material.friction = friction;
   for (const char* density : {"low", "medlow", "med", "high"}) {
     const SoftBodyModel& model = quadruped_model(density);
     for (const double ratio : {0.95, 1.05}) {
@@ -82,7 +106,7 @@ TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDens
       s.slope_deg = std::atan(ratio * material.friction) * (180.0 / 3.14159265358979323846);
       s.slope_ramp = 4.0;
       s.steps = 360;
-      const long from = 240;  // the last 2 s, at the final slope
+      const long from = 300;  // the last second, at the final slope
       double x0 = 0;
       const SimResult r = simulate(model, material, muscles_off(model), s, [&](long step, const std::vector<Vec3>& x) {
         if (step == from) {
@@ -93,14 +117,28 @@ TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDens
       });
       ASSERT_EQ(r.status, SimStatus::Ok) << density << " at " << ratio << ": " << r.diverged_reason;
       const double moved = x0 - r.com_end.x;  // downhill is -x
-      RecordProperty(std::string(density) + (ratio < 1 ? "_hold_m" : "_slide_m"), std::to_string(moved));
-      if (ratio < 1)
-        EXPECT_LT(std::abs(moved), 0.01) << density << " slid at tan(slope) = " << ratio << " mu";
-      else
-        EXPECT_GT(moved, 0.1) << density << " held at tan(slope) = " << ratio << " mu";
+      ::testing::Test::RecordProperty(std::string(density) + (ratio < 1 ? "_hold_m" : "_slide_m"), std::to_string(moved));
+      if (ratio < 1) {
+        EXPECT_LT(std::abs(moved), 0.005) << density << " slid at tan(slope) = " << ratio << " mu, mu " << friction;
+      } else {  // and slides as a rigid block with a friction coefficient within 2% of mu would
+        double lo = 0.5 * friction, hi = ratio * friction;  // the block's slide falls as its mu rises
+        for (int k = 0; k < 40; ++k) {
+          const double mid = 0.5 * (lo + hi);
+          (rigid_block_slide(mid, s.slope_deg, s.slope_ramp, from * s.dt, s.steps * s.dt) > moved ? lo : hi) = mid;
+        }
+        const double effective = 0.5 * (lo + hi);
+        ::testing::Test::RecordProperty(std::string(density) + "_sliding_mu", std::to_string(effective));
+        EXPECT_NEAR(effective / friction, 1.0, 0.02) << density << " at tan(slope) = " << ratio << " mu, mu " << friction;
+      }
     }
   }
 }
+
+}  // namespace
+
+TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtTheFrictionCoefficientOnEveryDensity) { expect_grip_is_mu_m_g(0.5); }
+
+TEST(QuadrupedSim, ABodyOnATiltingTableSlidesAtALowFrictionCoefficientOnEveryDensity) { expect_grip_is_mu_m_g(0.3); }
 
 // Random gaits (the evolver's first generation) with the default material mostly run without
 // diverging, and they move the robot.
