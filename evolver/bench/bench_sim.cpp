@@ -295,6 +295,11 @@ int main(int argc, char** argv) {
                 "config", "ms/eval", "steps/s", "ratio", "r/step", "ratio8", "r/step8", "range8", "whole8", "err_mm", "dist_m",
                 "iters", "capped", "zg_mm/deg");
     SimSettings base;
+    // The untuned world has Bullet's per-tet force and Bullet's contact only: every row runs that
+    // physics, so that the rows compare solvers, not models (a bundle calibrated per tet fits it:
+    // softgait-author build --elasticity tet).
+    base.elasticity = Elasticity::Tet;
+    base.ground_contact = GroundContact::Bullet;
     base.steps = steps;
     base.substeps = substeps;
     base.max_substeps = max_substeps;  // by default 0: time and report first attempts (a retry would hide a blow-up)

@@ -139,6 +139,8 @@ RunConfig read_run_config(const std::string& path) {
   experiment.erase("bundle");
   experiment.erase("bundle_hash");
   experiment.erase("version");
+  const long long coulomb_revision = root.contains("coulomb_contact_revision") ? o.integer("coulomb_contact_revision", 1, 1000) : 1;
+  experiment.erase("coulomb_contact_revision");
   rc.settings = parse_experiment(experiment.dump(), path);
   // Every run folder written since a contact key existed names it; one without it was made before,
   // when Bullet's behaviour was the only one: it resumes (and replays) as it ran.
@@ -148,6 +150,14 @@ RunConfig read_run_config(const std::string& path) {
   if (!root.contains("linear_solver")) rc.settings.sim.solver.linear = LinearSolve::Cg;
   // And the elastic formulation (commit 0d5d6e7): before it, every tet integrated its own energy.
   if (!root.contains("elasticity")) rc.settings.sim.elasticity = Elasticity::Tet;
+  // And the ground contact (commit 208e535): before it, Bullet's was the only one.
+  if (!root.contains("ground_contact")) rc.settings.sim.ground_contact = GroundContact::Bullet;
+  if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
+    throw Error(path, 0,
+                "ground_contact: \"coulomb\" was recorded by a softgait before commit " +
+                    std::string(kCoulombContactRevisionCommit) +
+                    ", whose Coulomb contact moves differently: the run cannot continue or replay as it ran "
+                    "(expected a run made since; start it again with this version)");
   return rc;
 }
 
@@ -202,6 +212,7 @@ RunSummary start_run(const RunOptions& options) {
   extra["bundle"] = fs::absolute(options.bundle).lexically_normal().string();
   extra["bundle_hash"] = hash;
   extra["version"] = SOFTGAIT_VERSION;
+  extra["coulomb_contact_revision"] = kCoulombContactRevision;
   write_file_atomic(join(options.out, "config.json"), format_experiment(settings, extra.dump()));
   RunFiles files{options.out, {}, {}};
   files.write_logs();

@@ -311,6 +311,8 @@ TransferReport run_transfer(const TransferOptions& o) {
     ExperimentSettings identity;
     identity.sim = sim;
     std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
+    if (sim.ground_contact == GroundContact::Coulomb)  // its results changed at each revision
+      key += "\ncoulomb contact revision " + std::to_string(kCoulombContactRevision);
     for (size_t g = 0; g < report.genomes.size(); ++g)
       key += "\n" + report.genomes[g] + (g < o.seeds.size() ? "" : " " + content_hash(read_file(report.genomes[g])));
     checkpoint.key = content_hash(key);

@@ -31,12 +31,18 @@ softgait_add_test(test_report_browser SOURCES test_report.cpp LIBS softgait::evo
                   LABELS browser)
 target_compile_definitions(test_report_browser PRIVATE SOFTGAIT_BROWSER_TEST=1)
 # The shipped robot's CGAL meshes (assets/quadruped): a fixture builds its bundle with softgait-author
-# once; test_quadruped_sim reads it (low, medlow, med), the med walk carries the label "slow".
+# once; test_quadruped_sim reads it (low, medlow, med), the med walk carries the label "slow". The
+# same fixture builds it calibrated per tet beside it (quadruped-tet.bundle), for the tests of
+# Bullet's contact on the per-tet body (the defaults before the nodal element and the Coulomb contact).
 if(TARGET softgait-author)
   add_test(NAME make_quadruped_bundle
            COMMAND softgait-author build ${PROJECT_SOURCE_DIR}/assets/quadruped/quadruped.spec.json
                    -o ${CMAKE_BINARY_DIR}/quadruped.bundle --no-previews)
   set_tests_properties(make_quadruped_bundle PROPERTIES FIXTURES_SETUP quadruped_bundle)
+  add_test(NAME make_quadruped_tet_bundle
+           COMMAND softgait-author build ${PROJECT_SOURCE_DIR}/assets/quadruped/quadruped.spec.json
+                   -o ${CMAKE_BINARY_DIR}/quadruped-tet.bundle --no-previews --elasticity tet)
+  set_tests_properties(make_quadruped_tet_bundle PROPERTIES FIXTURES_SETUP quadruped_bundle)
   foreach(t test_quadruped_sim test_quadruped_walk_sim)
     add_executable(${t} ${t}.cpp)
     target_link_libraries(${t} PRIVATE softgait::evolve Eigen3::Eigen softgait_warnings GTest::gtest GTest::gtest_main)

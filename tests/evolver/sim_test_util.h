@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <string>
@@ -97,6 +98,23 @@ inline const SoftBodyModel& quadruped_model(const std::string& density) {
   auto& m = models[density];
   if (!m) {
     const Density& d = quadruped_bundle().density(density);
+    m = std::make_unique<SoftBodyModel>(d.tet, d.muscles);
+  }
+  return *m;
+}
+
+/// The same robot with its muscles calibrated per tet (quadruped-tet.bundle beside
+/// $SOFTGAIT_QUADRUPED_BUNDLE, made by the same fixture): for simulations with Elasticity::Tet.
+inline const SoftBodyModel& quadruped_tet_model(const std::string& density) {
+  static const std::unique_ptr<Bundle> bundle = [] {
+    const char* dir = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+    if (!dir) throw Error("SOFTGAIT_QUADRUPED_BUNDLE is not set (run the test through ctest)");
+    return std::make_unique<Bundle>(read_bundle((std::filesystem::path(dir).parent_path() / "quadruped-tet.bundle").string()));
+  }();
+  static std::map<std::string, std::unique_ptr<SoftBodyModel>> models;
+  auto& m = models[density];
+  if (!m) {
+    const Density& d = bundle->density(density);
     m = std::make_unique<SoftBodyModel>(d.tet, d.muscles);
   }
   return *m;

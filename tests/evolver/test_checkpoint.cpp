@@ -268,11 +268,12 @@ TEST(Checkpoint, FullTmpfsKeepsTheOldCheckpoint) {
 }
 
 TEST(Checkpoint, RunWhoseIndividualsDivergeCompletesAndCountsThem) {
-  // dt 0.5 s (the config allows up to 1 s): the explicit soft body blows up for nearly everyone.
+  // dt 0.5 s (the config allows up to 1 s) without retries: the explicit soft body blows up for
+  // nearly everyone (with them, 16 substeps of 1/32 s hold the nodal body on the Coulomb ground).
   Fixture f;
   const std::string config = write_text(f.t / "diverge.json", R"({
     "mode": "coevolution", "population": 6, "generations": 4, "generations_per_phase": 2, "steps": 30,
-    "dt": 0.5, "schedule": [ {"density": "low", "start_generation": 0} ] })");
+    "dt": 0.5, "max_substeps": 0, "schedule": [ {"density": "low", "start_generation": 0} ] })");
   RunOptions o = options(f.bundle, config, f.t / "diverge");
   o.stop_after = 2;
   start_run(o);

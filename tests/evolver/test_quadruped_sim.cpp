@@ -244,10 +244,13 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
 // Each muscle, fired alone for 1.5 s on the free body (no gravity, no ground, default material),
 // contracts about the same on low, medlow and med: the bundle's strength calibration
 // (softgait-author) makes a muscle strain each mesh as much as the densest one, and at the default
-// strength matches the coarse meshes to med in the nonlinear material. Measured 2026-12-21: all 16
-// within +-2% of their mean. With the linear calibration alone (bundles before 2026-12-21), 15 of 16
-// were within +-15% and bl_front_r was 15.9% below on low (0.2005 / 0.2415 / 0.2728: at 20-27%
-// strain a coarse mesh stiffens more); uncalibrated, 4 of 16 and the worst 2.6x off.
+// strength matches the coarse meshes to med in the nonlinear material. Measured under the nodal
+// element (the default; its calibration matches at strength 0.05, half the default strength, where
+// every leg muscle has a static equilibrium): all 16 within +-8.9% of their mean. Per tet
+// (2026-12-21, matched at the default strength 0.1): within +-2%. With the linear calibration alone
+// (bundles before 2026-12-21), 15 of 16 were within +-15% and bl_front_r was 15.9% below on low
+// (0.2005 / 0.2415 / 0.2728: at 20-27% strain a coarse mesh stiffens more); uncalibrated, 4 of 16
+// and the worst 2.6x off.
 // On the ground the footing differs per mesh (see docs/design.md).
 TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   const char* densities[] = {"low", "medlow", "med"};
@@ -279,8 +282,8 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
     for (int d = 0; d < 3; ++d) {
       RecordProperty(name + "_" + densities[d], std::to_string(contraction[k][d]));
       in = in && std::abs(contraction[k][d] / mean - 1.0) <= 0.15;
-      // The bound is +-15%; the calibration holds +-2%, so a regression shows long before.
-      EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.05) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
+      // The bound is +-15%; the calibration holds +-8.9%, so a regression shows before.
+      EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.1) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
                                                        << contraction[k][1] << " / " << contraction[k][2];
     }
     within += in;
@@ -400,11 +403,12 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
 // (default material) puts a node 4.4 cm below the ground at step 8 under Bullet's correction and
 // none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
 TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
-  const SoftBodyModel& model = quadruped_model("low");
+  const SoftBodyModel& model = quadruped_tet_model("low");
   const Gait gait = eval_seed_genome(model, 5).gait;
   double settled = 0;  // the lowest node at the end of the last run
   auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
     SimSettings s;
+    s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
     s.steps = 60;
     s.substeps = 4;
     s.ground_contact = GroundContact::Bullet;
@@ -438,10 +442,11 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
 // into the ground; with the option it walks. (On the low mesh before it kept the model's shape,
 // seed 5 did the same; on today's, 1 of seeds 1-24 does.)
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
-  const SoftBodyModel& model = quadruped_model("low");
+  const SoftBodyModel& model = quadruped_tet_model("low");
   const Genome0 g = eval_seed_genome(model, 24);
   auto run = [&](bool solved, double& lowest) {
     SimSettings s;
+    s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
     s.ground_contact = GroundContact::Bullet;
     s.steps = 600;
     s.max_substeps = 0;
@@ -466,9 +471,10 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
 // This one (seed 9; seed 7 on the low mesh before it kept the model's shape) diverges at step 8
 // under Bullet's test; with the option it holds.
 TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
-  const SoftBodyModel& model = quadruped_model("low");
+  const SoftBodyModel& model = quadruped_tet_model("low");
   const Genome0 g = eval_seed_genome(model, 9);
   SimSettings s;
+  s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
   s.ground_contact = GroundContact::Bullet;
   s.steps = 600;
   s.max_substeps = 0;
@@ -490,9 +496,10 @@ TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
 // prediction (Bullet's ground contact); with the explicit velocity kept it drifts nothing. (The
 // shape-keeping low and medlow meshes have no node fast enough to be clamped.)
 TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
-  const SoftBodyModel& model = quadruped_model("med");
+  const SoftBodyModel& model = quadruped_tet_model("med");
   const Gait gait = eval_seed_genome(model, 1).gait;
   SimSettings s;
+  s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
   s.steps = 300;
   s.substeps = 2;
   s.max_substeps = 0;
@@ -522,10 +529,11 @@ TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
 // that give way on `low` fall at up to 0.9 g. (With full_contact_correction or
 // contact_on_solved_velocity, the defaults since, the same gait does not blow up at 4 substeps.)
 TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
-  const SoftBodyModel& model = quadruped_model("high");
+  const SoftBodyModel& model = quadruped_tet_model("high");
   Rng rng(5, 0, 1, RngPurpose::EvalCommand);
   const Gait gait = random_gait(rng, model.muscles().size());
   SimSettings s;
+  s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
   s.substeps = 4;
   s.ground_contact = GroundContact::Bullet;
   s.full_contact_correction = false;

@@ -92,6 +92,29 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/config.json";
   EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
   EXPECT_FALSE(read_run_config(shipped).settings.sim.contact_on_solved_velocity);
+  // The ground contact, and the Coulomb contact's revision: a folder without ground_contact ran
+  // under Bullet's and reads as that; one under "coulomb" without the revision ran the active set
+  // that gripped too hard, cannot go on as it ran, and is refused in one line naming the commit.
+  EXPECT_EQ(c["ground_contact"], "coulomb");
+  EXPECT_EQ(c["coulomb_contact_revision"], kCoulombContactRevision);
+  json::Json bullet_era = c;
+  bullet_era.erase("ground_contact");
+  bullet_era.erase("coulomb_contact_revision");
+  std::ofstream(t / "bullet_era.json") << bullet_era.dump();
+  EXPECT_EQ(read_run_config(t / "bullet_era.json").settings.sim.ground_contact, GroundContact::Bullet);
+  json::Json active_set = c;
+  active_set.erase("coulomb_contact_revision");
+  std::ofstream(t / "active_set.json") << active_set.dump();
+  try {
+    read_run_config(t / "active_set.json");
+    ADD_FAILURE() << "a Coulomb run of the former contact was read";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(t / "active_set.json"), std::string::npos) << what;
+    EXPECT_NE(what.find("ground_contact: \"coulomb\" was recorded by a softgait before commit e7106ae"), std::string::npos)
+        << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos);
+  }
 }
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {
@@ -244,21 +267,33 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   same.sim.solver.linear = LinearSolve::Auto;
   EXPECT_EQ(format_experiment(same), format_experiment(reference));
   EXPECT_EQ(parse_experiment(R"({"linear_solver": "direct"})", "x").sim.solver.linear, LinearSolve::Direct);
-  // The element formulation: per tet unless asked, and it round-trips.
-  EXPECT_EQ(shipped.sim.elasticity, Elasticity::Tet);
-  const ExperimentSettings nodal = parse_experiment(R"({"elasticity": "nodal"})", "x");
-  EXPECT_EQ(nodal.sim.elasticity, Elasticity::NodalBlend);
-  EXPECT_EQ(parse_experiment(format_experiment(nodal), "x").sim.elasticity, Elasticity::NodalBlend);
-  EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.elasticity, Elasticity::Tet);
+  // The element formulation and the ground contact: nodal and Coulomb unless asked, and they
+  // round-trip.
+  EXPECT_EQ(shipped.sim.elasticity, Elasticity::NodalBlend);
+  EXPECT_EQ(shipped.sim.ground_contact, GroundContact::Coulomb);
+  const ExperimentSettings tet = parse_experiment(R"({"elasticity": "tet", "ground_contact": "bullet"})", "x");
+  EXPECT_EQ(tet.sim.elasticity, Elasticity::Tet);
+  EXPECT_EQ(tet.sim.ground_contact, GroundContact::Bullet);
+  EXPECT_EQ(parse_experiment(format_experiment(tet), "x").sim.elasticity, Elasticity::Tet);
+  EXPECT_EQ(parse_experiment(format_experiment(tet), "x").sim.ground_contact, GroundContact::Bullet);
+  EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.elasticity, Elasticity::NodalBlend);
+  EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.ground_contact, GroundContact::Coulomb);
   // The recorded runs' config.json files resolve to their experiment files (a config.json without
-  // linear_solver reads as "cg"), and the two newest runs' (on the linear and on the nonlinear
-  // bundle) to reference.json.
+  // linear_solver reads as "cg", one without elasticity as "tet", one without ground_contact as
+  // "bullet"), and the two newest runs' (on the linear and on the nonlinear bundle) to
+  // reference.json as it was before the nodal element and the Coulomb contact became the defaults.
   const std::string results = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/";
-  EXPECT_EQ(format_experiment(read_run_config(results + "reference/config.json").settings), format_experiment(reference));
+  same = reference;
+  same.sim.elasticity = Elasticity::Tet;
+  same.sim.ground_contact = GroundContact::Bullet;
+  EXPECT_EQ(format_experiment(read_run_config(results + "reference/config.json").settings), format_experiment(same));
   EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-22/config.json").settings),
-            format_experiment(reference));
+            format_experiment(same));
+  same = cg_reference;
+  same.sim.elasticity = Elasticity::Tet;
+  same.sim.ground_contact = GroundContact::Bullet;
   EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-17/config.json").settings),
-            format_experiment(cg_reference));
+            format_experiment(same));
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));

@@ -48,6 +48,8 @@ TEST(Simulate, MuscleWaveIsASquareWave) {
 
 // Zero gravity, no ground, every muscle firing (the travelling wave): muscle forces and the
 // current-frame damping are internal, so the centre of mass must stay and the body must not spin.
+// Per tet: the softer nodal body turns further by changing shape, with no angular momentum
+// (NodalElasticityIsStableAndConservesMomentum checks that).
 TEST(Simulate, MomentumIsConservedUnderMuscles) {
   for (const LinearSolve linear : {LinearSolve::Direct, LinearSolve::Cg}) {
     const std::string name = linear == LinearSolve::Cg ? "cg" : "direct";
@@ -58,6 +60,7 @@ TEST(Simulate, MomentumIsConservedUnderMuscles) {
     s.ground = false;
     s.steps = 2400;
     s.solver.linear = linear;
+    s.elasticity = Elasticity::Tet;
     double max_angle = 0;
     const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s, [&](long, const std::vector<Vec3>& x) {
       max_angle = std::max(max_angle, rotation_angle_deg(model, x));

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "softgait/error.h"
 #include "softgait/file_io.h"
@@ -185,8 +186,11 @@ TEST(Pipeline, InfoAndExport) {
   EXPECT_GT(info.densities[1].volume_ratio, 0.8);
   EXPECT_LT(info.densities[1].max_snap_error, 0.1);
   EXPECT_NE(format_report_json(info).find("\"max_snap_error_m\""), std::string::npos);
+  std::ostringstream strength;
+  strength << default_match_strength(kDefaultElasticity);
   EXPECT_NE(format_report(info).find("muscle calibration: nonlinear for elasticity " + to_string(kDefaultElasticity) +
-                                     ", scales relative to medlow, coarser densities matched to medlow at strength 0.1\n"),
+                                     ", scales relative to medlow, coarser densities matched to medlow at strength " +
+                                     strength.str() + "\n"),
             std::string::npos)
       << format_report(info);
   EXPECT_NE(format_report_json(info).find("\"match_density\": \"medlow\""), std::string::npos);

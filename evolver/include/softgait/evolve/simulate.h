@@ -103,17 +103,24 @@ struct DivergenceLimits {
 
 /// Who holds the body on the ground.
 enum class GroundContact {
-  /// Ours (the tuned solver only): a Coulomb contact on the solved velocities, whose friction at
-  /// a node is mu times the ground's reaction there, so a body's grip is mu times its weight on any
-  /// mesh (TunedSolver::coulomb_contact_solve).
+  /// Ours (the tuned solver only; the default since the commit after e7106ae): a Coulomb contact on
+  /// the solved velocities, whose friction at a node is limited by mu times the ground's reaction
+  /// there, so a body's grip is mu times its weight on any mesh (TunedSolver::coulomb_contact_solve).
   Coulomb,
-  /// Bullet's node contacts (full_contact_correction and contact_on_solved_velocity tune them):
-  /// friction limited by each contact's own velocity change, which holds a body on a slope only
-  /// up to 0.80-0.90 of tan = mu on the shipped robot.
+  /// Bullet's node contacts (full_contact_correction and contact_on_solved_velocity tune them; the
+  /// default before, and the untuned benchmark world's): friction limited by each contact's own
+  /// velocity change, which holds a body on a slope only up to 0.80-0.90 of tan = mu on the
+  /// shipped robot.
   Bullet,
 };
 /// "coulomb" or "bullet": the experiment key ground_contact.
 std::string to_string(GroundContact contact);
+/// The Coulomb contact's revision, recorded in run folders and transfer checkpoints: 2 since commit
+/// e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set that gripped too hard).
+/// A record of another revision cannot resume as it ran, and is refused.
+inline constexpr int kCoulombContactRevision = 2;
+/// The commit that introduced kCoulombContactRevision, named in the refusal of an older record.
+inline constexpr const char* kCoulombContactRevisionCommit = "e7106ae";
 
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
@@ -142,7 +149,7 @@ struct SimSettings {
   bool axis_lock = false;
   double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
   double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
-  GroundContact ground_contact = GroundContact::Bullet;
+  GroundContact ground_contact = GroundContact::Coulomb;
   /// GroundContact::Bullet only. How a node that has sunk into the ground is pushed back out. On (the default since
   /// 2026-12-17): within one substep (error reduction 1, no split impulse). Off (Bullet's defaults,
   /// and softgait's before): by Bullet's split impulse, at most 0.1 m/s, so feet that muscles push
