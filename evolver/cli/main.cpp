@@ -116,7 +116,8 @@ int main(int argc, char** argv) {
   transfer_cmd->add_option("--nudge", transfer.nudge, "m, start shift along x of the chaos runs (0: an unshifted repeat)")
       ->capture_default_str();
   transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  transfer_cmd->add_option("-o,--out", transfer.out, "per-evaluation CSV to write");
+  transfer_cmd->add_option("-o,--out", transfer.out,
+                           "per-evaluation CSV to write; OUT.checkpoint keeps every evaluation, which a run with the same settings reuses");
   transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
 
   ev::FidelityOptions fidelity;

@@ -79,15 +79,18 @@ double number_of(const Json& row, json::Object& o, const std::string& key, const
 }
 
 // The checkpoint of a transfer writing `out`: every evaluation done so far, one JSON object a line
-// after a first line {"key": K} that identifies the measurement (bundle, settings, nudge, genomes),
-// so a run started again with the same arguments continues where the last one stopped.
+// after a first line {"key": K} that identifies the measurement's bundle, settings and nudge. Each
+// evaluation is filed under its genome's identity ("seed:N", or "genome:" and the hash of the
+// genome file's text), its density and whether it was nudged, so a run started again continues
+// where the last one stopped, and one with more genomes or densities evaluates only those. It is
+// kept after the CSV is written.
 struct Checkpoint {
   struct Entry {
     Evaluation result;
     double cpu_seconds = 0;  // process CPU time of the entry's batch, per evaluation
   };
   std::string path, key, text;
-  std::map<std::tuple<size_t, std::string, bool>, Entry> done;  // (genome, density, nudged)
+  std::map<std::tuple<std::string, std::string, bool>, Entry> done;  // (genome identity, density, nudged)
 
   void load() {
     if (path.empty() || !std::filesystem::exists(path)) return;
@@ -103,10 +106,10 @@ struct Checkpoint {
       json::Object o(j, where, "");
       if (line == 1) {
         if (o.string("key") != key)
-          throw Error(where + ": made with other settings (bundle, config, steps, nudge or genomes), expected the same " +
+          throw Error(where + ": made with other settings (bundle, config, steps or nudge), expected the same " +
                       "as this command's; delete the file to start over");
       } else {
-        const size_t genome = static_cast<size_t>(o.integer("genome", 0, 1 << 30));
+        const std::string genome = o.string("genome");
         Entry e;
         e.result.fitness = number_of(j, o, "fitness", where);
         e.result.distance = number_of(j, o, "distance", where);
@@ -122,11 +125,11 @@ struct Checkpoint {
       at = end + 1;
     }
   }
-  const Entry* find(size_t genome, const std::string& density, bool nudged) const {
+  const Entry* find(const std::string& genome, const std::string& density, bool nudged) const {
     auto it = done.find({genome, density, nudged});
     return it == done.end() ? nullptr : &it->second;
   }
-  void add(size_t genome, const std::string& density, bool nudged, const Entry& e) {
+  void add(const std::string& genome, const std::string& density, bool nudged, const Entry& e) {
     done[{genome, density, nudged}] = e;
     if (path.empty()) return;
     if (text.empty()) text = Json{{"key", key}}.dump() + "\n";  // one object a line
@@ -279,6 +282,7 @@ TransferReport run_transfer(const TransferOptions& o) {
   report.steps = sim.steps;
   report.nudge = o.nudge;
   std::vector<Candidate> batch;
+  std::vector<std::string> identities;  // per genome, its checkpoint entries' name
   for (const std::uint64_t seed : o.seeds) {
     Rng rng(seed, 0, 0, RngPurpose::EvalCommand);  // as evaluate_genome (run.cpp) draws `eval --seed`
     Candidate c;
@@ -286,11 +290,13 @@ TransferReport run_transfer(const TransferOptions& o) {
     c.properties = random_material(rng);
     batch.push_back(c);
     report.genomes.push_back("seed:" + std::to_string(seed));
+    identities.push_back(report.genomes.back());
   }
   for (const std::string& path : o.genomes) {
     const Genome g = read_genome(path, muscles);
     batch.push_back({g.gait, g.properties});
     report.genomes.push_back(path);
+    identities.push_back("genome:" + content_hash(read_file(path)));
   }
 
   const Problem problem(bundle, densities, sim);
@@ -313,8 +319,6 @@ TransferReport run_transfer(const TransferOptions& o) {
     std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
     if (sim.ground_contact == GroundContact::Coulomb)  // its results changed at each revision
       key += "\ncoulomb contact revision " + std::to_string(kCoulombContactRevision);
-    for (size_t g = 0; g < report.genomes.size(); ++g)
-      key += "\n" + report.genomes[g] + (g < o.seeds.size() ? "" : " " + content_hash(read_file(report.genomes[g])));
     checkpoint.key = content_hash(key);
     checkpoint.load();
   }
@@ -323,7 +327,7 @@ TransferReport run_transfer(const TransferOptions& o) {
   auto run_batch = [&](const Problem& p, const std::string& density, bool is_nudged, double* cpu_seconds) {
     std::vector<size_t> missing;
     for (size_t g = 0; g < batch.size(); ++g)
-      if (!checkpoint.find(g, density, is_nudged)) missing.push_back(g);
+      if (!checkpoint.find(identities[g], density, is_nudged)) missing.push_back(g);
     const size_t chunk = static_cast<size_t>(std::max(1, evaluator->workers()));
     for (size_t a = 0; a < missing.size(); a += chunk) {
       std::vector<Candidate> part;
@@ -331,13 +335,13 @@ TransferReport run_transfer(const TransferOptions& o) {
       const std::clock_t c0 = std::clock();
       const std::vector<Evaluation> out = evaluator->evaluate(p, density, part);
       const double each = double(std::clock() - c0) / CLOCKS_PER_SEC / double(part.size());
-      for (size_t k = 0; k < part.size(); ++k) checkpoint.add(missing[a + k], density, is_nudged, {out[k], each});
+      for (size_t k = 0; k < part.size(); ++k) checkpoint.add(identities[missing[a + k]], density, is_nudged, {out[k], each});
       checkpoint.save();
     }
     std::vector<Evaluation> out;
     double cpu = 0;
     for (size_t g = 0; g < batch.size(); ++g) {
-      const Checkpoint::Entry* e = checkpoint.find(g, density, is_nudged);
+      const Checkpoint::Entry* e = checkpoint.find(identities[g], density, is_nudged);
       out.push_back(e->result);
       cpu += e->cpu_seconds;
     }
@@ -396,7 +400,6 @@ TransferReport run_transfer(const TransferOptions& o) {
   report.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!o.out.empty()) {
     write_file_atomic(o.out, format_transfer_csv(report));
-    std::filesystem::remove(checkpoint.path);
   }
   return report;
 }

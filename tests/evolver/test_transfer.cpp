@@ -186,9 +186,10 @@ TEST(Transfer, SameReportAndCsvOnOneAndTwoThreads) {
 
 // A transfer writing a CSV checkpoints its evaluations; one stopped part-way (here: its checkpoint
 // cut to its first two evaluations and a torn line) continues from them and gives the CSV of an
-// uninterrupted one, and the checkpoint is removed once the CSV is written. What the checkpoint
-// holds is used, not evaluated again (a kept entry's distance edited to a marker, and one that is
-// not a number, reach the CSV). A checkpoint of other settings is refused in one line.
+// uninterrupted one. What the checkpoint holds is used, not evaluated again (a kept entry's
+// distance edited to a marker, and one that is not a number, reach the CSV). It is kept after the
+// CSV is written, and a run with another genome evaluates only that one. A checkpoint of other
+// settings is refused in one line.
 TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);
@@ -200,7 +201,7 @@ TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
     if (cut.empty()) cut = text(part.out + ".checkpoint");
   };
   run_transfer(whole);
-  EXPECT_FALSE(std::filesystem::exists(whole.out + ".checkpoint"));
+  EXPECT_EQ(count_lines(text(whole.out + ".checkpoint")), 1 + 3 * 4);  // low, medlow, medlow nudged
   run_transfer(part);  // the same; `cut` holds the checkpoint after the first density
   ASSERT_EQ(count_lines(cut), 1 + 4);
   size_t at = 0;
@@ -210,7 +211,6 @@ TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
   part.progress = nullptr;
   run_transfer(part);
   EXPECT_EQ(text(part.out), text(whole.out));
-  EXPECT_FALSE(std::filesystem::exists(part.out + ".checkpoint"));
 
   // Checkpoints of the first version wrote the numbers as JSON numbers.
   const std::string numeric = std::regex_replace(cut.substr(0, at), std::regex("\"(fitness|distance)\":\"([^\"]*)\""), "\"$1\":$2");
@@ -230,10 +230,20 @@ TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
     EXPECT_NE(text(part.out).find(",0," + marker + ","), std::string::npos) << marker << "\n" << text(part.out);
   }
 
+  // One genome more: only its three evaluations are added, and the CSV is a fresh run's.
+  TransferOptions more = whole, fresh = whole;
+  more.seeds.push_back(5);
+  fresh.seeds.push_back(5);
+  fresh.out = t / "fresh.csv";
+  run_transfer(more);
+  run_transfer(fresh);
+  EXPECT_EQ(count_lines(text(whole.out + ".checkpoint")), 1 + 3 * 5);
+  EXPECT_EQ(text(whole.out), text(fresh.out));
+
   std::ofstream(part.out + ".checkpoint") << cut;
   part.steps = 151;
   const std::string e = error_of([&] { run_transfer(part); });
-  EXPECT_EQ(e, part.out + ".checkpoint: line 1: made with other settings (bundle, config, steps, nudge or genomes), "
+  EXPECT_EQ(e, part.out + ".checkpoint: line 1: made with other settings (bundle, config, steps or nudge), "
                "expected the same as this command's; delete the file to start over");
 }
 
