@@ -19,7 +19,11 @@ Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities
                 ": muscle_calibration.elasticity: the muscles are calibrated for \"" +
                 to_string(bundle.manifest.calibration->elasticity) + "\", the experiment's elasticity is \"" +
                 to_string(sim.elasticity) + "\" (expected the same: set the experiment's, or rebuild the bundle with " +
-                "softgait-author build --elasticity " + to_string(sim.elasticity) + ")");
+                "softgait-author build --elasticity " + to_string(sim.elasticity) +
+                (bundle.manifest.calibration->elasticity == Elasticity::Tet && sim.elasticity == kDefaultElasticity
+                     ? std::string("; bundles built before commit ") + kNodalDefaultCommit + " are calibrated per tet"
+                     : std::string()) +
+                ")");
   for (const std::string& name : densities) {
     if (m_models.count(name)) continue;
     const Density& d = bundle.density(name);

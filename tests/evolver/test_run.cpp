@@ -436,4 +436,15 @@ TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
   }
   sim.elasticity = Elasticity::NodalBlend;
   EXPECT_NO_THROW(Problem(b, {"low"}, sim));
+  // A bundle calibrated per tet (every bundle built before the nodal default) under the default.
+  b.manifest.calibration->elasticity = Elasticity::Tet;
+  try {
+    const Problem problem(b, {"low"}, SimSettings{});
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"tet\", the experiment's "
+              "elasticity is \"nodal\" (expected the same: set the experiment's, or rebuild the bundle with "
+              "softgait-author build --elasticity nodal; bundles built before commit b9ba38c are calibrated per tet)");
+  }
 }

@@ -18,9 +18,11 @@ enum class Elasticity {
 };
 
 /// The evolver's default (SimSettings::elasticity) and the author's (the spec's muscles.elasticity).
-/// NodalBlend since the commit after e7106ae: coarse meshes bend and muscles contract them as the
+/// NodalBlend since commit b9ba38c: coarse meshes bend and muscles contract them as the
 /// fine ones do (docs/design.md, One robot at every density); Tet before.
 inline constexpr Elasticity kDefaultElasticity = Elasticity::NodalBlend;
+/// The commit that made NodalBlend the default, named where a bundle of before is refused.
+inline constexpr const char* kNodalDefaultCommit = "b9ba38c";
 
 /// The deviatoric energy's share at the nodes under Elasticity::NodalBlend (alpha-FEM's 1/2).
 inline constexpr double kNodalDeviatoricFraction = 0.5;

@@ -103,7 +103,7 @@ struct DivergenceLimits {
 
 /// Who holds the body on the ground.
 enum class GroundContact {
-  /// Ours (the tuned solver only; the default since the commit after e7106ae): a Coulomb contact on
+  /// Ours (the tuned solver only; the default since commit b9ba38c): a Coulomb contact on
   /// the solved velocities, whose friction at a node is limited by mu times the ground's reaction
   /// there, so a body's grip is mu times its weight on any mesh (TunedSolver::coulomb_contact_solve).
   Coulomb,
