@@ -21,8 +21,10 @@ TEST(QuadrupedSimSlow, LegWaveWalksOneBodyLengthOnMed) {
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
   RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
-  // Upright all the way (Posture): measured, its centre of mass dips to 0.66 of its rest height
-  // and 3 of 3339 tets invert for a moment, against a collapse at 0.5 (SimSettings limits).
+  // Upright all the way (Posture): measured under the nodal element and the Coulomb contact, it
+  // walks 2.94 m, its centre of mass dips to 0.68 of its rest height and 4 of 3339 tets invert for
+  // a moment, against a collapse at 0.5 (SimSettings limits); per tet with Bullet's contact 2.85 m,
+  // 0.66 and 3, after a retry at 4 substeps.
   EXPECT_GT(posture.min_com_ratio, 0.6);
   EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   EXPECT_GE(r.distance, model.rest_box().size().x);
