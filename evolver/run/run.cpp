@@ -154,9 +154,10 @@ RunConfig read_run_config(const std::string& path) {
   if (!root.contains("ground_contact")) rc.settings.sim.ground_contact = GroundContact::Bullet;
   if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
     throw Error(path, 0,
-                "ground_contact: \"coulomb\" was recorded by a softgait before commit " +
+                "ground_contact: \"coulomb\" was recorded without coulomb_contact_revision " +
+                    std::to_string(kCoulombContactRevision) + ", by a softgait before commit " +
                     std::string(kCoulombContactRevisionCommit) +
-                    ", whose Coulomb contact moves differently: the run cannot continue or replay as it ran "
+                    ", whose Coulomb contact may move differently: the run cannot continue or replay as it ran "
                     "(expected a run made since; start it again with this version)");
   return rc;
 }

@@ -106,8 +106,8 @@ struct Checkpoint {
       json::Object o(j, where, "");
       if (line == 1) {
         if (o.string("key") != key)
-          throw Error(where + ": made with other settings (bundle, config, steps or nudge), expected the same " +
-                      "as this command's; delete the file to start over");
+          throw Error(where + ": made with other settings (bundle, config, steps or nudge) or by another version, " +
+                      "expected the same as this command's; delete the file to start over");
       } else {
         const std::string genome = o.string("genome");
         Entry e;
@@ -130,7 +130,7 @@ struct Checkpoint {
     return it == done.end() ? nullptr : &it->second;
   }
   void add(const std::string& genome, const std::string& density, bool nudged, const Entry& e) {
-    done[{genome, density, nudged}] = e;
+    if (!done.emplace(std::make_tuple(genome, density, nudged), e).second) return;  // a genome given twice
     if (path.empty()) return;
     if (text.empty()) text = Json{{"key", key}}.dump() + "\n";  // one object a line
     Json row{{"genome", genome}, {"density", density}, {"nudged", nudged}, {"fitness", fmt("%.17g", e.result.fitness)},

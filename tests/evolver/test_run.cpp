@@ -111,7 +111,9 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(t / "active_set.json"), std::string::npos) << what;
-    EXPECT_NE(what.find("ground_contact: \"coulomb\" was recorded by a softgait before commit e7106ae"), std::string::npos)
+    EXPECT_NE(what.find("ground_contact: \"coulomb\" was recorded without coulomb_contact_revision 2, by a softgait "
+                        "before commit b9ba38c"),
+              std::string::npos)
         << what;
     EXPECT_EQ(what.find('\n'), std::string::npos);
   }

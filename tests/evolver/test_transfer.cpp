@@ -243,8 +243,8 @@ TEST(Transfer, AnInterruptedTransferContinuesFromItsCheckpoint) {
   std::ofstream(part.out + ".checkpoint") << cut;
   part.steps = 151;
   const std::string e = error_of([&] { run_transfer(part); });
-  EXPECT_EQ(e, part.out + ".checkpoint: line 1: made with other settings (bundle, config, steps or nudge), "
-               "expected the same as this command's; delete the file to start over");
+  EXPECT_EQ(e, part.out + ".checkpoint: line 1: made with other settings (bundle, config, steps or nudge) or by another "
+               "version, expected the same as this command's; delete the file to start over");
 }
 
 TEST(Transfer, ZeroNudgeReproducesTheReference) {

@@ -115,12 +115,13 @@ enum class GroundContact {
 };
 /// "coulomb" or "bullet": the experiment key ground_contact.
 std::string to_string(GroundContact contact);
-/// The Coulomb contact's revision, recorded in run folders and transfer checkpoints: 2 since commit
-/// e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set that gripped too hard).
-/// A record of another revision cannot resume as it ran, and is refused.
+/// The Coulomb contact's revision, recorded in run folders and transfer checkpoints since commit
+/// b9ba38c: 2 since commit e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set
+/// that gripped too hard). A record without it or of another revision cannot resume as it ran, and
+/// is refused.
 inline constexpr int kCoulombContactRevision = 2;
-/// The commit that introduced kCoulombContactRevision, named in the refusal of an older record.
-inline constexpr const char* kCoulombContactRevisionCommit = "e7106ae";
+/// The commit that began recording kCoulombContactRevision, named in the refusal of an older record.
+inline constexpr const char* kCoulombContactRevisionCommit = "b9ba38c";
 
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
