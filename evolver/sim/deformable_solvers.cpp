@@ -245,7 +245,7 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   // (QuadrupedSim.ABodyOnATilting...).
   constexpr int kMaxRounds = 64;
   constexpr double kTolerance = 1e-3;
-  constexpr double kPenalty = 0.3;  // rho over the node's own row (0.1 and 1.0 took twice the rounds)
+  constexpr double kPenalty = 0.3;  // rho over the node's own diagonal (0.1 and 1.0 took 1.7-2x the rounds)
   constexpr char kReleased = 1;  // m_round_flags: freed in this substep
   const int n = m_model.vertex_count();
   const auto& mass = m_model.node_masses();

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <utility>
 #include <memory>
 #include <string>
 #include <vector>
@@ -93,15 +94,18 @@ inline const Bundle& quadruped_bundle() {
 }
 
 /// The simulation model of one of the bundle's densities, built on first use.
-inline const SoftBodyModel& quadruped_model(const std::string& density) {
-  static std::map<std::string, std::unique_ptr<SoftBodyModel>> models;
-  auto& m = models[density];
+/// The model of `density` in `bundle`, built once per bundle and density.
+inline const SoftBodyModel& model_of(const Bundle& bundle, const std::string& density) {
+  static std::map<std::pair<const Bundle*, std::string>, std::unique_ptr<SoftBodyModel>> models;
+  auto& m = models[{&bundle, density}];
   if (!m) {
-    const Density& d = quadruped_bundle().density(density);
+    const Density& d = bundle.density(density);
     m = std::make_unique<SoftBodyModel>(d.tet, d.muscles);
   }
   return *m;
 }
+
+inline const SoftBodyModel& quadruped_model(const std::string& density) { return model_of(quadruped_bundle(), density); }
 
 /// The same robot with its muscles calibrated per tet (quadruped-tet.bundle beside
 /// $SOFTGAIT_QUADRUPED_BUNDLE, made by the same fixture): for simulations with Elasticity::Tet.
@@ -111,13 +115,7 @@ inline const SoftBodyModel& quadruped_tet_model(const std::string& density) {
     if (!dir) throw Error("SOFTGAIT_QUADRUPED_BUNDLE is not set (run the test through ctest)");
     return std::make_unique<Bundle>(read_bundle((std::filesystem::path(dir).parent_path() / "quadruped-tet.bundle").string()));
   }();
-  static std::map<std::string, std::unique_ptr<SoftBodyModel>> models;
-  auto& m = models[density];
-  if (!m) {
-    const Density& d = bundle->density(density);
-    m = std::make_unique<SoftBodyModel>(d.tet, d.muscles);
-  }
-  return *m;
+  return model_of(*bundle, density);
 }
 
 /// Index of the muscle called `name`; throws Error if there is none.

@@ -427,26 +427,16 @@ TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
   b.manifest.calibration = MuscleCalibration{"linear", "medlow", "", 0.0, Elasticity::NodalBlend};
   SimSettings sim;
   sim.elasticity = Elasticity::Tet;
-  try {
-    const Problem problem(b, {"low"}, sim);
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()),
-              dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"nodal\", the experiment's "
-              "elasticity is \"tet\" (expected the same: set the experiment's, or rebuild the bundle with "
-              "softgait-author build --elasticity tet)");
-  }
+  EXPECT_EQ(error_of([&] { Problem(b, {"low"}, sim); }),
+            dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"nodal\", the experiment's "
+            "elasticity is \"tet\" (expected the same: set the experiment's, or rebuild the bundle with "
+            "softgait-author build --elasticity tet)");
   sim.elasticity = Elasticity::NodalBlend;
   EXPECT_NO_THROW(Problem(b, {"low"}, sim));
   // A bundle calibrated per tet (every bundle built before the nodal default) under the default.
   b.manifest.calibration->elasticity = Elasticity::Tet;
-  try {
-    const Problem problem(b, {"low"}, SimSettings{});
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()),
-              dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"tet\", the experiment's "
-              "elasticity is \"nodal\" (expected the same: set the experiment's, or rebuild the bundle with "
-              "softgait-author build --elasticity nodal; bundles built before commit b9ba38c are calibrated per tet)");
-  }
+  EXPECT_EQ(error_of([&] { Problem(b, {"low"}, SimSettings{}); }),
+            dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"tet\", the experiment's "
+            "elasticity is \"nodal\" (expected the same: set the experiment's, or rebuild the bundle with "
+            "softgait-author build --elasticity nodal; bundles built before commit b9ba38c are calibrated per tet)");
 }
