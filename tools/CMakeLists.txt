@@ -4,6 +4,8 @@ add_library(softgait_author STATIC
   author/src/import.cpp
   author/src/tetrahedralize_cgal.cpp
   author/src/shape_cgal.cpp
+  author/src/mirror_cgal.cpp
+  author/src/mirror.cpp
 )
 add_library(softgait::author ALIAS softgait_author)
 target_include_directories(softgait_author PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/author/include)
@@ -11,12 +13,13 @@ target_link_libraries(softgait_author
   PUBLIC softgait::bundle
   PRIVATE softgait_warnings assimp::assimp CGAL::CGAL)
 
-# CGAL (its only users are tetrahedralize_cgal.cpp and shape_cgal.cpp) dominates compile time and
+# CGAL (its only users are tetrahedralize_cgal.cpp, shape_cgal.cpp and mirror_cgal.cpp) dominates compile time and
 # debug-info size. g++ 12 reports a -Wmaybe-uninitialized inside Boost.Graph (used by CGAL's feature
 # detection) and a -Warray-bounds inside CGAL's tetrahedral remeshing (createMLSSurfaces) at -O2.
 set_source_files_properties(author/src/tetrahedralize_cgal.cpp
                             PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized;-Wno-array-bounds")
-set_source_files_properties(author/src/shape_cgal.cpp PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized")
+set_source_files_properties(author/src/shape_cgal.cpp author/src/mirror_cgal.cpp
+                            PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized")
 
 # Muscles (Embree ray casts for the mirror), the spec, previews (softgait::render) and the commands.
 target_sources(softgait_author PRIVATE

@@ -71,6 +71,11 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
   m.symmetry.offset = sym.number("offset") / len;
   if (!std::isfinite(m.symmetry.offset)) sym.fail("offset", "expected a finite offset");
   sym.finish();
+  if (top.has("mesh_symmetry")) {
+    const std::string s = top.string("mesh_symmetry");
+    if (s != "mirrored" && s != "whole") top.fail("mesh_symmetry", "\"" + s + "\", expected \"mirrored\" or \"whole\"");
+    m.mirrored_mesh = s == "mirrored";
+  }
   const json::Json& list = top.at("densities");
   if (!list.is_array() || list.empty()) top.fail("densities", "expected a non-empty array");
   std::set<std::string> names, files;
@@ -144,6 +149,7 @@ std::string format_manifest(const Manifest& m) {
   root["model"] = {{"name", m.model_name}, {"source_hash", m.source_hash}};
   root["symmetry_plane"] = {{"normal", {m.symmetry.normal.x, m.symmetry.normal.y, m.symmetry.normal.z}},
                             {"offset", m.symmetry.offset}};
+  root["mesh_symmetry"] = m.mirrored_mesh ? "mirrored" : "whole";
   json::Json list = json::Json::array();
   for (const DensityInfo& d : m.densities) {
     json::Json e;

@@ -32,8 +32,9 @@ softgait_add_test(test_report_browser SOURCES test_report.cpp LIBS softgait::evo
 target_compile_definitions(test_report_browser PRIVATE SOFTGAIT_BROWSER_TEST=1)
 # The shipped robot's CGAL meshes (assets/quadruped): a fixture builds its bundle with softgait-author
 # once; test_quadruped_sim reads it (low, medlow, med), the med walk carries the label "slow". The
-# same fixture builds it calibrated per tet beside it (quadruped-tet.bundle), for the tests of
-# Bullet's contact on the per-tet body (the defaults before the nodal element and the Coulomb contact).
+# same fixture builds it calibrated per tet and meshed whole beside it (quadruped-tet.bundle), for
+# the tests of Bullet's contact on the per-tet body (the defaults before the nodal element, the
+# Coulomb contact and the mirrored mesh): the meshes their scenarios were found on.
 if(TARGET softgait-author)
   add_test(NAME make_quadruped_bundle
            COMMAND softgait-author build ${PROJECT_SOURCE_DIR}/assets/quadruped/quadruped.spec.json
@@ -41,7 +42,7 @@ if(TARGET softgait-author)
   set_tests_properties(make_quadruped_bundle PROPERTIES FIXTURES_SETUP quadruped_bundle)
   add_test(NAME make_quadruped_tet_bundle
            COMMAND softgait-author build ${PROJECT_SOURCE_DIR}/assets/quadruped/quadruped.spec.json
-                   -o ${CMAKE_BINARY_DIR}/quadruped-tet.bundle --no-previews --elasticity tet)
+                   -o ${CMAKE_BINARY_DIR}/quadruped-tet.bundle --no-previews --elasticity tet --mesh-symmetry whole)
   set_tests_properties(make_quadruped_tet_bundle PROPERTIES FIXTURES_SETUP quadruped_bundle)
   foreach(t test_quadruped_sim test_quadruped_walk_sim)
     add_executable(${t} ${t}.cpp)

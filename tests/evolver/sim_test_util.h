@@ -107,8 +107,9 @@ inline const SoftBodyModel& model_of(const Bundle& bundle, const std::string& de
 
 inline const SoftBodyModel& quadruped_model(const std::string& density) { return model_of(quadruped_bundle(), density); }
 
-/// The same robot with its muscles calibrated per tet (quadruped-tet.bundle beside
-/// $SOFTGAIT_QUADRUPED_BUNDLE, made by the same fixture): for simulations with Elasticity::Tet.
+/// The same robot meshed whole (not mirrored) with its muscles calibrated per tet
+/// (quadruped-tet.bundle beside $SOFTGAIT_QUADRUPED_BUNDLE, made by the same fixture): for
+/// simulations with Elasticity::Tet of the scenarios found on the former default meshes.
 inline const SoftBodyModel& quadruped_tet_model(const std::string& density) {
   static const std::unique_ptr<Bundle> bundle = [] {
     const char* dir = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");

@@ -53,7 +53,56 @@ Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
   return g;
 }
 
+// The gait with each muscle's wave given to its mirror image (fl_front_l <-> fl_front_r, ...).
+Gait mirrored_gait(const SoftBodyModel& model, const Gait& gait) {
+  Gait out = gait;
+  for (size_t i = 0; i < model.muscles().size(); ++i) {
+    std::string name = model.muscles()[i].name;
+    if (name.size() > 2 && name[name.size() - 2] == '_' && (name.back() == 'l' || name.back() == 'r'))
+      name.back() = name.back() == 'l' ? 'r' : 'l';
+    out[i] = gait[static_cast<size_t>(muscle_index(model, name))];
+  }
+  return out;
+}
+
 }  // namespace
+
+// Every density is meshed as a half and its mirror image (softgait-author's mesh symmetry), so a
+// gait and its left-right swap move the body alike: the same distance, the path mirrored, within
+// the gait's own chaos (the change a 1e-9 m shift of the start makes; the two runs differ only in
+// rounding). On the meshes made whole (bundles before the mirrored mesh), the two travelled up to
+// 6x apart on low (Spearman 0.77 over 24 random genomes at 8000 steps), as much as low and med
+// differed.
+TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
+  ASSERT_TRUE(quadruped_bundle().manifest.mirrored_mesh);
+  for (const char* density : {"low", "medlow", "med"}) {
+    const SoftBodyModel& model = quadruped_model(density);
+    SimSettings settings;
+    settings.steps = std::string(density) == "low" ? 1500 : std::string(density) == "medlow" ? 1000 : 400;
+    for (const std::uint64_t seed : {11u, 12u}) {
+      SCOPED_TRACE(testing::Message() << density << " seed " << seed);
+      const Genome0 g = eval_seed_genome(model, seed);
+      const SimResult a = simulate(model, g.material, g.gait, settings);
+      const SimResult b = simulate(model, g.material, mirrored_gait(model, g.gait), settings);
+      SimSettings nudged = settings;
+      nudged.start_offset = {1e-9, 0, 0};
+      const SimResult c = simulate(model, g.material, g.gait, nudged);
+      ASSERT_EQ(a.status, SimStatus::Ok);
+      ASSERT_EQ(b.status, SimStatus::Ok);
+      EXPECT_GT(a.distance, 0.01);
+      // The paths' ends, the mirrored run's reflected back (z -> -z), against 3x the nudge's change.
+      const Vec3 path_a = a.com_end - a.com_start, path_c = c.com_end - c.com_start;
+      const Vec3 path_b{b.com_end.x - b.com_start.x, b.com_end.y - b.com_start.y, -(b.com_end.z - b.com_start.z)};
+      const double chaos = 3 * norm(path_c - path_a) + 1e-4 * a.distance;
+      RecordProperty(std::string("mirror_change_") + density + "_" + std::to_string(seed),
+                     std::to_string(norm(path_b - path_a) / a.distance));
+      RecordProperty(std::string("nudge_change_") + density + "_" + std::to_string(seed),
+                     std::to_string(norm(path_c - path_a) / a.distance));
+      EXPECT_NEAR(b.distance, a.distance, chaos);
+      EXPECT_LE(norm(path_b - path_a), chaos);
+    }
+  }
+}
 
 // With muscles off the robot settles and stays where it is: no creep, no collapse.
 TEST(QuadrupedSim, NoCreepAtRest) {
@@ -328,8 +377,10 @@ TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
   }
 }
 
-// A hand-written gait walks at least one body length in 8000 steps on the coarse mesh.
-TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
+// A hand-written gait walks at least half a body length in 8000 steps on the coarse mesh, upright.
+// Measured on the mirrored low: 0.95 m (1.15 m body). On the low made whole (bundles before the
+// mirrored mesh) it walked 2.41 m, and its left-right swap 0.65 m: that mesh's handedness.
+TEST(QuadrupedSim, LegWaveWalksHalfABodyLengthOnLow) {
   const SoftBodyModel& model = quadruped_model("low");
   SimSettings s;
   s.steps = 8000;
@@ -342,7 +393,7 @@ TEST(QuadrupedSim, LegWaveWalksOneBodyLengthOnLow) {
   // of mass never below 0.85 of its rest height, no tet inverted.
   EXPECT_GT(posture.min_com_ratio, 0.6);
   EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
-  EXPECT_GE(r.distance, model.rest_box().size().x);
+  EXPECT_GE(r.distance, 0.5 * model.rest_box().size().x);
   EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y);
   EXPECT_LT(r.cap_fraction, 0.01);
   EXPECT_EQ(r.steps_done, 8000);

@@ -213,6 +213,29 @@ TEST(Bundle, MuscleCalibrationIsRecordedAndChecked) {
   EXPECT_EQ(read_bundle(dir).manifest.calibration->elasticity, Elasticity::Tet);
 }
 
+// Whether the densities are a mirrored half: written, read back, "whole" when absent (bundles
+// before it), and anything else refused naming the key.
+TEST(Bundle, MeshSymmetryIsRecordedAndChecked) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  Manifest m = manifest();
+  m.mirrored_mesh = true;
+  write_bundle(dir, m, two_densities());
+  const std::string mpath = dir + "/bundle.json";
+  const std::string good = read_file(mpath);
+  EXPECT_TRUE(read_bundle(dir).manifest.mirrored_mesh);
+  EXPECT_NE(good.find("\"mesh_symmetry\": \"mirrored\""), std::string::npos);
+  std::string text = good;
+  text.replace(text.find("\"mesh_symmetry\": \"mirrored\","), std::string("\"mesh_symmetry\": \"mirrored\",").size(), "");
+  overwrite(mpath, text);
+  EXPECT_FALSE(read_bundle(dir).manifest.mirrored_mesh);
+  text = good;
+  text.replace(text.find("\"mirrored\""), std::string("\"mirrored\"").size(), "\"half\"");
+  overwrite(mpath, text);
+  EXPECT_EQ(error_of([&] { read_bundle(dir); }),
+            mpath + ": mesh_symmetry: \"half\", expected \"mirrored\" or \"whole\"");
+}
+
 TEST(Bundle, DensityShapeIsRecordedAndChecked) {
   TempDir t;
   auto dir = (t.path / "b").string();

@@ -1,9 +1,10 @@
 // Tetrahedralization: volume fidelity, orientation, closed boundary, tet quality, vertex targets,
-// determinism, and refusal of open input.
+// determinism, refusal of open input, and mirror-symmetric meshes (mirror.h).
 #include "softgait/author/tetrahedralize.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include <utility>
 
 #include "softgait/author/import.h"
+#include "softgait/author/mirror.h"
 #include "softgait/author/shape.h"
 #include "softgait/error.h"
 #include "softgait/formats.h"
@@ -228,6 +230,85 @@ TEST(Tetrahedralize, OrganicModel) {
     reported.manifold = reports[i].manifold;
     EXPECT_EQ(format_tet(tetrahedralize(surface, reports[i].cell_size, reported)), format_tet(meshes[i]))
         << specs[i].name;
+  }
+}
+
+// Every vertex's mirror image is a vertex and every tet's a tet: the mesh is its own mirror image.
+void expect_mirror_symmetric(const TetMesh& mesh, const Plane& plane) {
+  std::map<std::array<double, 3>, int> index;
+  for (int i = 0; i < static_cast<int>(mesh.vertices.size()); ++i)
+    index[{mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z}] = i;
+  std::vector<int> image(mesh.vertices.size(), -1);
+  for (int i = 0; i < static_cast<int>(mesh.vertices.size()); ++i) {
+    const Vec3 r = plane.reflect(mesh.vertices[i]);
+    const auto it = index.find({r.x, r.y, r.z});
+    ASSERT_NE(it, index.end()) << "vertex " << i << " has no mirror image";
+    image[i] = it->second;
+  }
+  std::map<std::array<int, 4>, int> tets;
+  for (auto t : mesh.tets) {
+    std::sort(t.begin(), t.end());
+    ++tets[t];
+  }
+  for (const auto& t : mesh.tets) {
+    std::array<int, 4> m{image[t[0]], image[t[1]], image[t[2]], image[t[3]]};
+    std::sort(m.begin(), m.end());
+    EXPECT_EQ(tets.count(m), 1u) << "a tet has no mirror image";
+  }
+}
+
+TEST(Mirror, HalfCubeMirroredIsTheCubeAndBadHalvesAreRefused) {
+  SurfaceMesh whole = cube(2.0);
+  for (Vec3& p : whole.vertices) p = p - Vec3{1, 1, 1};
+  const Plane plane{{1, 0, 0}, 0.0};  // x = 0: reflection is exact (a sign), so is the symmetry
+  const SurfaceMesh half = half_surface(whole, plane);
+  EXPECT_NEAR(volume(half), 4.0, 1e-12);
+  for (const Vec3& p : half.vertices) EXPECT_LE(p.x, 0.0);
+  MeshQuality quality;
+  quality.mirror_plane = plane;
+  const TetMesh mesh = tetrahedralize(half, 0.8, quality);
+  expect_valid(mesh);
+  EXPECT_NEAR(volume(mesh), 8.0, 1e-9);
+  expect_mirror_symmetric(mesh, plane);
+  // Canonical order: the same mesh from a shuffled copy gives the same bytes.
+  TetMesh shuffled = mesh;
+  std::reverse(shuffled.tets.begin(), shuffled.tets.end());
+  for (auto& t : shuffled.tets) t = {t[1], t[2], t[0], t[3]};
+  EXPECT_EQ(format_tet(canonical_tet_mesh(shuffled)), format_tet(mesh));
+  // A plane that misses the body, and a half that reaches across its plane.
+  EXPECT_THROW(half_surface(whole, Plane{{1, 0, 0}, 5.0}), Error);
+  TetMesh across;
+  across.vertices = {{-1, 0, 0}, {1, 0, 0}, {-1, 1, 0}, {-1, 0, 1}};
+  across.tets = {{0, 1, 2, 3}};
+  EXPECT_THROW(mirrored_tet_mesh(across, plane), Error);
+}
+
+// The shipped robot meshed as a half and its mirror image (the default of softgait-author build):
+// every density is its own mirror image, keeps the model's shape exactly and hits its target, and
+// the reported size gives the same bytes again.
+TEST(Tetrahedralize, ShippedQuadrupedMirrored) {
+  const SurfaceMesh surface = import_model(std::string(SOFTGAIT_SOURCE_DIR) + "/assets/quadruped/quadruped.obj");
+  const Plane plane{{0, 0, 1}, 0.0};
+  const SurfaceMesh half = half_surface(surface, plane);
+  MeshQuality quality;
+  quality.mirror_plane = plane;
+  std::vector<TargetReport> reports;
+  const std::vector<DensitySpec> specs = {{"low", 100}, {"medlow", 300}, {"med", 1000}};
+  const auto meshes = tetrahedralize_densities(half, specs, quality, {}, &reports);
+  ASSERT_EQ(meshes.size(), specs.size());
+  for (std::size_t i = 0; i < meshes.size(); ++i) {
+    SCOPED_TRACE(specs[i].name);
+    expect_valid(meshes[i], 11.0);
+    expect_mirror_symmetric(meshes[i], plane);
+    EXPECT_EQ(reports[i].vertices, static_cast<int>(meshes[i].vertices.size()));
+    EXPECT_NEAR(static_cast<double>(meshes[i].vertices.size()) / specs[i].target_vertices, 1.0, 0.2);
+    EXPECT_TRUE(reports[i].features_protected);
+    EXPECT_NEAR(volume(meshes[i]) / volume(surface), 1.0, 1e-9);
+    EXPECT_LT(measure_shape(surface, boundary_surface(meshes[i])).hausdorff_ratio, 1e-9);
+    MeshQuality reported = quality;
+    reported.seed = reports[i].seed;
+    reported.remesh_edge_length = reports[i].remesh_edge_length;
+    EXPECT_EQ(format_tet(tetrahedralize(half, reports[i].cell_size, reported)), format_tet(meshes[i]));
   }
 }
 

@@ -49,12 +49,17 @@ int main(int argc, char** argv) {
   CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
                "muscles, previews)"};
   app.require_subcommand(1);
-  std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration, elasticity;
+  std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration, elasticity,
+      mesh_symmetry = "auto";
   int width = 800, height = 600;
   bool json = false, no_previews = false, accept_shape = false;
   const char* const accept_help =
       "Write densities that stray from the model's shape beyond the tolerance (volume within 3%, Hausdorff "
       "distance within 3% of the bounding-box diagonal; a spec's \"shape_tolerance\" sets them) instead of failing";
+  const char* const symmetry_help =
+      "mirror: mesh the half of the model beside its symmetry plane and its mirror image, so every density is its "
+      "own mirror image; whole: mesh the whole model; auto: mirror when the model is its own mirror image (within "
+      "0.01% of its bounding-box diagonal)";
 
   auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
                                             "place and mirror muscles, render previews, write the bundle");
@@ -74,6 +79,9 @@ int main(int argc, char** argv) {
                     "Muscle strength of the nonlinear calibration's match, overriding the spec's muscles.match_strength")
       ->check(CLI::Range(1e-6, 10.0));
   build->add_flag("--accept-shape", accept_shape, accept_help);
+  build->add_option("--mesh-symmetry", mesh_symmetry, symmetry_help)
+      ->check(CLI::IsMember({"auto", "mirror", "whole"}))
+      ->capture_default_str();
   build->add_flag("--json", json, "Print the report as JSON");
 
   auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
@@ -83,6 +91,9 @@ int main(int argc, char** argv) {
                     "Comma-separated NAME=VERTICES targets (default low=100,medlow=300,med=1000,high=3000,max=10000)");
   tetra->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   tetra->add_flag("--accept-shape", accept_shape, accept_help);
+  tetra->add_option("--mesh-symmetry", mesh_symmetry, symmetry_help)
+      ->check(CLI::IsMember({"auto", "mirror", "whole"}))
+      ->capture_default_str();
   tetra->add_flag("--json", json, "Print the report as JSON");
 
   auto* muscles = app.add_subcommand("muscles", "(Re)place the spec's muscles on every density of a bundle");
@@ -128,6 +139,9 @@ int main(int argc, char** argv) {
     BuildOptions options;
     options.previews = !no_previews;
     options.accept_shape = accept_shape;
+    options.mesh_symmetry = mesh_symmetry == "mirror"  ? BuildOptions::MeshSymmetry::Mirror
+                            : mesh_symmetry == "whole" ? BuildOptions::MeshSymmetry::Whole
+                                                       : BuildOptions::MeshSymmetry::Auto;
     BuildReport report;
     auto spec = [&] {
       AuthorSpec s = read_author_spec(spec_path);

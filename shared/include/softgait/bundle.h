@@ -49,6 +49,9 @@ struct Manifest {
   std::string model_name;   ///< the source model's file name
   std::string source_hash;  ///< content_hash of the source model's bytes
   Plane symmetry{};         ///< left-right mirror plane of the model
+  /// Every density is a half of the model meshed and mirrored across `symmetry`, so each is its own
+  /// mirror image ("mesh_symmetry": "mirrored"; absent, "whole", in bundles before it existed).
+  bool mirrored_mesh = false;
   std::vector<DensityInfo> densities;  ///< coarse to fine
   std::optional<MuscleCalibration> calibration;
 };

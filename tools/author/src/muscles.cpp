@@ -171,7 +171,7 @@ Plane find_symmetry_plane(const SurfaceMesh& surface) {
 
 std::vector<ResolvedMuscle> resolve_muscles(const MuscleSpec& spec, const SurfaceMesh& model, const Plane& plane,
                                             const std::vector<const Density*>& densities,
-                                            const std::string& spec_file) {
+                                            const std::string& spec_file, bool exact_mirror) {
   auto position = [&](const EndpointSpec& e, const std::string& where) -> Vec3 {
     if (e.position) return *e.position;
     for (const Density* d : densities) {
@@ -194,11 +194,12 @@ std::vector<ResolvedMuscle> resolve_muscles(const MuscleSpec& spec, const Surfac
     m.anchors = {position(e.a, where + ".a"), position(e.b, where + ".b")};
     out.push_back(m);
     if (!e.mirror) continue;
-    if (!query) query = std::make_unique<SurfaceQuery>(model);
+    if (!query && !exact_mirror) query = std::make_unique<SurfaceQuery>(model);
     ResolvedMuscle r;
     r.name = e.name.substr(0, e.name.size() - spec.mirror_from.size()) + spec.mirror_to;
     r.mirror_of = e.name;
-    for (int k = 0; k < 2; ++k) r.anchors[static_cast<size_t>(k)] = mirror_point(*query, plane, m.anchors[static_cast<size_t>(k)], probe);
+    for (size_t k = 0; k < 2; ++k)
+      r.anchors[k] = exact_mirror ? plane.reflect(m.anchors[k]) : mirror_point(*query, plane, m.anchors[k], probe);
     out.push_back(r);
   }
   return out;

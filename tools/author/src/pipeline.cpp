@@ -6,6 +6,7 @@
 
 #include "softgait/author/import.h"
 #include "softgait/author/calibration.h"
+#include "softgait/author/mirror.h"
 #include "softgait/author/muscles.h"
 #include "softgait/author/previews.h"
 #include "softgait/author/shape.h"
@@ -65,12 +66,22 @@ std::function<void(const std::string&)> preview_writer(const std::vector<Density
 }
 
 // Mesh every density of `surface` (coarse to fine, sharing one size search) and measure its shape;
-// fills the reports. A density outside `tolerance` is an error naming `where` and `how_to_accept`
-// it, unless `accept`.
-std::vector<Density> mesh_densities(const SurfaceMesh& surface, const std::vector<DensitySpec>& specs,
-                                    const ShapeTolerance& tolerance, bool accept, const std::string& where,
-                                    const std::string& how_to_accept, std::vector<TargetReport>* reports) {
-  std::vector<TetMesh> meshes = tetrahedralize_densities(surface, specs, MeshQuality{}, TargetOptions{}, reports);
+// fills the reports. With `mirror`, each density is the mesh of the half on the negative side of
+// `plane` and its mirror image (mirror.h, MeshQuality::mirror_plane). A density outside
+// `tolerance` is an error naming `where` and `how_to_accept` it, unless `accept`.
+std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& plane, bool mirror,
+                                    const std::vector<DensitySpec>& specs, const ShapeTolerance& tolerance,
+                                    bool accept, const std::string& where, const std::string& how_to_accept,
+                                    std::vector<TargetReport>* reports) {
+  std::vector<TetMesh> meshes;
+  if (mirror) {
+    const SurfaceMesh half = half_surface(surface, plane);
+    MeshQuality quality;
+    quality.mirror_plane = plane;
+    meshes = tetrahedralize_densities(half, specs, quality, TargetOptions{}, reports);
+  } else {
+    meshes = tetrahedralize_densities(surface, specs, MeshQuality{}, TargetOptions{}, reports);
+  }
   std::vector<Density> out;
   for (size_t i = 0; i < meshes.size(); ++i) {
     Density d;
@@ -99,7 +110,7 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   std::vector<const Density*> refs;
   for (const Density& d : densities) refs.push_back(&d);
   std::vector<ResolvedMuscle> muscles =
-      resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file);
+      resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file, manifest.mirrored_mesh);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
   try {
     manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration, spec.muscles.elasticity,
@@ -116,6 +127,7 @@ BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::ve
   BuildReport report;
   report.bundle = out_dir;
   report.symmetry = manifest.symmetry;
+  report.mirrored_mesh = manifest.mirrored_mesh;
   write_bundle(out_dir, manifest, densities, preview_writer(densities, previews, options.previews, &report.previews));
   for (size_t i = 0; i < densities.size(); ++i) {
     DensityReport r = describe(densities[i]);
@@ -129,6 +141,17 @@ BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::ve
   report.calibration = manifest.calibration;
   report.seconds = since(t0);
   return report;
+}
+
+// Whether to mirror the mesh (BuildOptions::mesh_symmetry), recorded in `report`.
+bool choose_mirror(const SurfaceMesh& surface, const Plane& plane, BuildOptions::MeshSymmetry mode,
+                   BuildReport& report) {
+  if (mode == BuildOptions::MeshSymmetry::Whole) return report.mirrored_mesh = false;
+  SurfaceMesh image = surface;
+  for (Vec3& p : image.vertices) p = plane.reflect(p);
+  for (auto& f : image.faces) std::swap(f[1], f[2]);
+  report.model_asymmetry = measure_shape(surface, image).hausdorff_ratio;
+  return report.mirrored_mesh = mode == BuildOptions::MeshSymmetry::Mirror || report.model_asymmetry <= kSymmetricModel;
 }
 
 Manifest make_manifest(const std::string& model_path, const Plane& plane) {
@@ -147,14 +170,18 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   if (spec.model.empty()) throw Error(spec_file, 0, "model: missing (the model file to build from)");
   SurfaceMesh surface = import_model(spec.model);
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
+  BuildReport choice;
+  const bool mirror = choose_mirror(surface, plane, options.mesh_symmetry, choice);
   std::vector<TargetReport> meshing;
   std::vector<Density> densities =
-      mesh_densities(surface, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
+      mesh_densities(surface, plane, mirror, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
                      "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing);
   Manifest manifest = make_manifest(spec.model, plane);
+  manifest.mirrored_mesh = mirror;
   place_muscles(densities, spec, plane, spec_file, manifest);
   BuildReport report = finish(out_dir, manifest, densities, meshing, spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
+  report.model_asymmetry = choice.model_asymmetry;
   return report;
 }
 
@@ -163,12 +190,16 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
   const auto t0 = Clock::now();
   SurfaceMesh surface = import_model(model);
   const Plane plane = find_symmetry_plane(surface);
+  BuildReport choice;
+  const bool mirror = choose_mirror(surface, plane, options.mesh_symmetry, choice);
   std::vector<TargetReport> meshing;
-  std::vector<Density> densities = mesh_densities(surface, specs, ShapeTolerance{}, options.accept_shape, model,
+  std::vector<Density> densities = mesh_densities(surface, plane, mirror, specs, ShapeTolerance{}, options.accept_shape, model,
                                                   "accept it with --accept-shape", &meshing);
-  BuildReport report =
-      finish(out_dir, make_manifest(model, plane), densities, meshing, PreviewSpec{}, options, t0);
+  Manifest manifest = make_manifest(model, plane);
+  manifest.mirrored_mesh = mirror;
+  BuildReport report = finish(out_dir, manifest, densities, meshing, PreviewSpec{}, options, t0);
   report.symmetry_found = true;
+  report.model_asymmetry = choice.model_asymmetry;
   return report;
 }
 
@@ -189,6 +220,7 @@ BuildReport bundle_info(const std::string& bundle_dir) {
   BuildReport report;
   report.bundle = bundle_dir;
   report.symmetry = bundle.manifest.symmetry;
+  report.mirrored_mesh = bundle.manifest.mirrored_mesh;
   for (const Density& d : bundle.densities) report.densities.push_back(describe(d));
   report.muscles = static_cast<int>(bundle.densities.front().muscles.size());
   report.calibration = bundle.manifest.calibration;
@@ -202,6 +234,16 @@ std::string format_report(const BuildReport& r) {
                     ", " + format_double(r.symmetry.normal.y) + ", " + format_double(r.symmetry.normal.z) +
                     ") offset " + format_double(r.symmetry.offset) + (r.symmetry_found ? " (found from the model)" : "") +
                     "\n";
+  out += std::string("mesh: ") +
+         (r.mirrored_mesh ? "a half of the model and its mirror image, at every density"
+                          : "the whole model, not mirrored");
+  if (r.model_asymmetry >= 0) {
+    char text[160];
+    std::snprintf(text, sizeof text, " (the model is %.4f%% of its bounding-box diagonal from its mirror image)",
+                  100 * r.model_asymmetry);
+    out += text;
+  }
+  out += "\n";
   if (r.calibration) {
     const MuscleCalibration& c = *r.calibration;
     out += "muscle calibration: " + c.method + " for elasticity " + to_string(c.elasticity) + ", scales relative to " + c.reference;
@@ -240,6 +282,8 @@ std::string format_report_json(const BuildReport& r) {
   root["muscles"] = r.muscles;
   root["symmetry_plane"] = {{"normal", {r.symmetry.normal.x, r.symmetry.normal.y, r.symmetry.normal.z}},
                             {"offset", r.symmetry.offset}};
+  root["mesh_symmetry"] = r.mirrored_mesh ? "mirrored" : "whole";
+  root["model_asymmetry"] = r.model_asymmetry >= 0 ? json::Json(r.model_asymmetry) : json::Json();
   json::Json list = json::Json::array();
   for (const DensityReport& d : r.densities) {
     list.push_back({{"name", d.name},

@@ -2,6 +2,7 @@
 // Mesh_3 tetrahedralization, tetrahedral remeshing of coarse densities, the size searches, and the
 // self-intersection test used by import. (shape_cgal.cpp, the other CGAL file, measures shapes.)
 #include "softgait/author/tetrahedralize.h"
+#include "softgait/author/mirror.h"
 
 #include <algorithm>
 #include <array>
@@ -99,52 +100,26 @@ void require_closed(const SurfaceMesh& surface) {
                                  std::to_string(edge.second) + ") has one face (expected a closed surface)");
 }
 
-// Canonical tet mesh of the complex's cells: vertices in lexicographic position order, each tet
-// positively oriented and rotated (by an even permutation) to start at its smallest index, tets
-// sorted. Independent of CGAL's container order, so equal meshes give equal bytes.
-// `cells` are the cells to take (Mesh_3's complex, or a remeshed triangulation's inner cells).
+// Canonical tet mesh (canonical_tet_mesh) of the complex's cells, independent of CGAL's container
+// order, so equal meshes give equal bytes. `cells` are the cells to take (Mesh_3's complex, or a
+// remeshed triangulation's inner cells).
 template <class Handle, class Cells>
 TetMesh extract_cells(const Cells& in_complex) {
   std::map<Handle, int> index;
-  std::vector<std::array<Handle, 4>> cells;
-  for (const auto& c : in_complex) {
-    std::array<Handle, 4> cell;
-    for (int i = 0; i < 4; ++i) {
-      cell[i] = c->vertex(i);
-      index.emplace(cell[i], 0);
-    }
-    cells.push_back(cell);
-  }
-  std::vector<std::pair<Vec3, Handle>> points;
-  points.reserve(index.size());
-  for (const auto& [v, unused] : index) {
-    const auto& p = v->point().point();
-    points.push_back({Vec3{p.x(), p.y(), p.z()}, v});
-  }
-  std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) {
-    return std::tie(a.first.x, a.first.y, a.first.z) < std::tie(b.first.x, b.first.y, b.first.z);
-  });
   TetMesh mesh;
-  mesh.vertices.reserve(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    index[points[i].second] = static_cast<int>(i);
-    mesh.vertices.push_back(points[i].first);
-  }
-  mesh.tets.reserve(cells.size());
-  for (const auto& cell : cells) {
-    std::array<int, 4> t{index[cell[0]], index[cell[1]], index[cell[2]], index[cell[3]]};
-    const auto& v = mesh.vertices;
-    if (tet_volume6(v[t[0]], v[t[1]], v[t[2]], v[t[3]]) < 0) std::swap(t[2], t[3]);
-    // Bring the smallest index first with an even permutation, then rotate the other three.
-    const int k = static_cast<int>(std::min_element(t.begin(), t.end()) - t.begin());
-    if (k == 1) t = {t[1], t[0], t[3], t[2]};
-    if (k == 2) t = {t[2], t[3], t[0], t[1]};
-    if (k == 3) t = {t[3], t[2], t[1], t[0]};
-    while (t[1] > t[2] || t[1] > t[3]) t = {t[0], t[2], t[3], t[1]};
+  for (const auto& c : in_complex) {
+    std::array<int, 4> t{};
+    for (int i = 0; i < 4; ++i) {
+      const auto [at, added] = index.emplace(c->vertex(i), static_cast<int>(mesh.vertices.size()));
+      if (added) {
+        const auto& p = c->vertex(i)->point().point();
+        mesh.vertices.push_back(Vec3{p.x(), p.y(), p.z()});
+      }
+      t[i] = at->second;
+    }
     mesh.tets.push_back(t);
   }
-  std::sort(mesh.tets.begin(), mesh.tets.end());
-  return mesh;
+  return canonical_tet_mesh(mesh);
 }
 
 TetMesh extract(const Complex& c3t3) {
@@ -268,9 +243,17 @@ bool boundary_is_manifold(const TetMesh& mesh) {
 // boundary faces around it; a vertex left in no tet is dropped). Only bad tets are removed, so the
 // smallest dihedral angle never decreases. Mesh_3 leaves such tets where all four vertices lie on
 // the surface (flat patches, tightly curved parts) and perturb and exude cannot fix them, since
-// surface vertices must stay on the surface. Returns the number of tets removed.
-int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
+// surface vertices must stay on the surface; a tet with a vertex inside the body is kept (its
+// removal would dent the surface down to that vertex), and so is one touching `keep_on` (a half
+// mesh's cut, so that the halves still meet face to face). Returns the number of tets removed.
+int peel_boundary_slivers(TetMesh& mesh, double min_angle, const std::optional<Plane>& keep_on) {
   int removed_total = 0;
+  std::vector<char> on_plane(mesh.vertices.size(), 0);  // vertices of keep_on (touching tets stay)
+  if (keep_on) {
+    const double tolerance = kOnPlaneTolerance * bounding_box(mesh.vertices).diagonal();
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+      on_plane[v] = std::abs(keep_on->signed_distance(mesh.vertices[v])) <= tolerance;
+  }
   for (int pass = 0; pass < 64; ++pass) {
     std::vector<Face> boundary;
     std::vector<std::vector<Face>> per_vertex;
@@ -285,6 +268,7 @@ int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
       const auto& tet = mesh.tets[t];
       // Tets sharing no vertex change disjoint fans, so each check sees the current boundary.
       if (touched[tet[0]] || touched[tet[1]] || touched[tet[2]] || touched[tet[3]]) continue;
+      if (on_plane[tet[0]] || on_plane[tet[1]] || on_plane[tet[2]] || on_plane[tet[3]]) continue;
       const std::array<Vec3, 4> p{mesh.vertices[tet[0]], mesh.vertices[tet[1]], mesh.vertices[tet[2]], mesh.vertices[tet[3]]};
       if (tet_min_dihedral_deg(p) >= min_angle) continue;
       std::array<Face, 4> faces;
@@ -296,6 +280,10 @@ int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
         count += on_boundary[skip];
       }
       if (count == 0 || count == 4) continue;  // interior, or a lone tet
+      // A vertex inside the body would come to the boundary: a dent, not a peeled sliver.
+      if (per_vertex[tet[0]].empty() || per_vertex[tet[1]].empty() || per_vertex[tet[2]].empty() ||
+          per_vertex[tet[3]].empty())
+        continue;
       bool ok = true;
       for (int v : tet) {
         // The fan at v after the removal: its boundary faces flip between boundary and inner.
@@ -339,11 +327,19 @@ int peel_boundary_slivers(TetMesh& mesh, double min_angle) {
   return removed_total;
 }
 
-int count_vertices(const Complex& c3t3) {
+// Vertices of the complex's cells; with `mirror`, of the complex and its mirror image across it
+// (mirrored_tet_mesh): twice as many, less those on the plane.
+int count_vertices(const Complex& c3t3, const std::optional<Plane>& mirror = std::nullopt) {
   std::set<VertexHandle> used;
   for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c)
     for (int i = 0; i < 4; ++i) used.insert(c->vertex(i));
-  return static_cast<int>(used.size());
+  if (!mirror) return static_cast<int>(used.size());
+  std::vector<Vec3> points;
+  for (const VertexHandle v : used) points.push_back({v->point().x(), v->point().y(), v->point().z()});
+  const double tolerance = kOnPlaneTolerance * bounding_box(points).diagonal();
+  int on_plane = 0;
+  for (const Vec3& p : points) on_plane += std::abs(mirror->signed_distance(p)) <= tolerance;
+  return 2 * static_cast<int>(points.size()) - on_plane;
 }
 
 // Perturber visitor that stops the perturbation after a number of vertex moves.
@@ -375,8 +371,13 @@ class Mesher {
     if (quality.protect_features) m_domain.detect_features(quality.feature_angle_deg);
     const Box3 box = bounding_box(surface.vertices);
     m_diagonal = box.diagonal();
-    m_volume = volume(surface);
+    m_volume = volume(surface) * copies();
   }
+
+  // 2 where the meshes are a half's and its mirror image (quality.mirror_plane), else 1.
+  double copies() const { return m_quality.mirror_plane ? 2.0 : 1.0; }
+  // Vertices of the mesh finish() makes of `c3t3` (before peeling).
+  int count(const Complex& c3t3) const { return count_vertices(c3t3, m_quality.mirror_plane); }
 
   double diagonal() const { return m_diagonal; }
   double enclosed_volume() const { return m_volume; }
@@ -473,7 +474,15 @@ class Mesher {
 
   TetMesh finish(TetMesh mesh, double* angle) const {
     if (mesh.tets.empty()) throw Error(kWhere, 0, "the mesher produced no tetrahedra (expected a surface bounding a volume)");
-    if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg);
+    if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg, m_quality.mirror_plane);
+    if (m_quality.mirror_plane) {
+      try {
+        mesh = mirrored_tet_mesh(mesh, *m_quality.mirror_plane);
+      } catch (const Error&) {
+        *angle = kNotManifold;  // the halves do not meet in one closed surface
+        return mesh;
+      }
+    }
     *angle = boundary_is_manifold(mesh) ? min_dihedral_angle_deg(mesh) : kNotManifold;
     return mesh;
   }
@@ -643,7 +652,7 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     Complex c3t3;
     mesher.refine(size, c3t3);
     ++runs;
-    const Sample s{size, count_vertices(c3t3)};
+    const Sample s{size, mesher.count(c3t3)};
     if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
       samples.push_back(s);
     if (!have_best_complex || deviation(s.vertices, target) <= deviation(best_sample.vertices, target)) {
@@ -679,7 +688,7 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     Complex c3t3;
     mesher.refine(size, c3t3);
     ++runs;
-    const int count = count_vertices(c3t3);
+    const int count = mesher.count(c3t3);
     if (deviation(count, target) > options.tolerance) continue;
     retried_vertices += count;
     if (mesher.quality().optimize) mesher.optimize(c3t3, retry.smooth);
@@ -739,7 +748,7 @@ TetMesh search_remeshed(const Mesher& mesher, const Complex& base, int target, c
                                std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs)");
   length_found = best_sample.size;
   const MeshQuality& q = mesher.quality();
-  for (const double nudge : {1.01, 0.99, 1.02, 0.98, 1.035, 0.965}) {
+  for (const double nudge : {1.01, 0.99, 1.02, 0.98, 1.035, 0.965, 1.05, 0.95, 1.07, 0.93}) {
     if (best_angle != kNotManifold && (!q.optimize || best_angle >= q.min_dihedral_deg)) break;
     double angle = 0;
     TetMesh mesh = mesher.remesh(base, best_sample.size * nudge, &angle);
@@ -771,9 +780,10 @@ class Searcher {
       if (m_floor < 0) {
         m_first.refine(m_first.diagonal(), m_floor_complex);
         ++runs;
-        m_floor = count_vertices(m_floor_complex);
+        m_floor = m_first.count(m_floor_complex);
         m_first_samples.push_back({m_first.diagonal(), m_floor});
-        m_floor_exact = std::abs(volume(extract(m_floor_complex)) / m_first.enclosed_volume() - 1) <= kExactVolume;
+        m_floor_exact =
+            std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() - 1) <= kExactVolume;
       }
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }

@@ -60,10 +60,12 @@ struct ResolvedMuscle {
 
 /// Resolve every spec muscle to anchor positions and add the mirrored ones (each after its
 /// original). Vertex endpoints are looked up in `densities` (name, tet mesh); `model` is the
-/// source surface the mirror is cast onto.
+/// source surface the mirror is cast onto. With `exact_mirror` (a model that is its own mirror
+/// image: a mirrored mesh, Manifest::mirrored_mesh), a mirrored anchor is the exact reflection,
+/// not a ray cast (Embree's, in single precision, moves it by ~1e-9 of the model's size).
 std::vector<ResolvedMuscle> resolve_muscles(const MuscleSpec& spec, const SurfaceMesh& model, const Plane& plane,
                                             const std::vector<const Density*>& densities,
-                                            const std::string& spec_file);
+                                            const std::string& spec_file, bool exact_mirror = false);
 
 /// The resolved muscles snapped to one density (surface vertices only, if asked). Throws Error
 /// naming the density if two muscles end up joining the same pair of vertices.

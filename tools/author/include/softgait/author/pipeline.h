@@ -29,6 +29,9 @@ struct BuildReport {
   std::string bundle;
   Plane symmetry{};
   bool symmetry_found = false;  ///< true when the plane was found from the model, not given
+  bool mirrored_mesh = false;   ///< the densities are a half meshed and mirrored (Manifest::mirrored_mesh)
+  double model_asymmetry = -1;  ///< Hausdorff distance between the model and its mirror image over its
+                                ///< bounding-box diagonal (-1: not measured, as by info)
   int muscles = 0;
   std::optional<MuscleCalibration> calibration;  ///< how the muscles' strengths were calibrated
   std::vector<DensityReport> densities;
@@ -39,7 +42,15 @@ struct BuildReport {
 struct BuildOptions {
   bool previews = true;       ///< render previews/ into the bundle
   bool accept_shape = false;  ///< write densities outside the shape tolerance instead of failing
+  /// Auto: mirror (mesh half the model and its mirror image, mirror.h, so that every density is
+  /// its own mirror image) when the model is its own mirror image within kSymmetricModel, else mesh
+  /// it whole. Mirror: always (the shape check judges the result). Whole: never.
+  enum class MeshSymmetry { Auto, Mirror, Whole } mesh_symmetry = MeshSymmetry::Auto;
 };
+
+/// A model within this fraction of its bounding-box diagonal of its mirror image (the Hausdorff
+/// distance) counts as symmetric: equal up to the rounding of its file's coordinates.
+inline constexpr double kSymmetricModel = 1e-4;
 
 /// `softgait-author build`: import the spec's model, mesh every density, measure its shape against
 /// the model (recorded in the manifest; a density outside spec.shape_tolerance is an error unless

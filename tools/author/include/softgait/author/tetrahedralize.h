@@ -1,6 +1,7 @@
 #pragma once
 /// Tetrahedral meshing of a validated surface (CGAL Mesh_3 with sharp-feature protection), at a
 /// given size or at a target vertex count. Same input and settings give a byte-identical mesh.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,8 @@ struct MeshQuality {
   unsigned seed = 0;                    ///< seed of CGAL's random generators
   bool manifold = false;                ///< Mesh_3's manifold option: refine until the boundary is
                                         ///< manifold (more vertices where thin parts touch)
+  std::optional<Plane> mirror_plane;    ///< a half model's cut, to be mirrored (mirror.h): boundary
+                                        ///< slivers touching it are kept, so the halves still meet
   double remesh_edge_length = 0;        ///< tetrahedralize only: > 0 coarsens the refined mesh (no
                                         ///< perturb/exude) by CGAL's tetrahedral remeshing towards
                                         ///< edges of this length, keeping flat patches and sharp edges

@@ -1,0 +1,29 @@
+#pragma once
+/// Mirror-symmetric tet meshes: the half of a surface on one side of its symmetry plane, and a tet
+/// mesh of that half completed by its mirror image. A body meshed this way is its own mirror image
+/// at every density, so a gait and its left-right swap move it alike (docs/design.md, "One robot at
+/// every density").
+#include "softgait/geometry.h"
+
+namespace softgait::author {
+
+/// The closed surface of the part of `surface` (closed, outward) on the negative side of `plane`
+/// (opposite its normal), capped on the plane (CGAL's corefinement clip). Throws Error if the plane
+/// misses the body or the clipped part is not a closed 2-manifold.
+SurfaceMesh half_surface(const SurfaceMesh& surface, const Plane& plane);
+
+/// A vertex within this fraction of a mesh's bounding-box diagonal of the plane lies on it.
+inline constexpr double kOnPlaneTolerance = 1e-9;
+
+/// `half` (a tet mesh of a half_surface) and its mirror image across `plane`, sharing the vertices
+/// on the plane (kOnPlaneTolerance): they are moved onto it first. Canonical order
+/// (canonical_tet_mesh). Throws Error if `half` reaches across the plane or its faces on the plane
+/// do not close the union.
+TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane);
+
+/// `mesh` with its vertices in lexicographic position order, each tet positively oriented and
+/// rotated (by an even permutation) to start at its smallest index, and the tets sorted: equal
+/// meshes give equal bytes whatever order they were made in. Drops vertices of no tet.
+TetMesh canonical_tet_mesh(const TetMesh& mesh);
+
+}  // namespace softgait::author
