@@ -18,6 +18,7 @@
 #include "sim_test_util.h"
 #include "softgait/author/calibration.h"
 #include "softgait/error.h"
+#include "softgait/evolve/fidelity.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/rng.h"
 #include "softgait/evolve/run.h"
@@ -300,7 +301,7 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
 // (bundles before 2026-12-21), 15 of 16 were within +-15% and bl_front_r was 15.9% below on low
 // (0.2005 / 0.2415 / 0.2728: at 20-27% strain a coarse mesh stiffens more); uncalibrated, 4 of 16
 // and the worst 2.6x off.
-// On the ground the footing differs per mesh (see docs/design.md).
+// On the ground: the next test.
 TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   const char* densities[] = {"low", "medlow", "med"};
   const size_t count = quadruped_model("low").muscles().size();
@@ -339,6 +340,43 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   }
   RecordProperty("within_15_percent", within);
   EXPECT_EQ(within, static_cast<int>(count));
+}
+
+// On the ground too (softgait-evolve fidelity's measure: settled with muscles off, then each muscle
+// fired alone, default material, friction 0.8), every muscle contracts within +-15% of its mean
+// across low, medlow and med, and a muscle and its mirror image contract alike. Measured on the
+// mirrored meshes: worst bl_back_l/r, +-14.7%. On the meshes made whole, 13 of 16 (worst belly_l
+// +19.7% on low), a muscle and its mirror image up to 14% apart on one density.
+TEST(QuadrupedSim, EveryMuscleContractsTheSameOnTheGroundAtEveryDensity) {
+  FidelityOptions o;
+  o.bundle = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+  o.densities = {"low", "medlow", "med"};
+  const FidelityReport report = measure_fidelity(o);
+  ASSERT_EQ(report.densities.size(), 3u);
+  const size_t count = report.muscles.size();
+  ASSERT_EQ(count, 16u);
+  int within = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const std::string& name = report.muscles[k];
+    double mean = 0;
+    for (const DensityFidelity& d : report.densities) mean += d.ground_contraction[k] / 3.0;
+    ASSERT_GT(mean, 0.01) << name;
+    bool in = true;
+    for (const DensityFidelity& d : report.densities) {
+      RecordProperty(name + "_" + d.density, std::to_string(d.ground_contraction[k]));
+      in = in && std::abs(d.ground_contraction[k] / mean - 1.0) <= 0.15;
+      EXPECT_NEAR(d.ground_contraction[k] / mean, 1.0, 0.15) << name << " on " << d.density;
+    }
+    within += in;
+    if (name.size() > 2 && name.compare(name.size() - 2, 2, "_l") == 0) {
+      const auto mirror = std::find(report.muscles.begin(), report.muscles.end(), name.substr(0, name.size() - 2) + "_r");
+      ASSERT_NE(mirror, report.muscles.end()) << name;
+      const size_t m = static_cast<size_t>(mirror - report.muscles.begin());
+      for (const DensityFidelity& d : report.densities)
+        EXPECT_NEAR(d.ground_contraction[m], d.ground_contraction[k], 1e-3 * d.ground_contraction[k]) << name << " on " << d.density;
+    }
+  }
+  RecordProperty("within_15_percent", within);
 }
 
 // The author's nonlinear calibration rests on its static solve giving the contraction the
