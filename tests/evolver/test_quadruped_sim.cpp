@@ -101,6 +101,10 @@ TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
                      std::to_string(norm(path_c - path_a) / a.distance));
       EXPECT_NEAR(b.distance, a.distance, chaos);
       EXPECT_LE(norm(path_b - path_a), chaos);
+      // The nudge's change is small (measured: at most 1.2% of the distance), so the bound is tight;
+      // on low the two runs agree to the last digits (measured: equal to 9 digits).
+      EXPECT_LT(norm(path_c - path_a), 0.05 * a.distance);
+      if (std::string(density) == "low") EXPECT_NEAR(b.distance, a.distance, 1e-9 * a.distance);
     }
   }
 }
@@ -296,7 +300,8 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
 // (softgait-author) makes a muscle strain each mesh as much as the densest one, and at the default
 // strength matches the coarse meshes to med in the nonlinear material. Measured under the nodal
 // element (the default; its calibration matches at strength 0.05, half the default strength, where
-// every leg muscle has a static equilibrium): all 16 within +-8.9% of their mean. Per tet
+// every leg muscle has a static equilibrium): all 16 within +-8.4% of their mean (+-8.9% on the meshes
+// made whole). Per tet
 // (2026-12-21, matched at the default strength 0.1): within +-2%. With the linear calibration alone
 // (bundles before 2026-12-21), 15 of 16 were within +-15% and bl_front_r was 15.9% below on low
 // (0.2005 / 0.2415 / 0.2728: at 20-27% strain a coarse mesh stiffens more); uncalibrated, 4 of 16
@@ -332,7 +337,7 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
     for (int d = 0; d < 3; ++d) {
       RecordProperty(name + "_" + densities[d], std::to_string(contraction[k][d]));
       in = in && std::abs(contraction[k][d] / mean - 1.0) <= 0.15;
-      // The bound is +-15%; the calibration holds +-8.9%, so a regression shows before.
+      // The bound is +-15%; the calibration holds +-8.4%, so a regression shows before.
       EXPECT_NEAR(contraction[k][d] / mean, 1.0, 0.1) << name << " on " << densities[d] << ": " << contraction[k][0] << " / "
                                                        << contraction[k][1] << " / " << contraction[k][2];
     }
@@ -348,8 +353,10 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
 // mirrored meshes: worst bl_back_l/r, +-14.7%. On the meshes made whole, 13 of 16 (worst belly_l
 // +19.7% on low), a muscle and its mirror image up to 14% apart on one density.
 TEST(QuadrupedSim, EveryMuscleContractsTheSameOnTheGroundAtEveryDensity) {
+  const char* bundle = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+  ASSERT_NE(bundle, nullptr) << "SOFTGAIT_QUADRUPED_BUNDLE is not set (run the test through ctest)";
   FidelityOptions o;
-  o.bundle = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
+  o.bundle = bundle;
   o.densities = {"low", "medlow", "med"};
   const FidelityReport report = measure_fidelity(o);
   ASSERT_EQ(report.densities.size(), 3u);

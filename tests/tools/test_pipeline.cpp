@@ -90,6 +90,23 @@ TEST(Pipeline, BuildsTheShippedRobotDeterministically) {
   // Re-placing the same muscles on the bundle changes nothing.
   place_bundle_muscles((t.path / "b").string(), small_spec(), spec_file);
   EXPECT_EQ(tree_bytes(t.path / "a"), tree_bytes(t.path / "b"));
+
+  // The shipped robot is its own mirror image, so its meshes are mirrored; muscles placed with
+  // another plane are refused on them (their ends would be reflected across it).
+  EXPECT_TRUE(r.mirrored_mesh);
+  EXPECT_TRUE(b.manifest.mirrored_mesh);
+  EXPECT_LE(r.model_asymmetry, kSymmetricModel);
+  AuthorSpec tilted = small_spec();
+  tilted.symmetry = Plane{{1, 0, 0}, 0.0};
+  std::string message;
+  try {
+    place_bundle_muscles((t.path / "b").string(), tilted, spec_file);
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  EXPECT_EQ(message, spec_file + ": symmetry_plane: differs from the plane the bundle's meshes are mirrored across "
+                                 "(expected that plane, or none)");
+  EXPECT_EQ(tree_bytes(t.path / "a"), tree_bytes(t.path / "b"));
 }
 
 TEST(Pipeline, PreviewsShowTheBodyAndItsMuscles) {

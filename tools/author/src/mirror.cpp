@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <numeric>
 #include <tuple>
 
@@ -45,25 +44,32 @@ TetMesh canonical_tet_mesh(const TetMesh& mesh) {
   return out;
 }
 
-TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane) {
+std::vector<char> on_plane(const std::vector<Vec3>& points, const Plane& plane) {
+  const double tolerance = kOnPlaneTolerance * bounding_box(points).diagonal();
+  std::vector<char> out(points.size(), 0);
+  for (size_t i = 0; i < points.size(); ++i) out[i] = std::abs(plane.signed_distance(points[i])) <= tolerance;
+  return out;
+}
+
+TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane, std::string* problem) {
   const int n = static_cast<int>(half.vertices.size());
-  const double tolerance = kOnPlaneTolerance * bounding_box(half.vertices).diagonal();
+  const std::vector<char> shared = on_plane(half.vertices, plane);
+  std::string found;  // the first problem
   TetMesh both;
   both.vertices = half.vertices;
   std::vector<int> image(n);  // index of each vertex's mirror image
-  std::vector<char> on_plane(n, 0);
   for (int i = 0; i < n; ++i) {
     Vec3& p = both.vertices[i];
     const double d = plane.signed_distance(p);
-    if (d > tolerance)
-      throw Error("mirror", 0, "the half mesh reaches " + std::to_string(d) + " across the symmetry plane");
-    if (d >= -tolerance) {
+    if (d > 0 && !shared[i] && found.empty())
+      found = "vertex " + std::to_string(i) + " of the half mesh lies " + std::to_string(d) +
+              " across the symmetry plane (expected none beyond it)";
+    if (shared[i]) {
       p = p - plane.normal * d;
       // An axis-aligned plane (the usual case) puts the vertex on it exactly.
       if (plane.normal.x == 0 && plane.normal.y == 0) p.z = plane.offset / plane.normal.z;
       if (plane.normal.x == 0 && plane.normal.z == 0) p.y = plane.offset / plane.normal.y;
       if (plane.normal.y == 0 && plane.normal.z == 0) p.x = plane.offset / plane.normal.x;
-      on_plane[i] = 1;
       image[i] = i;
     } else {
       image[i] = static_cast<int>(both.vertices.size());
@@ -71,23 +77,16 @@ TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane) {
     }
   }
   both.tets = half.tets;
-  for (const auto& t : half.tets) {
-    if (on_plane[t[0]] && on_plane[t[1]] && on_plane[t[2]] && on_plane[t[3]])
-      throw Error("mirror", 0, "a tet of the half mesh lies flat on the symmetry plane");
+  for (size_t k = 0; k < half.tets.size(); ++k) {
+    const auto& t = half.tets[k];
+    if (shared[t[0]] && shared[t[1]] && shared[t[2]] && shared[t[3]] && found.empty())
+      found = "tet " + std::to_string(k) + " of the half mesh lies flat on the symmetry plane";
     both.tets.push_back({image[t[0]], image[t[1]], image[t[3]], image[t[2]]});  // odd swap: the mirror's orientation
   }
-  // The faces on the plane must each be shared by one tet of each half: count faces of the union.
-  std::map<std::array<int, 3>, int> faces;
-  for (const auto& t : both.tets)
-    for (int skip = 0; skip < 4; ++skip) {
-      std::array<int, 3> f{};
-      for (int k = 0, j = 0; k < 4; ++k)
-        if (k != skip) f[j++] = t[k];
-      std::sort(f.begin(), f.end());
-      ++faces[f];
-    }
-  for (const auto& [f, count] : faces)
-    if (count > 2) throw Error("mirror", 0, "a face on the symmetry plane is shared by more than two tets");
+  if (!found.empty()) {
+    if (!problem) throw Error(found);
+    *problem = found;
+  }
   return canonical_tet_mesh(both);
 }
 

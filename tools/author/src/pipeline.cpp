@@ -75,7 +75,12 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& pla
                                     std::vector<TargetReport>* reports) {
   std::vector<TetMesh> meshes;
   if (mirror) {
-    const SurfaceMesh half = half_surface(surface, plane);
+    SurfaceMesh half;
+    try {
+      half = half_surface(surface, plane);
+    } catch (const Error& e) {
+      throw Error(where, 0, std::string("symmetry_plane: ") + e.what() + " (mesh it whole with --mesh-symmetry whole)");
+    }
     MeshQuality quality;
     quality.mirror_plane = plane;
     meshes = tetrahedralize_densities(half, specs, quality, TargetOptions{}, reports);
@@ -208,6 +213,11 @@ BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec
   const auto t0 = Clock::now();
   Bundle bundle = read_bundle(bundle_dir);
   const Plane plane = spec.symmetry ? *spec.symmetry : bundle.manifest.symmetry;
+  const Plane& meshed = bundle.manifest.symmetry;
+  if (bundle.manifest.mirrored_mesh && (plane.normal.x != meshed.normal.x || plane.normal.y != meshed.normal.y ||
+                                        plane.normal.z != meshed.normal.z || plane.offset != meshed.offset))
+    throw Error(spec_file, 0, "symmetry_plane: differs from the plane the bundle's meshes are mirrored across "
+                              "(expected that plane, or none)");
   Manifest manifest = bundle.manifest;
   manifest.symmetry = plane;
   place_muscles(bundle.densities, spec, plane, spec_file, manifest);

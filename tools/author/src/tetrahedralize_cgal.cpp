@@ -248,12 +248,8 @@ bool boundary_is_manifold(const TetMesh& mesh) {
 // mesh's cut, so that the halves still meet face to face). Returns the number of tets removed.
 int peel_boundary_slivers(TetMesh& mesh, double min_angle, const std::optional<Plane>& keep_on) {
   int removed_total = 0;
-  std::vector<char> on_plane(mesh.vertices.size(), 0);  // vertices of keep_on (touching tets stay)
-  if (keep_on) {
-    const double tolerance = kOnPlaneTolerance * bounding_box(mesh.vertices).diagonal();
-    for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-      on_plane[v] = std::abs(keep_on->signed_distance(mesh.vertices[v])) <= tolerance;
-  }
+  // Vertices of keep_on: tets touching them stay.
+  const std::vector<char> on_cut = keep_on ? on_plane(mesh.vertices, *keep_on) : std::vector<char>(mesh.vertices.size(), 0);
   for (int pass = 0; pass < 64; ++pass) {
     std::vector<Face> boundary;
     std::vector<std::vector<Face>> per_vertex;
@@ -268,7 +264,7 @@ int peel_boundary_slivers(TetMesh& mesh, double min_angle, const std::optional<P
       const auto& tet = mesh.tets[t];
       // Tets sharing no vertex change disjoint fans, so each check sees the current boundary.
       if (touched[tet[0]] || touched[tet[1]] || touched[tet[2]] || touched[tet[3]]) continue;
-      if (on_plane[tet[0]] || on_plane[tet[1]] || on_plane[tet[2]] || on_plane[tet[3]]) continue;
+      if (on_cut[tet[0]] || on_cut[tet[1]] || on_cut[tet[2]] || on_cut[tet[3]]) continue;
       const std::array<Vec3, 4> p{mesh.vertices[tet[0]], mesh.vertices[tet[1]], mesh.vertices[tet[2]], mesh.vertices[tet[3]]};
       if (tet_min_dihedral_deg(p) >= min_angle) continue;
       std::array<Face, 4> faces;
@@ -336,10 +332,8 @@ int count_vertices(const Complex& c3t3, const std::optional<Plane>& mirror = std
   if (!mirror) return static_cast<int>(used.size());
   std::vector<Vec3> points;
   for (const VertexHandle v : used) points.push_back({v->point().x(), v->point().y(), v->point().z()});
-  const double tolerance = kOnPlaneTolerance * bounding_box(points).diagonal();
-  int on_plane = 0;
-  for (const Vec3& p : points) on_plane += std::abs(mirror->signed_distance(p)) <= tolerance;
-  return 2 * static_cast<int>(points.size()) - on_plane;
+  const std::vector<char> shared = on_plane(points, *mirror);
+  return 2 * static_cast<int>(points.size()) - static_cast<int>(std::count(shared.begin(), shared.end(), 1));
 }
 
 // Perturber visitor that stops the perturbation after a number of vertex moves.
@@ -476,9 +470,9 @@ class Mesher {
     if (mesh.tets.empty()) throw Error(kWhere, 0, "the mesher produced no tetrahedra (expected a surface bounding a volume)");
     if (m_quality.optimize) peel_boundary_slivers(mesh, m_quality.min_dihedral_deg, m_quality.mirror_plane);
     if (m_quality.mirror_plane) {
-      try {
-        mesh = mirrored_tet_mesh(mesh, *m_quality.mirror_plane);
-      } catch (const Error&) {
+      std::string problem;  // the union is returned all the same, so that the search counts it
+      mesh = mirrored_tet_mesh(mesh, *m_quality.mirror_plane, &problem);
+      if (!problem.empty()) {
         *angle = kNotManifold;  // the halves do not meet in one closed surface
         return mesh;
       }

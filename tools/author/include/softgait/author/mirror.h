@@ -3,6 +3,9 @@
 /// mesh of that half completed by its mirror image. A body meshed this way is its own mirror image
 /// at every density, so a gait and its left-right swap move it alike (docs/design.md, "One robot at
 /// every density").
+#include <string>
+#include <vector>
+
 #include "softgait/geometry.h"
 
 namespace softgait::author {
@@ -12,14 +15,18 @@ namespace softgait::author {
 /// misses the body or the clipped part is not a closed 2-manifold.
 SurfaceMesh half_surface(const SurfaceMesh& surface, const Plane& plane);
 
-/// A vertex within this fraction of a mesh's bounding-box diagonal of the plane lies on it.
+/// A point within this fraction of its set's bounding-box diagonal of the plane lies on it.
 inline constexpr double kOnPlaneTolerance = 1e-9;
 
+/// Per point of `points`, 1 where it lies on `plane` (kOnPlaneTolerance), else 0.
+std::vector<char> on_plane(const std::vector<Vec3>& points, const Plane& plane);
+
 /// `half` (a tet mesh of a half_surface) and its mirror image across `plane`, sharing the vertices
-/// on the plane (kOnPlaneTolerance): they are moved onto it first. Canonical order
-/// (canonical_tet_mesh). Throws Error if `half` reaches across the plane or its faces on the plane
-/// do not close the union.
-TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane);
+/// on the plane (on_plane): they are moved onto it first. Canonical order (canonical_tet_mesh).
+/// If `half` reaches across the plane or a tet of it lies flat on the plane, throws Error naming
+/// the vertex or tet; with `problem`, says so there instead and returns the union all the same (a
+/// mesh with the mirrored vertex count, for the size search to count).
+TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane, std::string* problem = nullptr);
 
 /// `mesh` with its vertices in lexicographic position order, each tet positively oriented and
 /// rotated (by an even permutation) to start at its smallest index, and the tets sorted: equal
