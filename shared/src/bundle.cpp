@@ -73,8 +73,9 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
   sym.finish();
   if (top.has("mesh_symmetry")) {
     const std::string s = top.string("mesh_symmetry");
-    if (s != "mirrored" && s != "whole") top.fail("mesh_symmetry", "\"" + s + "\", expected \"mirrored\" or \"whole\"");
-    m.mirrored_mesh = s == "mirrored";
+    if (s != mesh_symmetry_name(true) && s != mesh_symmetry_name(false))
+      top.fail("mesh_symmetry", "\"" + s + "\", expected \"mirrored\" or \"whole\"");
+    m.mirrored_mesh = s == mesh_symmetry_name(true);
   }
   const json::Json& list = top.at("densities");
   if (!list.is_array() || list.empty()) top.fail("densities", "expected a non-empty array");
@@ -149,7 +150,7 @@ std::string format_manifest(const Manifest& m) {
   root["model"] = {{"name", m.model_name}, {"source_hash", m.source_hash}};
   root["symmetry_plane"] = {{"normal", {m.symmetry.normal.x, m.symmetry.normal.y, m.symmetry.normal.z}},
                             {"offset", m.symmetry.offset}};
-  root["mesh_symmetry"] = m.mirrored_mesh ? "mirrored" : "whole";
+  root["mesh_symmetry"] = mesh_symmetry_name(m.mirrored_mesh);
   json::Json list = json::Json::array();
   for (const DensityInfo& d : m.densities) {
     json::Json e;

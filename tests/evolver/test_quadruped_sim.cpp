@@ -54,15 +54,18 @@ Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
   return g;
 }
 
-// The gait with each muscle's wave given to its mirror image (fl_front_l <-> fl_front_r, ...).
+// The shipped robot's name of a muscle's mirror image (fl_front_l <-> fl_front_r); itself if unpaired.
+std::string mirror_name(std::string name) {
+  if (name.size() > 2 && name[name.size() - 2] == '_' && (name.back() == 'l' || name.back() == 'r'))
+    name.back() = name.back() == 'l' ? 'r' : 'l';
+  return name;
+}
+
+// The gait with each muscle's wave given to its mirror image.
 Gait mirrored_gait(const SoftBodyModel& model, const Gait& gait) {
   Gait out = gait;
-  for (size_t i = 0; i < model.muscles().size(); ++i) {
-    std::string name = model.muscles()[i].name;
-    if (name.size() > 2 && name[name.size() - 2] == '_' && (name.back() == 'l' || name.back() == 'r'))
-      name.back() = name.back() == 'l' ? 'r' : 'l';
-    out[i] = gait[static_cast<size_t>(muscle_index(model, name))];
-  }
+  for (size_t i = 0; i < model.muscles().size(); ++i)
+    out[i] = gait[static_cast<size_t>(muscle_index(model, mirror_name(model.muscles()[i].name)))];
   return out;
 }
 
@@ -104,7 +107,9 @@ TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
       // The nudge's change is small (measured: at most 1.2% of the distance), so the bound is tight;
       // on low the two runs agree to the last digits (measured: equal to 9 digits).
       EXPECT_LT(norm(path_c - path_a), 0.05 * a.distance);
-      if (std::string(density) == "low") EXPECT_NEAR(b.distance, a.distance, 1e-9 * a.distance);
+      if (std::string(density) == "low") {
+        EXPECT_NEAR(b.distance, a.distance, 1e-9 * a.distance);
+      }
     }
   }
 }
@@ -375,8 +380,8 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameOnTheGroundAtEveryDensity) {
       EXPECT_NEAR(d.ground_contraction[k] / mean, 1.0, 0.15) << name << " on " << d.density;
     }
     within += in;
-    if (name.size() > 2 && name.compare(name.size() - 2, 2, "_l") == 0) {
-      const auto mirror = std::find(report.muscles.begin(), report.muscles.end(), name.substr(0, name.size() - 2) + "_r");
+    if (mirror_name(name) != name) {
+      const auto mirror = std::find(report.muscles.begin(), report.muscles.end(), mirror_name(name));
       ASSERT_NE(mirror, report.muscles.end()) << name;
       const size_t m = static_cast<size_t>(mirror - report.muscles.begin());
       for (const DensityFidelity& d : report.densities)

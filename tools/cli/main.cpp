@@ -56,10 +56,12 @@ int main(int argc, char** argv) {
   const char* const accept_help =
       "Write densities that stray from the model's shape beyond the tolerance (volume within 3%, Hausdorff "
       "distance within 3% of the bounding-box diagonal; a spec's \"shape_tolerance\" sets them) instead of failing";
-  const char* const symmetry_help =
+  char within[32];
+  std::snprintf(within, sizeof within, "%g%%", 100 * kSymmetricModel);
+  const std::string symmetry_help =
       "mirror: mesh the half of the model beside its symmetry plane and its mirror image, so every density is its "
-      "own mirror image; whole: mesh the whole model; auto: mirror when the model is its own mirror image (within "
-      "0.01% of its bounding-box diagonal)";
+      "own mirror image; whole: mesh the whole model; auto: mirror when the model is its own mirror image (within " +
+      std::string(within) + " of its bounding-box diagonal)";
 
   auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
                                             "place and mirror muscles, render previews, write the bundle");

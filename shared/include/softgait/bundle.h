@@ -56,6 +56,9 @@ struct Manifest {
   std::optional<MuscleCalibration> calibration;
 };
 
+/// "mirrored" or "whole": Manifest::mirrored_mesh as bundle.json and the author's reports spell it.
+inline const char* mesh_symmetry_name(bool mirrored) { return mirrored ? "mirrored" : "whole"; }
+
 /// One density's meshes and muscles.
 struct Density {
   std::string name;

@@ -48,6 +48,9 @@ struct Plane {
   /// Mirror image of p across the plane.
   Vec3 reflect(Vec3 p) const { return p - normal * (2.0 * (dot(normal, p) - offset)); }
   double signed_distance(Vec3 p) const { return dot(normal, p) - offset; }
+  bool operator==(const Plane& o) const {
+    return normal.x == o.normal.x && normal.y == o.normal.y && normal.z == o.normal.z && offset == o.offset;
+  }
 };
 
 /// A triangle surface: #V x 3 positions and #F x 3 vertex indices, counter-clockwise seen from outside.

@@ -65,16 +65,35 @@ std::function<void(const std::string&)> preview_writer(const std::vector<Density
   };
 }
 
+// How a model was meshed (BuildOptions::mesh_symmetry).
+struct MeshChoice {
+  bool mirrored = false;
+  double asymmetry = -1;  ///< BuildReport::model_asymmetry
+};
+
+// Whether to mirror the mesh of `surface` across `plane` under `mode`.
+MeshChoice choose_mirror(const SurfaceMesh& surface, const Plane& plane, BuildOptions::MeshSymmetry mode) {
+  MeshChoice c;
+  if (mode == BuildOptions::MeshSymmetry::Whole) return c;
+  SurfaceMesh image = surface;
+  for (Vec3& p : image.vertices) p = plane.reflect(p);
+  for (auto& f : image.faces) std::swap(f[1], f[2]);
+  c.asymmetry = measure_shape(surface, image).hausdorff_ratio;
+  c.mirrored = mode == BuildOptions::MeshSymmetry::Mirror || c.asymmetry <= kSymmetricModel;
+  return c;
+}
+
 // Mesh every density of `surface` (coarse to fine, sharing one size search) and measure its shape;
-// fills the reports. With `mirror`, each density is the mesh of the half on the negative side of
-// `plane` and its mirror image (mirror.h, MeshQuality::mirror_plane). A density outside
-// `tolerance` is an error naming `where` and `how_to_accept` it, unless `accept`.
-std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& plane, bool mirror,
+// fills the reports and `choice`. Mirrored (choose_mirror), each density is the mesh of the half on
+// the negative side of `plane` and its mirror image (mirror.h, MeshQuality::mirror_plane). A
+// density outside `tolerance` is an error naming `where` and `how_to_accept` it, unless `accept`.
+std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& plane, BuildOptions::MeshSymmetry mode,
                                     const std::vector<DensitySpec>& specs, const ShapeTolerance& tolerance,
                                     bool accept, const std::string& where, const std::string& how_to_accept,
-                                    std::vector<TargetReport>* reports) {
+                                    std::vector<TargetReport>* reports, MeshChoice& choice) {
+  choice = choose_mirror(surface, plane, mode);
   std::vector<TetMesh> meshes;
-  if (mirror) {
+  if (choice.mirrored) {
     SurfaceMesh half;
     try {
       half = half_surface(surface, plane);
@@ -148,17 +167,6 @@ BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::ve
   return report;
 }
 
-// Whether to mirror the mesh (BuildOptions::mesh_symmetry), recorded in `report`.
-bool choose_mirror(const SurfaceMesh& surface, const Plane& plane, BuildOptions::MeshSymmetry mode,
-                   BuildReport& report) {
-  if (mode == BuildOptions::MeshSymmetry::Whole) return report.mirrored_mesh = false;
-  SurfaceMesh image = surface;
-  for (Vec3& p : image.vertices) p = plane.reflect(p);
-  for (auto& f : image.faces) std::swap(f[1], f[2]);
-  report.model_asymmetry = measure_shape(surface, image).hausdorff_ratio;
-  return report.mirrored_mesh = mode == BuildOptions::MeshSymmetry::Mirror || report.model_asymmetry <= kSymmetricModel;
-}
-
 Manifest make_manifest(const std::string& model_path, const Plane& plane) {
   Manifest m;
   m.model_name = fs::path(model_path).filename().string();
@@ -175,18 +183,17 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   if (spec.model.empty()) throw Error(spec_file, 0, "model: missing (the model file to build from)");
   SurfaceMesh surface = import_model(spec.model);
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
-  BuildReport choice;
-  const bool mirror = choose_mirror(surface, plane, options.mesh_symmetry, choice);
   std::vector<TargetReport> meshing;
-  std::vector<Density> densities =
-      mesh_densities(surface, plane, mirror, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
-                     "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing);
+  MeshChoice choice;
+  std::vector<Density> densities = mesh_densities(
+      surface, plane, options.mesh_symmetry, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
+      "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing, choice);
   Manifest manifest = make_manifest(spec.model, plane);
-  manifest.mirrored_mesh = mirror;
+  manifest.mirrored_mesh = choice.mirrored;
   place_muscles(densities, spec, plane, spec_file, manifest);
   BuildReport report = finish(out_dir, manifest, densities, meshing, spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
-  report.model_asymmetry = choice.model_asymmetry;
+  report.model_asymmetry = choice.asymmetry;
   return report;
 }
 
@@ -195,16 +202,16 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
   const auto t0 = Clock::now();
   SurfaceMesh surface = import_model(model);
   const Plane plane = find_symmetry_plane(surface);
-  BuildReport choice;
-  const bool mirror = choose_mirror(surface, plane, options.mesh_symmetry, choice);
   std::vector<TargetReport> meshing;
-  std::vector<Density> densities = mesh_densities(surface, plane, mirror, specs, ShapeTolerance{}, options.accept_shape, model,
-                                                  "accept it with --accept-shape", &meshing);
+  MeshChoice choice;
+  std::vector<Density> densities = mesh_densities(surface, plane, options.mesh_symmetry, specs, ShapeTolerance{},
+                                                  options.accept_shape, model, "accept it with --accept-shape",
+                                                  &meshing, choice);
   Manifest manifest = make_manifest(model, plane);
-  manifest.mirrored_mesh = mirror;
+  manifest.mirrored_mesh = choice.mirrored;
   BuildReport report = finish(out_dir, manifest, densities, meshing, PreviewSpec{}, options, t0);
   report.symmetry_found = true;
-  report.model_asymmetry = choice.model_asymmetry;
+  report.model_asymmetry = choice.asymmetry;
   return report;
 }
 
@@ -213,9 +220,7 @@ BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec
   const auto t0 = Clock::now();
   Bundle bundle = read_bundle(bundle_dir);
   const Plane plane = spec.symmetry ? *spec.symmetry : bundle.manifest.symmetry;
-  const Plane& meshed = bundle.manifest.symmetry;
-  if (bundle.manifest.mirrored_mesh && (plane.normal.x != meshed.normal.x || plane.normal.y != meshed.normal.y ||
-                                        plane.normal.z != meshed.normal.z || plane.offset != meshed.offset))
+  if (bundle.manifest.mirrored_mesh && !(plane == bundle.manifest.symmetry))
     throw Error(spec_file, 0, "symmetry_plane: differs from the plane the bundle's meshes are mirrored across "
                               "(expected that plane, or none)");
   Manifest manifest = bundle.manifest;
@@ -292,7 +297,7 @@ std::string format_report_json(const BuildReport& r) {
   root["muscles"] = r.muscles;
   root["symmetry_plane"] = {{"normal", {r.symmetry.normal.x, r.symmetry.normal.y, r.symmetry.normal.z}},
                             {"offset", r.symmetry.offset}};
-  root["mesh_symmetry"] = r.mirrored_mesh ? "mirrored" : "whole";
+  root["mesh_symmetry"] = mesh_symmetry_name(r.mirrored_mesh);
   root["model_asymmetry"] = r.model_asymmetry >= 0 ? json::Json(r.model_asymmetry) : json::Json();
   json::Json list = json::Json::array();
   for (const DensityReport& d : r.densities) {
