@@ -53,6 +53,13 @@ if(TARGET softgait-author)
                        ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle)
   gtest_discover_tests(test_quadruped_walk_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
                        ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle LABELS slow)
+  # Golden values pinned across commits (tests/data/golden): the bundle, six trajectories, a short run.
+  add_executable(test_golden_sim test_golden_sim.cpp)
+  target_link_libraries(test_golden_sim PRIVATE softgait::evolve softgait::json Eigen3::Eigen softgait_warnings GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_golden_sim PRIVATE SOFTGAIT_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
+                                                     SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+  gtest_discover_tests(test_golden_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle
+                       ENVIRONMENT SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle)
 endif()
 # Crash-safe runs (issue #8): checkpoint integrity, full disk, diverging runs; SIGKILL at random
 # moments. Both drive the softgait-evolve CLI and include the internal evolver/run/checkpoint.h.

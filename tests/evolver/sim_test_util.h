@@ -16,6 +16,8 @@
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
+#include "softgait/evolve/genome.h"
+#include "softgait/evolve/rng.h"
 #include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve::test {
@@ -71,6 +73,19 @@ inline std::uint64_t result_hash(const SimResult& r) {
                    r.cap_fraction, r.mean_iterations, double(r.steps_done), double(r.solves)})
     add(v);
   return h;
+}
+
+/// The random gait and material of `eval --seed seed` (a first-generation genome).
+struct Genome0 {
+  Gait gait;
+  Material material;
+};
+inline Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
+  Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
+  Genome0 g;
+  g.gait = random_gait(rng, model.muscles().size());
+  g.material = random_material(rng);
+  return g;
 }
 
 /// Settings of the voxel test quadruped's checks: its legs (0.25 m cubes, 0.0625 m^2, two muscles

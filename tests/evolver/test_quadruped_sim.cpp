@@ -41,19 +41,6 @@ SimResult simulate_lowest(const SoftBodyModel& model, const Material& material, 
   });
 }
 
-// The random gait and material of `eval --seed seed` (a first-generation genome).
-struct Genome0 {
-  Gait gait;
-  Material material;
-};
-Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
-  Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
-  Genome0 g;
-  g.gait = random_gait(rng, model.muscles().size());
-  g.material = random_material(rng);
-  return g;
-}
-
 // The shipped robot's name of a muscle's mirror image (fl_front_l <-> fl_front_r); itself if unpaired.
 std::string mirror_name(std::string name) {
   if (name.size() > 2 && name[name.size() - 2] == '_' && (name.back() == 'l' || name.back() == 'r'))
