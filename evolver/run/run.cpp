@@ -12,6 +12,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve {

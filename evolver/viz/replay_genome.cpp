@@ -2,7 +2,7 @@
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
-#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/problem.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/replay.h"
 #include "softgait/evolve/run.h"

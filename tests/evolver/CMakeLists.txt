@@ -80,3 +80,19 @@ target_compile_definitions(test_fidelity PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_F
 softgait_add_test(test_transfer SOURCES test_transfer.cpp LIBS softgait::evolve softgait::json)
 add_dependencies(test_transfer softgait-evolve)
 target_compile_definitions(test_transfer PRIVATE SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
+# The evolver's layers (evolver/CMakeLists.txt): each one's probe includes a header of the layer
+# above and must fail to compile for that reason. The probes are built on demand by the tests, one
+# at a time (they run the build tool in this build tree).
+foreach(probe "sim;ga;genome.h" "ga;run;evaluator.h" "run;viz;plot.h" "viz;study;transfer.h")
+  list(GET probe 0 layer)
+  list(GET probe 1 above)
+  list(GET probe 2 header)
+  add_library(layer_probe_${layer} OBJECT EXCLUDE_FROM_ALL layer_probe.cpp)
+  target_link_libraries(layer_probe_${layer} PRIVATE softgait_evolve_${layer})
+  target_compile_definitions(layer_probe_${layer} PRIVATE PROBE_HEADER="softgait/evolve/${header}")
+  add_test(NAME Layers.${layer}CannotInclude${above}
+           COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target layer_probe_${layer})
+  set_tests_properties(Layers.${layer}CannotInclude${above} PROPERTIES
+                       PASS_REGULAR_EXPRESSION "softgait/evolve/${header}: No such file or directory"
+                       RESOURCE_LOCK build_tree)
+endforeach()

@@ -8,6 +8,7 @@
 
 #include "softgait/error.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/voxel_robot.h"
 
 using namespace softgait;

@@ -1,4 +1,4 @@
-// Experiment tables (evolver/run/experiment_table.cpp): the table's rows are the mean and standard
+// Experiment tables (evolver/study/experiment_table.cpp): the table's rows are the mean and standard
 // deviation over seeds of what the run folders hold; Markdown and CSV agree; the plot exists; bad
 // specs give one-line errors naming the element and create nothing; a foreign folder is refused; a
 // re-run continues unfinished runs to the uninterrupted result and skips finished ones.

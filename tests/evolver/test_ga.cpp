@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/voxel_robot.h"
 
 using namespace softgait;

@@ -1,4 +1,4 @@
-// Transfer between densities (evolver/run/transfer.cpp): seed lists; Spearman, median ratio and the
+// Transfer between densities (evolver/study/transfer.cpp): seed lists; Spearman, median ratio and the
 // divergence counts on a constructed case; on the voxel bundle: the same report and CSV on 1 and 2
 // threads, a zero nudge reproducing the reference, seeds drawing eval's genomes; bad inputs give
 // one-line errors, from the library and the CLI.

@@ -18,6 +18,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/ga.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/rng.h"

@@ -7,7 +7,7 @@
 #include <utility>
 #include <vector>
 
-#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/problem.h"
 #include "softgait/evolve/genome.h"
 
 namespace softgait::evolve {

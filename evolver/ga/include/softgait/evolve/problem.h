@@ -1,9 +1,9 @@
 #pragma once
-/// The Problem (a genome on a mesh density -> fitness) and the Evaluators that run one generation's
-/// batch of it: serial, on a thread pool, or on MPI ranks (every rank builds the same Problem from
-/// a ProblemSource; only candidates and evaluations travel). Results never depend on the back end
-/// or on the number of workers: simulate() is deterministic and the evaluator only places each
-/// result at its candidate's index.
+/// The Problem (a genome on a mesh density -> fitness) and the Evaluator interface that runs one
+/// generation's batch of it; SerialEvaluator here, the thread and MPI back ends in the run layer
+/// (softgait/evolve/evaluator.h). Results never depend on the back end or on the number of
+/// workers: simulate() is deterministic and an evaluator only places each result at its
+/// candidate's index.
 #include <map>
 #include <memory>
 #include <string>
@@ -83,36 +83,5 @@ class SerialEvaluator : public Evaluator {
                                    const std::vector<Candidate>& batch) override;
   int workers() const override { return 1; }
 };
-
-/// `threads` worker threads (0: all hardware threads) pulling candidates from a shared counter.
-class ThreadEvaluator : public Evaluator {
- public:
-  explicit ThreadEvaluator(int threads = 0);
-  std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
-                                   const std::vector<Candidate>& batch) override;
-  int workers() const override { return m_threads; }
-
- private:
-  int m_threads;
-};
-
-/// The evaluator of this process: on rank 0 of an MPI launch (mpirun -np N, N > 1) one that hands
-/// candidates to ranks 1..N-1 (`threads` is ignored); else a SerialEvaluator for 1 thread and a
-/// ThreadEvaluator otherwise (0: all cores). Throws Error on an MPI worker rank. Under MPI, create
-/// it before anything that can fail: its destructor releases the workers (MPI is set up once per
-/// process, so make one such evaluator per process).
-std::unique_ptr<Evaluator> make_evaluator(int threads);
-
-/// Ranks of the MPI launch this process belongs to (mpirun -np N), from the launcher's
-/// environment (OMPI_COMM_WORLD_SIZE, PMI_SIZE); 1 without mpirun.
-int mpi_launch_size();
-/// True on ranks 1..N-1 of an MPI launch with N > 1 (read from the launcher's environment, so it
-/// is safe to ask before anything else and without mpirun).
-bool is_mpi_worker();
-/// On an MPI worker rank: build the Problem rank 0 sends, evaluate the candidates it hands out
-/// until it ends the run. Returns true when rank 0 ended the run, normally or not (rank 0 reports a
-/// failure and its exit status is the job's), false when this rank lost rank 0 (MPI failed).
-/// Never throws, never prints.
-bool serve_mpi_worker();
 
 }  // namespace softgait::evolve

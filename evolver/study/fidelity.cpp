@@ -6,7 +6,7 @@
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
-#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/problem.h"
 #include "softgait/json_reader.h"
 
 namespace softgait::evolve {

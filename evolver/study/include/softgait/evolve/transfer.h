@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/problem.h"
 
 namespace softgait::evolve {
 
