@@ -32,9 +32,6 @@ softgait_require(nlohmann_json_FOUND nlohmann-json3-dev "nlohmann JSON")
 find_package(CLI11 CONFIG QUIET)
 softgait_require(CLI11_FOUND libcli11-dev "CLI11")
 
-find_package(TBB CONFIG QUIET)
-softgait_require(TBB_FOUND libtbb-dev "oneTBB")
-
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb)
 softgait_require(STB_INCLUDE_DIR libstb-dev "stb (stb_image_write.h)")
 add_library(softgait_stb INTERFACE)

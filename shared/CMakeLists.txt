@@ -5,12 +5,13 @@ add_library(softgait_bundle STATIC
   src/formats.cpp
   src/muscle.cpp
   src/bundle.cpp
+  src/parallel.cpp
   json/json_reader.cpp
 )
 add_library(softgait::bundle ALIAS softgait_bundle)
 target_include_directories(softgait_bundle PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/json/include)
-target_link_libraries(softgait_bundle PRIVATE softgait_warnings nlohmann_json::nlohmann_json)
+target_link_libraries(softgait_bundle PRIVATE softgait_warnings nlohmann_json::nlohmann_json PUBLIC Threads::Threads)
 target_compile_definitions(softgait_bundle PUBLIC SOFTGAIT_VERSION="${PROJECT_VERSION}")
 
 # softgait::json: strict JSON reading with file/element errors, for our own file formats (specs,

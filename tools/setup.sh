@@ -9,7 +9,7 @@ build=${1:-$here/build}
 packages=(
   g++ cmake ninja-build pkg-config
   libassimp-dev libcgal-dev libembree-dev libbullet-dev libbullet-extras-dev libeigen3-dev
-  libosmesa6-dev libgtest-dev nlohmann-json3-dev libcli11-dev libtbb-dev libstb-dev
+  libosmesa6-dev libgtest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libopenmpi-dev openmpi-bin ffmpeg
   gnuplot-nox chromium   # fitness plots; the HTML report's browser test
 )

@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
   auto* seed_opt = run_cmd->add_option("--seed", seed, "random seed")->check(CLI::Range(0LL, 1LL << 53));
   auto* gen_opt = run_cmd->add_option("--generations", generations, "generation budget")->check(CLI::NonNegativeNumber);
   auto* hours_opt = run_cmd->add_option("--hours", hours, "wall-time budget in hours (0: none)")->check(CLI::NonNegativeNumber);
-  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
   auto* steps_opt = run_cmd->add_option("--steps", steps, "simulation steps per evaluation")->check(CLI::PositiveNumber);
   run_cmd->add_flag("--print-config", print_config, "print the resolved settings as JSON and exit");
 
@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
   int resume_threads = 0;
   CLI::App* resume_cmd = app.add_subcommand("resume", "continue an interrupted run");
   resume_cmd->add_option("run", resume_dir, "run folder")->required();
-  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
 
   ev::EvalOptions eval;
   long long eval_seed = 1;
@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
       transfer_cmd->add_option("--steps", transfer_steps, "simulation steps (overrides the config's)")->check(CLI::PositiveNumber);
   transfer_cmd->add_option("--nudge", transfer.nudge, "m, start shift along x of the chaos runs (0: an unshifted repeat)")
       ->capture_default_str();
-  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
   transfer_cmd->add_option("-o,--out", transfer.out,
                            "per-evaluation CSV to write; OUT.checkpoint keeps every evaluation, which a run with the same settings reuses");
   transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
@@ -181,7 +181,7 @@ int main(int argc, char** argv) {
   table_cmd->add_option("table", table.spec, "table spec (softgait-table JSON)")->required();
   table_cmd->add_option("-o,--out", table.out, "table folder (new, empty, or this table's to continue it)");
   table_cmd->add_option("--bundle", table.bundle, "bundle folder (default: the spec's \"bundle\")");
-  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
   auto* table_steps_opt =
       table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)")->check(CLI::PositiveNumber);
   table_cmd->add_flag("--print-plan", print_plan, "print the resolved runs as JSON and exit");

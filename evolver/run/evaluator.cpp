@@ -1,44 +1,19 @@
 #include "softgait/evolve/evaluator.h"
 
-#include <atomic>
-#include <exception>
-#include <mutex>
 #include <string>
-#include <thread>
 
 #include "evaluator_mpi.h"
 #include "softgait/error.h"
+#include "softgait/parallel.h"
 
 namespace softgait::evolve {
 
-ThreadEvaluator::ThreadEvaluator(int threads) {
-  if (threads <= 0) threads = static_cast<int>(std::thread::hardware_concurrency());
-  m_threads = threads < 1 ? 1 : threads;
-}
+ThreadEvaluator::ThreadEvaluator(int threads) : m_threads(threads > 0 ? threads : usable_cpus()) {}
 
 std::vector<Evaluation> ThreadEvaluator::evaluate(const Problem& problem, const std::string& density,
                                                   const std::vector<Candidate>& batch) {
   std::vector<Evaluation> out(batch.size());
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto work = [&] {
-    for (size_t i; (i = next.fetch_add(1)) < batch.size();) {
-      try {
-        out[i] = problem.evaluate(density, batch[i]);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        next = batch.size();
-      }
-    }
-  };
-  const size_t n = std::min(static_cast<size_t>(m_threads), batch.size());
-  std::vector<std::thread> pool;
-  for (size_t t = 1; t < n; ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  parallel_for(batch.size(), m_threads, [&](size_t i) { out[i] = problem.evaluate(density, batch[i]); });
   return out;
 }
 

@@ -1,7 +1,6 @@
 #include "softgait/evolve/experiment_table.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -10,12 +9,12 @@
 #include <limits>
 #include <mutex>
 #include <set>
-#include <thread>
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/parallel.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/plot.h"
 #include "softgait/evolve/run.h"
@@ -754,48 +753,32 @@ TableResult run_table(const TableOptions& options) {
     if (!evals[i].valid) jobs.push_back({i, best, hash});
   }
   std::mutex mutex;
-  std::atomic<size_t> next{0};
-  std::vector<std::exception_ptr> errors(jobs.size());
-  auto worker = [&] {
-    for (size_t k = next++; k < jobs.size(); k = next++) {
-      const Job& job = jobs[k];
-      const PlannedRun& run = plan.runs[job.run];
-      try {
-        EvalOptions eo;
-        eo.bundle = plan.bundle;
-        eo.genome = job.best;
-        eo.density = plan.eval_density;
-        eo.config = join(join(join(dir, "runs"), run.name), "config.json");
-        const EvalReport rep = evaluate_genome(eo);
-        Json e = Json::object();
-        e["format"] = kEvalFormat;
-        e["best_hash"] = job.hash;
-        e["density"] = rep.density;
-        e["steps"] = rep.steps;
-        e["fitness"] = rep.fitness;
-        e["distance"] = std::isfinite(rep.distance) ? Json(rep.distance) : Json(nullptr);
-        e["status"] = rep.status;
-        if (!rep.reason.empty()) e["reason"] = rep.reason;
-        e["seconds"] = rep.seconds;
-        write_file_atomic(eval_file(dir, run), json::dump(e));
-        std::lock_guard<std::mutex> lock(mutex);
-        evals[job.run] = {true, rep.fitness, rep.status == "diverged"};
-        say("eval " + std::to_string(job.run + 1) + "/" + std::to_string(total) + " " + run.configuration + " s" +
-            std::to_string(run.seed) + ": best on " + rep.density + ": fitness " + fmt("%.4g", rep.fitness) + ", " +
-            rep.status + ", " + fmt("%.1f s", rep.seconds));
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
-    }
-  };
-  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-  for (const std::exception_ptr& e : errors)
-    if (e) std::rethrow_exception(e);
+  parallel_for(jobs.size(), options.threads, [&](size_t k) {
+    const Job& job = jobs[k];
+    const PlannedRun& run = plan.runs[job.run];
+    EvalOptions eo;
+    eo.bundle = plan.bundle;
+    eo.genome = job.best;
+    eo.density = plan.eval_density;
+    eo.config = join(join(join(dir, "runs"), run.name), "config.json");
+    const EvalReport rep = evaluate_genome(eo);
+    Json e = Json::object();
+    e["format"] = kEvalFormat;
+    e["best_hash"] = job.hash;
+    e["density"] = rep.density;
+    e["steps"] = rep.steps;
+    e["fitness"] = rep.fitness;
+    e["distance"] = std::isfinite(rep.distance) ? Json(rep.distance) : Json(nullptr);
+    e["status"] = rep.status;
+    if (!rep.reason.empty()) e["reason"] = rep.reason;
+    e["seconds"] = rep.seconds;
+    write_file_atomic(eval_file(dir, run), json::dump(e));
+    std::lock_guard<std::mutex> lock(mutex);
+    evals[job.run] = {true, rep.fitness, rep.status == "diverged"};
+    say("eval " + std::to_string(job.run + 1) + "/" + std::to_string(total) + " " + run.configuration + " s" +
+        std::to_string(run.seed) + ": best on " + rep.density + ": fitness " + fmt("%.4g", rep.fitness) + ", " +
+        rep.status + ", " + fmt("%.1f s", rep.seconds));
+  });
 
   // Read every run folder (read_run: log.csv, events.jsonl) and summarise per configuration.
   for (size_t i = 0; i < total; ++i) {

@@ -233,7 +233,7 @@ std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
 TransferReport run_transfer(const TransferOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (o.seeds.empty() && o.genomes.empty()) throw Error("transfer: no genomes, expected --seeds or --genome");
-  if (o.threads < 0) throw Error("--threads " + std::to_string(o.threads) + ": expected 0 (all cores) or more");
+  if (o.threads < 0) throw Error("--threads " + std::to_string(o.threads) + ": expected 0 (one per usable CPU) or more");
   if (!std::isfinite(o.nudge) || std::fabs(o.nudge) > 1)
     throw Error("--nudge " + fmt("%g", o.nudge) + ": expected a shift in m within [-1, 1]");
 

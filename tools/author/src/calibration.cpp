@@ -4,18 +4,16 @@
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <functional>
 #include <limits>
 #include <new>
 #include <string>
-#include <system_error>
-#include <thread>
 #include <utility>
 
 #include "softgait/error.h"
 #include "softgait/formats.h"
+#include "softgait/parallel.h"
 
 namespace softgait::author {
 namespace {
@@ -408,37 +406,21 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
 
 namespace {
 
-// Runs task(0) .. task(count - 1) on up to `threads` threads (0: all cores), the lower numbers
-// first. A task's exception becomes an Error prefixed with where(t); the first failing task's wins,
-// so the message does not depend on the number of threads.
+// Runs task(0) .. task(count - 1) on up to `threads` threads (0: every usable CPU), the lower
+// numbers first (softgait/parallel.h). A task's exception becomes an Error prefixed with where(t);
+// the first failing task's wins, so the message does not depend on the number of threads.
 void run_tasks(size_t count, int threads, const std::function<void(size_t)>& task,
                const std::function<std::string(size_t)>& where) {
-  std::vector<std::string> failure(count);
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t t; (t = next.fetch_add(1)) < count;) {
-      try {
-        task(t);
-      } catch (const std::bad_alloc&) {
-        failure[t] = where(t) + "out of memory in the static solve (expected fewer vertices)";
-      } catch (const std::exception& e) {
-        const std::string what = e.what(), prefix = "muscle calibration: ";
-        failure[t] = where(t) + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
-      }
+  parallel_for(count, threads, [&](size_t t) {
+    try {
+      task(t);
+    } catch (const std::bad_alloc&) {
+      throw Error(where(t) + "out of memory in the static solve (expected fewer vertices)");
+    } catch (const std::exception& e) {
+      const std::string what = e.what(), prefix = "muscle calibration: ";
+      throw Error(where(t) + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what));
     }
-  };
-  const int n = std::max(1, std::min<int>(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()),
-                                          static_cast<int>(count)));
-  std::vector<std::thread> pool;
-  try {
-    for (int i = 1; i < n; ++i) pool.emplace_back(work);
-  } catch (const std::system_error&) {
-    // Fewer threads than asked for: the ones started and this one share the tasks.
-  }
-  work();
-  for (std::thread& t : pool) t.join();
-  for (const std::string& f : failure)
-    if (!f.empty()) throw Error(f);
+  });
 }
 
 // Relative accuracy of a matched contraction; the static solves are accurate to about 1e-9.

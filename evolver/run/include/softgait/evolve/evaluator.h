@@ -8,7 +8,8 @@
 
 namespace softgait::evolve {
 
-/// `threads` worker threads (0: all hardware threads) pulling candidates from a shared counter.
+/// `threads` worker threads (0: one per usable CPU) pulling candidates from a shared counter
+/// (softgait/parallel.h).
 class ThreadEvaluator : public Evaluator {
  public:
   explicit ThreadEvaluator(int threads = 0);
@@ -22,7 +23,7 @@ class ThreadEvaluator : public Evaluator {
 
 /// The evaluator of this process: on rank 0 of an MPI launch (mpirun -np N, N > 1) one that hands
 /// candidates to ranks 1..N-1 (`threads` is ignored); else a SerialEvaluator for 1 thread and a
-/// ThreadEvaluator otherwise (0: all cores). Throws Error on an MPI worker rank. Under MPI, create
+/// ThreadEvaluator otherwise (0: one per usable CPU). Throws Error on an MPI worker rank. Under MPI, create
 /// it before anything that can fail: its destructor releases the workers (MPI is set up once per
 /// process, so make one such evaluator per process).
 std::unique_ptr<Evaluator> make_evaluator(int threads);

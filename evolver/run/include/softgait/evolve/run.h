@@ -32,7 +32,7 @@ struct RunOptions {
   std::optional<long long> generations;
   std::optional<double> hours;
   std::optional<long> steps;
-  int threads = 0;               ///< 0: all cores
+  int threads = 0;               ///< 0: one per usable CPU
   long long stop_after = -1;     ///< stop this process after this many generations (tests)
   ProgressCallback progress;
 };

@@ -27,7 +27,7 @@ struct TransferOptions {
   /// m, shift of the start along x for the chaos runs (SimSettings::start_offset). 0: the repeat
   /// is unshifted and must reproduce the reference exactly.
   double nudge = 1e-6;
-  int threads = 0;            ///< evaluation threads (0: all cores)
+  int threads = 0;            ///< evaluation threads (0: one per usable CPU)
   /// Per-evaluation CSV to write (empty: none). With it, the evaluations done so far are kept in
   /// `out`.checkpoint (after every batch of one genome per thread; removed once `out` is written),
   /// and a transfer started again with the same arguments continues from it.

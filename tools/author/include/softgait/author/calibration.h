@@ -65,7 +65,7 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
 /// kMaxNonlinearCalibrationVertices) and every denser one; on each coarser density, the scale at
 /// which the muscle's muscle_contraction at `match_strength` (times kMuscleReferenceArea; none:
 /// default_match_strength) equals the match mesh's at its scale. All densities must hold the same
-/// muscles in the same order. Runs the solves on up to `threads` threads (0: all cores); the result
+/// muscles in the same order. Runs the solves on up to `threads` threads (0: every usable CPU); the result
 /// does not depend on the number. Returns what was done, for the bundle's manifest (none when the
 /// densities have no muscles); `match` stays empty when no density is coarser than the match mesh.
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads = 0,
