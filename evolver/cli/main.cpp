@@ -62,27 +62,27 @@ int main(int argc, char** argv) {
   bool print_config = false;
   long long seed = 0, generations = 0;
   double hours = 0;
-  long steps = 0;
+  long long steps = 0;
   CLI::App* run_cmd = app.add_subcommand("run", "start a new run");
   run_cmd->add_option("bundle", run.bundle, "bundle folder")->required();
   run_cmd->add_option("--config", run.config, "experiment JSON (default: built-in defaults)");
   run_cmd->add_option("-o,--out", run.out, "run folder to create");
-  auto* seed_opt = run_cmd->add_option("--seed", seed, "random seed")->check(CLI::Range(0LL, 1LL << 53));
-  auto* gen_opt = run_cmd->add_option("--generations", generations, "generation budget")->check(CLI::NonNegativeNumber);
-  auto* hours_opt = run_cmd->add_option("--hours", hours, "wall-time budget in hours (0: none)")->check(CLI::NonNegativeNumber);
-  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
-  auto* steps_opt = run_cmd->add_option("--steps", steps, "simulation steps per evaluation")->check(CLI::PositiveNumber);
+  auto* seed_opt = run_cmd->add_option("--seed", seed, "random seed");
+  auto* gen_opt = run_cmd->add_option("--generations", generations, "generation budget");
+  auto* hours_opt = run_cmd->add_option("--hours", hours, "wall-time budget in hours (0: none)");
+  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  auto* steps_opt = run_cmd->add_option("--steps", steps, "simulation steps per evaluation");
   run_cmd->add_flag("--print-config", print_config, "print the resolved settings as JSON and exit");
 
   std::string resume_dir;
   int resume_threads = 0;
   CLI::App* resume_cmd = app.add_subcommand("resume", "continue an interrupted run");
   resume_cmd->add_option("run", resume_dir, "run folder")->required();
-  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
+  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
 
   ev::EvalOptions eval;
   long long eval_seed = 1;
-  long eval_steps = 0;
+  long long eval_steps = 0;
   std::string muscles = "on";
   bool as_json = false;
   CLI::App* eval_cmd = app.add_subcommand("eval", "evaluate one genome");
@@ -93,13 +93,13 @@ int main(int argc, char** argv) {
       ->excludes(genome_opt);
   eval_cmd->add_option("--density", eval.density, "density name (default: the bundle's first)");
   eval_cmd->add_option("--config", eval.config, "simulation settings from an experiment JSON or RUN/config.json");
-  auto* eval_steps_opt = eval_cmd->add_option("--steps", eval_steps, "simulation steps")->check(CLI::PositiveNumber);
+  auto* eval_steps_opt = eval_cmd->add_option("--steps", eval_steps, "simulation steps");
   eval_cmd->add_option("--muscles", muscles, "on|off")->check(CLI::IsMember({"on", "off"}));
   eval_cmd->add_flag("--json", as_json, "print JSON");
 
   ev::TransferOptions transfer;
   std::string transfer_seeds = "1-24";
-  long transfer_steps = 0;
+  long long transfer_steps = 0;
   bool transfer_json = false;
   CLI::App* transfer_cmd =
       app.add_subcommand("transfer", "rank genomes on several densities against a reference density, beside the chaos of a nudged start");
@@ -112,10 +112,10 @@ int main(int argc, char** argv) {
   transfer_cmd->add_option("--reference", transfer.reference, "density to compare against (default: the last listed)");
   transfer_cmd->add_option("--config", transfer.config, "simulation settings from an experiment JSON or RUN/config.json");
   auto* transfer_steps_opt =
-      transfer_cmd->add_option("--steps", transfer_steps, "simulation steps (overrides the config's)")->check(CLI::PositiveNumber);
+      transfer_cmd->add_option("--steps", transfer_steps, "simulation steps (overrides the config's)");
   transfer_cmd->add_option("--nudge", transfer.nudge, "m, start shift along x of the chaos runs (0: an unshifted repeat)")
       ->capture_default_str();
-  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
+  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
   transfer_cmd->add_option("-o,--out", transfer.out,
                            "per-evaluation CSV to write; OUT.checkpoint keeps every evaluation, which a run with the same settings reuses");
   transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
@@ -130,9 +130,8 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   fidelity_cmd->add_option("--reference", fidelity.reference, "density the volume and height are compared with (default: the last)");
   fidelity_cmd->add_option("--config", fidelity_config, "simulation settings from an experiment JSON or RUN/config.json");
-  fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off")
-      ->check(CLI::PositiveNumber);
-  fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone")->check(CLI::PositiveNumber);
+  fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off");
+  fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone");
   fidelity_cmd->add_option("--shear-modulus", fidelity.material.shear_modulus, "Pa, the material of every simulation")
       ->capture_default_str();
   fidelity_cmd->add_option("--poisson-ratio", fidelity.material.poisson_ratio, "the material's Poisson ratio")->capture_default_str();
@@ -146,7 +145,7 @@ int main(int argc, char** argv) {
   replay_cmd->add_option("bundle", replay.bundle, "bundle folder (default with a run folder: the run's bundle)");
   replay_cmd->add_option("--density", replay.density, "density (default: the genome's, else the bundle's first)");
   replay_cmd->add_option("--config", replay.config, "settings: experiment JSON or RUN/config.json (default: the run's)");
-  replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')")->check(CLI::PositiveNumber);
+  replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')");
   replay_cmd->add_option("-o,--out", replay.options.out_dir, "output folder (default with a run folder: RUN/replay)");
   replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second")->check(CLI::Range(0.1, 60.0));
   replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->check(CLI::Range(16, 4096));
@@ -175,15 +174,15 @@ int main(int argc, char** argv) {
   report_cmd->add_option("-o,--out", report_out, "HTML file")->required();
 
   ev::TableOptions table;
-  long table_steps = 0;
+  long long table_steps = 0;
   bool print_plan = false;
   CLI::App* table_cmd = app.add_subcommand("experiment", "run (or continue) an experiment table: configurations x seeds");
   table_cmd->add_option("table", table.spec, "table spec (softgait-table JSON)")->required();
   table_cmd->add_option("-o,--out", table.out, "table folder (new, empty, or this table's to continue it)");
   table_cmd->add_option("--bundle", table.bundle, "bundle folder (default: the spec's \"bundle\")");
-  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::NonNegativeNumber);
+  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
   auto* table_steps_opt =
-      table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)")->check(CLI::PositiveNumber);
+      table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)");
   table_cmd->add_flag("--print-plan", print_plan, "print the resolved runs as JSON and exit");
 
   try {
@@ -204,10 +203,10 @@ int main(int argc, char** argv) {
 
   try {
     if (run_cmd->parsed()) {
-      if (*seed_opt) run.seed = static_cast<std::uint64_t>(seed);
-      if (*gen_opt) run.generations = generations;
-      if (*hours_opt) run.hours = hours;
-      if (*steps_opt) run.steps = steps;
+      if (*seed_opt) run.overrides.seed = seed;
+      if (*gen_opt) run.overrides.generations = generations;
+      if (*hours_opt) run.overrides.hours = hours;
+      if (*steps_opt) run.overrides.steps = steps;
       if (print_config) {
         std::cout << ev::format_experiment(ev::resolve_settings(run));
         return 0;

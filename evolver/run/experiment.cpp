@@ -199,4 +199,20 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   return json::dump(o);
 }
 
+ExperimentSettings apply_overrides(const ExperimentSettings& settings, const Overrides& o) {
+  if (!o.seed && !o.generations && !o.steps && !o.hours) return settings;
+  json::Json j = json::parse(format_experiment(settings), "settings");
+  if (o.seed) j["seed"] = *o.seed;
+  if (o.generations) j["generations"] = *o.generations;
+  if (o.hours) j["hours"] = *o.hours;
+  if (o.steps) j["steps"] = *o.steps;
+  const ExperimentSettings checked = parse_experiment(j.dump(), "the command line");
+  ExperimentSettings out = settings;  // what the experiment JSON does not hold stays as it was
+  out.evolution.seed = checked.evolution.seed;
+  out.evolution.generations = checked.evolution.generations;
+  out.evolution.hours = checked.evolution.hours;
+  out.sim.steps = checked.sim.steps;
+  return out;
+}
+
 }  // namespace softgait::evolve

@@ -164,21 +164,8 @@ RunConfig read_run_config(const std::string& path) {
 }
 
 ExperimentSettings resolve_settings(const RunOptions& options) {
-  ExperimentSettings s = options.config.empty() ? ExperimentSettings{} : read_experiment(options.config);
-  if (options.seed) s.evolution.seed = *options.seed;
-  if (options.generations) {
-    if (*options.generations < 0) throw Error("--generations: expected a non-negative integer");
-    s.evolution.generations = *options.generations;
-  }
-  if (options.hours) {
-    if (!(*options.hours >= 0)) throw Error("--hours: expected a non-negative number");
-    s.evolution.hours = *options.hours;
-  }
-  if (options.steps) {
-    if (*options.steps < 1) throw Error("--steps: expected a positive integer");
-    s.sim.steps = *options.steps;
-  }
-  return s;
+  return apply_overrides(options.config.empty() ? ExperimentSettings{} : read_experiment(options.config),
+                         options.overrides);
 }
 
 RunSummary start_run(const RunOptions& options) {
@@ -275,6 +262,12 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   return evolve_loop(files, rc.settings, problem, hash, state, *evaluator, progress, stop_after);
 }
 
+ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps) {
+  Overrides overrides;
+  overrides.steps = steps;
+  return apply_overrides(path.empty() ? ExperimentSettings{} : read_settings_file(path), overrides);
+}
+
 ExperimentSettings read_settings_file(const std::string& path) {
   // A run folder's config.json carries bundle, hash and version besides the experiment keys.
   const Json root = json::read(path);
@@ -285,12 +278,7 @@ ExperimentSettings read_settings_file(const std::string& path) {
 EvalReport evaluate_genome(const EvalOptions& options) {
   const Bundle bundle = read_bundle(options.bundle);
   const std::string density = options.density.empty() ? bundle.manifest.densities.front().name : options.density;
-  SimSettings sim;
-  if (!options.config.empty()) sim = read_settings_file(options.config).sim;
-  if (options.steps) {
-    if (*options.steps < 1) throw Error("--steps: expected a positive integer");
-    sim.steps = *options.steps;
-  }
+  SimSettings sim = settings_with_steps(options.config, options.steps).sim;
   if (!options.muscles) sim.muscles.strength = sim.muscles.force = 0;
   const Problem problem(bundle, {density}, sim);
   EvalReport report;

@@ -457,7 +457,9 @@ TablePlan plan_table(const TableOptions& options) {
   plan.bundle = options.bundle.empty() ? spec.bundle : fs::absolute(options.bundle).lexically_normal().string();
   if (plan.bundle.empty())
     throw Error(spec.file, 0, "bundle: missing, expected a \"bundle\" key (relative to the spec) or --bundle");
-  if (options.steps && *options.steps < 1) throw Error("--steps: expected a positive integer");
+  Overrides overrides;
+  overrides.steps = options.steps;
+  const ExperimentSettings base = apply_overrides(spec.base, overrides);
   const Bundle bundle = read_bundle(plan.bundle);
   plan.bundle_hash = bundle_hash(bundle.manifest);
 
@@ -502,8 +504,6 @@ TablePlan plan_table(const TableOptions& options) {
   }
   plan.budget = describe_budget(plan, spec.budget, spec.base);
 
-  ExperimentSettings base = spec.base;
-  if (options.steps) base.sim.steps = *options.steps;
   // Everything is checked (densities compiled, same muscles on every scheduled mesh) before any
   // file is written.
   std::vector<std::string> compile = used;

@@ -258,12 +258,7 @@ TransferReport run_transfer(const TransferOptions& o) {
     throw Error("--reference \"" + reference + "\": not among the densities measured (" + join(densities) +
                 "), expected one of them");
 
-  SimSettings sim;
-  if (!o.config.empty()) sim = read_settings_file(o.config).sim;
-  if (o.steps) {
-    if (*o.steps < 1) throw Error("--steps " + std::to_string(*o.steps) + ": expected a positive integer");
-    sim.steps = *o.steps;
-  }
+  const SimSettings sim = settings_with_steps(o.config, o.steps).sim;
   // The genomes and muscles first: a typo fails before any mesh is compiled.
   auto muscle_names = [&](const std::string& density) {
     std::vector<std::string> names;

@@ -25,9 +25,7 @@ ReplayResult replay_genome(const ReplayRequest& request) {
   }
   if (bundle_dir.empty()) throw Error("replay: a bundle folder is required with a genome file");
   if (options.out_dir.empty()) throw Error("replay: -o: an output folder is required");
-  const ExperimentSettings settings = config.empty() ? ExperimentSettings{} : read_settings_file(config);
-  SimSettings sim = settings.sim;
-  if (request.steps > 0) sim.steps = request.steps;
+  const SimSettings sim = settings_with_steps(config, request.steps).sim;
 
   std::string density = request.density;
   if (density.empty()) {

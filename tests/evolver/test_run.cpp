@@ -60,7 +60,7 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
             std::string::npos);
   // Another seed, another run.
   RunOptions other = options(bundle, config, t / "c");
-  other.seed = 99;
+  other.overrides.seed = 99;
   start_run(other);
   EXPECT_NE(log_without_time(t / "a"), log_without_time(t / "c"));
   // The folder records seed, bundle hash and version.
@@ -192,7 +192,7 @@ TEST(Run, ExistingFolderIsAnError) {
   EXPECT_NE(error_of([&] { start_run(options(bundle, config, t / "used")); }).find("not empty"), std::string::npos);
   fs::create_directories(t / "empty");
   RunOptions o = options(bundle, config, t / "empty");
-  o.generations = 1;
+  o.overrides.generations = 1;
   EXPECT_EQ(start_run(o).next_generation, 1);  // an empty folder is fine
 }
 
@@ -319,9 +319,9 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   // Flags override the config.
   RunOptions o;
   o.config = write_config(t, kSmallRunConfig);
-  o.seed = 5;
-  o.steps = 12;
-  o.generations = 3;
+  o.overrides.seed = 5;
+  o.overrides.steps = 12;
+  o.overrides.generations = 3;
   const ExperimentSettings r = resolve_settings(o);
   EXPECT_EQ(r.evolution.seed, 5u);
   EXPECT_EQ(r.sim.steps, 12);
@@ -416,6 +416,22 @@ TEST(Run, CommandLineErrorsAreOneLine) {
   const json::Json r = json::parse(out, "stdout");
   EXPECT_TRUE(r["status"] == "ok" || r["status"] == "diverged");
   EXPECT_EQ(r["steps"], 20);
+  // A flag is checked as its experiment key is, with the key's bounds, in one short line.
+  for (const auto& [args, expected] : std::vector<std::pair<std::string, std::string>>{
+           {"run " + bundle + " --steps 0 --print-config", "steps: expected an integer in [1, 100000000], found 0"},
+           {"run " + bundle + " --steps 1000000000 --print-config", "steps: expected an integer in [1, 100000000]"},
+           {"run " + bundle + " --generations -1 --print-config", "generations: expected an integer in [0, 100000000]"},
+           {"run " + bundle + " --hours -1 --print-config", "hours: expected a number in ["},
+           {"run " + bundle + " --seed -3 --print-config", "seed: expected an integer in [0, 9007199254740992]"},
+           {"eval " + bundle + " --steps -5", "steps: expected an integer in [1, 100000000], found -5"},
+           {"transfer " + bundle + " --seeds 1 --steps 0", "steps: expected an integer in [1, 100000000]"}}) {
+    std::tie(code, out) = cli(args);
+    EXPECT_NE(code, 0) << args;
+    EXPECT_TRUE(one_line(out)) << out;
+    EXPECT_EQ(out.rfind("softgait-evolve: the command line: ", 0), 0u) << args << ": " << out;
+    EXPECT_NE(out.find(expected), std::string::npos) << args << ": " << out;
+    EXPECT_LT(out.size(), 200u) << out;
+  }
 }
 
 // A bundle's muscle scales hold for the elastic formulation they were calibrated for: a Problem

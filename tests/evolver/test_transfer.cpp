@@ -319,7 +319,8 @@ TEST(Transfer, BadInputsAreOneLineErrors) {
             std::string::npos);
   EXPECT_EQ(fails([](TransferOptions& o) { o.seeds.clear(); }), "transfer: no genomes, expected --seeds or --genome");
   EXPECT_NE(fails([](TransferOptions& o) { o.nudge = std::nan(""); }).find("--nudge"), std::string::npos);
-  EXPECT_NE(fails([](TransferOptions& o) { o.steps = 0; }).find("--steps 0"), std::string::npos);
+  EXPECT_NE(fails([](TransferOptions& o) { o.steps = 0; }).find("steps: expected an integer in [1, 100000000], found 0"),
+            std::string::npos);
   EXPECT_NE(fails([&](TransferOptions& o) { o.bundle = t / "nowhere"; }).find(t / "nowhere"), std::string::npos);
   EXPECT_EQ(fails([&](TransferOptions& o) { o.out = t / "no/such/t.csv"; }),
             "-o " + t / "no/such/t.csv" + ": folder " + t / "no/such" + " does not exist, expected an existing folder");

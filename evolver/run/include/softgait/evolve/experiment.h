@@ -1,6 +1,8 @@
 #pragma once
 /// An experiment configuration (experiment.json, docs/evolution.md): the evolution settings and
 /// the simulation settings every evaluation uses. Defaults are the thesis's parameters.
+#include <cstdint>
+#include <optional>
 #include <string>
 
 #include "softgait/evolve/coevolution.h"
@@ -22,5 +24,15 @@ ExperimentSettings read_experiment(const std::string& path);
 /// The settings as experiment JSON (parse_experiment(format_experiment(s)) == s). `extra` (a JSON
 /// object's text, may be empty) adds keys after them (the run folder's bundle, hash, version).
 std::string format_experiment(const ExperimentSettings& settings, const std::string& extra_json = {});
+
+/// Settings a command line gives over an experiment's (`--seed`, `--generations`, `--hours`,
+/// `--steps`), each an experiment key of the same name.
+struct Overrides {
+  std::optional<long long> seed, generations, steps;
+  std::optional<double> hours;
+};
+/// `settings` with `overrides` applied, each checked as parse_experiment checks its key (the same
+/// bounds, so each setting is validated in one place); an error names "the command line" and the key.
+ExperimentSettings apply_overrides(const ExperimentSettings& settings, const Overrides& overrides);
 
 }  // namespace softgait::evolve

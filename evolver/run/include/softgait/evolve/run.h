@@ -28,10 +28,7 @@ struct RunOptions {
   std::string bundle;  ///< bundle folder
   std::string config;  ///< experiment JSON (empty: the in-code defaults)
   std::string out;     ///< run folder to create (must not exist or be empty)
-  std::optional<std::uint64_t> seed;
-  std::optional<long long> generations;
-  std::optional<double> hours;
-  std::optional<long> steps;
+  Overrides overrides;  ///< --seed, --generations, --hours, --steps
   int threads = 0;               ///< 0: one per usable CPU
   long long stop_after = -1;     ///< stop this process after this many generations (tests)
   ProgressCallback progress;
@@ -66,6 +63,9 @@ RunConfig read_run_config(const std::string& path);
 
 /// Settings from an experiment JSON or from a run's config.json.
 ExperimentSettings read_settings_file(const std::string& path);
+/// The settings of `path` (empty: the defaults) with `steps` applied (apply_overrides): what
+/// `eval`, `transfer` and `replay` simulate with.
+ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps);
 
 /// `softgait-evolve eval`.
 struct EvalOptions {
@@ -75,7 +75,7 @@ struct EvalOptions {
   std::string density;  ///< empty: the bundle's first density
   /// Experiment JSON or a run's config.json whose simulation settings to use (empty: defaults).
   std::string config;
-  std::optional<long> steps;  ///< overrides the config's
+  std::optional<long long> steps;  ///< overrides the config's (apply_overrides)
   bool muscles = true;  ///< false: muscle strength 0 (the body only settles)
 };
 

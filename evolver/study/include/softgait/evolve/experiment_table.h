@@ -19,7 +19,7 @@ struct TableOptions {
   std::string spec;    ///< TABLE.json (`softgait-table`, version 1)
   std::string out;     ///< table folder: new, empty, or made by an earlier call with the same plan
   std::string bundle;  ///< overrides the spec's "bundle" (empty: the spec's)
-  std::optional<long> steps;  ///< overrides the base experiment's steps (quick checks)
+  std::optional<long long> steps;  ///< overrides the base experiment's steps (quick checks; apply_overrides)
   int threads = 0;            ///< evaluation threads of each run and of the re-evaluations (0: one per usable CPU)
   long long stop_after = -1;  ///< stop each run after this many generations in this call (tests)
   std::function<void(const std::string&)> progress;  ///< one line per run, generation and re-evaluation

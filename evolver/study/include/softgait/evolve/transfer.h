@@ -23,7 +23,7 @@ struct TransferOptions {
   std::string reference;               ///< the density compared against (empty: the last of `densities`)
   /// Experiment JSON or a run's config.json whose simulation settings to use (empty: defaults).
   std::string config;
-  std::optional<long> steps;  ///< overrides the config's
+  std::optional<long long> steps;  ///< overrides the config's (apply_overrides)
   /// m, shift of the start along x for the chaos runs (SimSettings::start_offset). 0: the repeat
   /// is unshifted and must reproduce the reference exactly.
   double nudge = 1e-6;

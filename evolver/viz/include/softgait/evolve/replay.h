@@ -1,6 +1,7 @@
 #pragma once
 /// Replay of one genome: simulated again exactly as it was evaluated, rendered to PNG frames, an MP4
 /// (through the ffmpeg program) and a filmstrip of a few frames side by side.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -63,7 +64,7 @@ struct ReplayRequest {
   std::string bundle;   ///< bundle folder (empty with a run folder: the run's own bundle)
   std::string density;  ///< empty: the genome's "density", else the bundle's first
   std::string config;   ///< settings file (empty: the run's config.json, or the defaults)
-  long steps = 0;       ///< > 0 overrides the settings' steps
+  std::optional<long long> steps;  ///< overrides the settings' (apply_overrides)
   ReplayOptions options;  ///< out_dir empty with a run folder: RUN/replay
 };
 
