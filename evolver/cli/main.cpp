@@ -132,11 +132,12 @@ int main(int argc, char** argv) {
   fidelity_cmd->add_option("--config", fidelity_config, "simulation settings from an experiment JSON or RUN/config.json");
   fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off");
   fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone");
-  fidelity_cmd->add_option("--shear-modulus", fidelity.material.shear_modulus, "Pa, the material of every simulation")
-      ->capture_default_str();
-  fidelity_cmd->add_option("--poisson-ratio", fidelity.material.poisson_ratio, "the material's Poisson ratio")->capture_default_str();
-  fidelity_cmd->add_option("--damping", fidelity.material.damping, "s, the material's damping")->capture_default_str();
-  fidelity_cmd->add_option("--friction", fidelity.material.friction, "the ground's Coulomb coefficient")->capture_default_str();
+  for (const ev::MaterialProperty& p : ev::kMaterialProperties) {  // --shear-modulus, ...: every simulation's material
+    std::string flag = std::string("--") + p.name;
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    fidelity_cmd->add_option(flag, fidelity.material.*p.member, std::string(p.unit) + (*p.unit ? ", " : "") + p.description)
+        ->capture_default_str();
+  }
   fidelity_cmd->add_flag("--json", fidelity_json, "print JSON instead of markdown tables");
 
   ev::ReplayRequest replay;

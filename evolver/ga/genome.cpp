@@ -21,17 +21,6 @@ double reflect(double x, double lo, double hi) {
   return t <= w ? lo + t : lo + 2 * w - t;
 }
 
-double* property(Material& m, int k) {
-  switch (k) {
-    case 0: return &m.shear_modulus;
-    case 1: return &m.poisson_ratio;
-    case 2: return &m.damping;
-    default: return &m.friction;
-  }
-}
-
-constexpr Range kPropertyRanges[4] = {kShearModulusRange, kPoissonRatioRange, kDampingRange, kFrictionRange};
-constexpr const char* kPropertyNames[4] = {"shear_modulus", "poisson_ratio", "damping", "friction"};
 
 std::string num(double v) {
   std::ostringstream s;
@@ -54,13 +43,13 @@ Gait random_gait(Rng& rng, size_t muscle_count) {
 
 Material random_material(Rng& rng) {
   Material m;
-  for (int k = 0; k < 4; ++k) *property(m, k) = rng.uniform(kPropertyRanges[k].lo, kPropertyRanges[k].hi);
+  for (const MaterialProperty& p : kMaterialProperties) m.*p.member = rng.uniform(p.bounds.lo, p.bounds.hi);
   return m;
 }
 
 void mutate(Rng& rng, Gait* gait, Material* properties, double scale) {
   const size_t gait_genes = gait ? 3 * gait->size() : 0;
-  const size_t genes = gait_genes + (properties ? 4 : 0);
+  const size_t genes = gait_genes + (properties ? std::size(kMaterialProperties) : 0);
   if (genes == 0) return;
   const size_t g = rng.index(genes);
   if (g < gait_genes) {
@@ -86,10 +75,9 @@ void mutate(Rng& rng, Gait* gait, Material* properties, double scale) {
       }
     }
   } else {
-    const int k = static_cast<int>(g - gait_genes);
-    const Range r = kPropertyRanges[k];
-    double* v = property(*properties, k);
-    *v = reflect(*v + rng.normal() * scale * (r.hi - r.lo), r.lo, r.hi);
+    const MaterialProperty& p = kMaterialProperties[g - gait_genes];
+    double& v = properties->*p.member;
+    v = reflect(v + rng.normal() * scale * (p.bounds.hi - p.bounds.lo), p.bounds.lo, p.bounds.hi);
   }
 }
 
@@ -101,9 +89,8 @@ Gait crossover(Rng& rng, const Gait& a, const Gait& b) {
 
 Material crossover(Rng& rng, const Material& a, const Material& b) {
   Material child = a;
-  Material bb = b;
-  for (int k = 0; k < 4; ++k)
-    if (rng.uniform() >= 0.5) *property(child, k) = *property(bb, k);
+  for (const MaterialProperty& p : kMaterialProperties)
+    if (rng.uniform() >= 0.5) child.*p.member = b.*p.member;
   return child;
 }
 
@@ -123,11 +110,10 @@ void check_bounds(const Gait& gait, const Material& properties, const std::vecto
       fail(name + ".duty", w.duty, "a duty in " + range(kDutyRange));
     if (!(w.phase >= 0 && w.phase < w.period)) fail(name + ".phase", w.phase, "a phase in [0, period) s");
   }
-  Material m = properties;
-  for (int k = 0; k < 4; ++k) {
-    const double v = *property(m, k);
-    if (!(v >= kPropertyRanges[k].lo && v <= kPropertyRanges[k].hi))
-      fail(std::string("properties.") + kPropertyNames[k], v, "a value in " + range(kPropertyRanges[k]));
+  for (const MaterialProperty& p : kMaterialProperties) {
+    const double v = properties.*p.member;
+    if (!(v >= p.bounds.lo && v <= p.bounds.hi))
+      fail(std::string("properties.") + p.name, v, "a value in " + range(p.bounds));
   }
 }
 
@@ -146,10 +132,7 @@ std::string format_genome(const Genome& genome, const std::string& extra_json) {
   }
   out["gait"] = gait;
   json::Json p = json::Json::object();
-  p["shear_modulus"] = genome.properties.shear_modulus;
-  p["poisson_ratio"] = genome.properties.poisson_ratio;
-  p["damping"] = genome.properties.damping;
-  p["friction"] = genome.properties.friction;
+  for (const MaterialProperty& m : kMaterialProperties) p[m.name] = genome.properties.*m.member;
   out["properties"] = p;
   if (!extra_json.empty()) {
     const json::Json extra = json::parse(extra_json, "genome extra fields");
@@ -190,10 +173,7 @@ Genome parse_genome(const std::string& text, const std::string& file, const std:
     g.gait.push_back(wave);
   }
   json::Object p = top.object("properties");
-  g.properties.shear_modulus = p.number("shear_modulus");
-  g.properties.poisson_ratio = p.number("poisson_ratio");
-  g.properties.damping = p.number("damping");
-  g.properties.friction = p.number("friction");
+  for (const MaterialProperty& m : kMaterialProperties) g.properties.*m.member = p.number(m.name);
   p.finish();
   top.finish();
   check_bounds(g.gait, g.properties, g.muscles, file);
@@ -217,10 +197,7 @@ std::string genome_key(const Gait& gait, const Material& properties, const std::
     add(w.duty);
     add(w.phase);
   }
-  add(properties.shear_modulus);
-  add(properties.poisson_ratio);
-  add(properties.damping);
-  add(properties.friction);
+  for (const MaterialProperty& p : kMaterialProperties) add(properties.*p.member);
   // Two independent 64-bit hashes (of the bytes and of their reverse) make collisions negligible.
   std::string reversed(bytes.rbegin(), bytes.rend());
   return density + ":" + content_hash(bytes) + content_hash(reversed);

@@ -37,7 +37,9 @@ Json gait_json(const Gait& gait) {
   return a;
 }
 Json material_json(const Material& m) {
-  return Json::array({num(m.shear_modulus), num(m.poisson_ratio), num(m.damping), num(m.friction)});
+  Json a = Json::array();
+  for (const MaterialProperty& p : kMaterialProperties) a.push_back(num(m.*p.member));
+  return a;
 }
 Json individual_json(const Individual& ind) {
   Json o = Json::object();
@@ -89,8 +91,14 @@ struct Reader {
   }
   Material material(const Json& v, const std::string& where) const {
     const Json& a = array(v, where);
-    if (a.size() != 4) fail(where, "expected [shear_modulus, poisson_ratio, damping, friction]");
-    return Material{number(a[0], where), number(a[1], where), number(a[2], where), number(a[3], where)};
+    if (a.size() != std::size(kMaterialProperties)) {
+      std::string names;
+      for (const MaterialProperty& p : kMaterialProperties) names += std::string(names.empty() ? "" : ", ") + p.name;
+      fail(where, "expected [" + names + "]");
+    }
+    Material m;
+    for (size_t k = 0; k < a.size(); ++k) m.*kMaterialProperties[k].member = number(a[k], where);
+    return m;
   }
   Individual individual(const Json& v, const std::string& where) const {
     json::Object o(v, file, where);

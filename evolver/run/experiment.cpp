@@ -68,10 +68,8 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   if (o.has("initial_properties")) {
     json::Object p = o.object("initial_properties");
     Material& m = e.initial_properties;
-    m.shear_modulus = p.number_in("shear_modulus", kShearModulusRange.lo, kShearModulusRange.hi, m.shear_modulus);
-    m.poisson_ratio = p.number_in("poisson_ratio", kPoissonRatioRange.lo, kPoissonRatioRange.hi, m.poisson_ratio);
-    m.damping = p.number_in("damping", kDampingRange.lo, kDampingRange.hi, m.damping);
-    m.friction = p.number_in("friction", kFrictionRange.lo, kFrictionRange.hi, m.friction);
+    for (const MaterialProperty& q : kMaterialProperties)
+      m.*q.member = p.number_in(q.name, q.bounds.lo, q.bounds.hi, m.*q.member);
     p.finish();
   }
   if (o.has("schedule")) {
@@ -155,10 +153,9 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["first_phase"] = to_string(e.first_phase);
   o["cull_fraction"] = e.ga.cull_fraction;
   o["mutation_scale"] = e.ga.mutation_scale;
-  o["initial_properties"] = {{"shear_modulus", e.initial_properties.shear_modulus},
-                             {"poisson_ratio", e.initial_properties.poisson_ratio},
-                             {"damping", e.initial_properties.damping},
-                             {"friction", e.initial_properties.friction}};
+  json::Json initial = json::Json::object();
+  for (const MaterialProperty& q : kMaterialProperties) initial[q.name] = e.initial_properties.*q.member;
+  o["initial_properties"] = initial;
   json::Json schedule = json::Json::array();
   for (const ScheduleEntry& se : e.schedule) {
     json::Json entry = json::Json::object();

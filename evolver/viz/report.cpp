@@ -15,6 +15,7 @@
 #include "process.h"
 #include "softgait/bundle.h"
 #include "softgait/error.h"
+#include "softgait/evolve/material.h"
 #include "softgait/evolve/plot.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
@@ -91,6 +92,32 @@ std::string pretty_json_file(const std::string& path) {
   } catch (const Error&) {
     return text;
   }
+}
+
+// The best genome's properties (kMaterialProperties) with their units and where each lies in its
+// evolution bounds, or nothing when best.json holds none that parse (a report shows what is there).
+std::string properties_table(const std::string& best_json) {
+  json::Json best;
+  try {
+    best = json::parse(read_file(best_json, 16LL << 20), best_json);
+  } catch (const Error&) {
+    return {};
+  }
+  if (!best.is_object() || !best.contains("properties") || !best["properties"].is_object()) return {};
+  const json::Json& p = best["properties"];
+  std::ostringstream h;
+  h << "<table class=\"properties\">\n<tr><th>property</th><th>value</th><th>unit</th><th>bounds</th>"
+       "<th>place in the bounds</th></tr>\n";
+  for (const MaterialProperty& m : kMaterialProperties) {
+    if (!p.contains(m.name) || !p[m.name].is_number()) return {};
+    const double v = p[m.name].get<double>(), place = (v - m.bounds.lo) / (m.bounds.hi - m.bounds.lo);
+    h << "<tr><td>" << m.name << "</td><td class=\"num\">" << fmt(v, "%.6g") << "</td><td>" << m.unit << "</td><td>"
+      << fmt(m.bounds.lo, "%.6g") << " .. " << fmt(m.bounds.hi, "%.6g") << "</td><td class=\"num\">" << fmt(100 * place, "%.0f")
+      << "%</td></tr>\n";
+  }
+  h << "</table>\n<p class=\"note\">Place in the bounds: 0% at the lower bound, 100% at the upper one. "
+       "A property evolution keeps at a bound is one the fitness would push further.</p>\n";
+  return h.str();
 }
 
 // Densities in the order the run used them: the log's density column, then the mesh switches.
@@ -215,8 +242,10 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
   if (!exists(strip) && !exists(video))
     h << "<p class=\"note\">No replay in " << html_escape(replay_dir)
       << " (render one with the replay command to see the best gait here).</p>\n";
-  if (exists(run_dir + "/best.json"))
+  if (exists(run_dir + "/best.json")) {
+    h << properties_table(run_dir + "/best.json");
     h << "<p>best.json:</p>\n<pre>" << html_escape(pretty_json_file(run_dir + "/best.json")) << "</pre>\n";
+  }
 
   // Densities.
   const std::vector<std::string> densities = densities_used(run);

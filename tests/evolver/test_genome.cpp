@@ -3,9 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <set>
+#include <sstream>
 
 #include "softgait/error.h"
+#include "softgait/file_io.h"
 
 using namespace softgait;
 using namespace softgait::evolve;
@@ -177,4 +180,37 @@ TEST(Genome, ErrorsNameTheFileAndTheElement) {
   EXPECT_NE(error_of([&] { parse_genome("{\"format\": \"softgait-genome\", \"version\": 1, \"gait\": 3}", "g.json"); })
                 .find("g.json: gait: expected an array"),
             std::string::npos);
+}
+
+// docs/evolution.md's property table is kMaterialProperties: names, units, bounds, defaults and
+// descriptions, row for row.
+TEST(Genome, TheDocumentedPropertyTableIsTheCodes) {
+  std::istringstream doc(read_file(SOFTGAIT_SOURCE_DIR "/docs/evolution.md"));
+  std::vector<std::vector<std::string>> rows;
+  for (std::string line; std::getline(doc, line);) {
+    std::vector<std::string> cells;
+    std::istringstream in(line);
+    for (std::string cell; std::getline(in, cell, '|');) {
+      const size_t a = cell.find_first_not_of(' '), b = cell.find_last_not_of(' ');
+      cells.push_back(a == std::string::npos ? "" : cell.substr(a, b - a + 1));
+    }
+    if (cells.size() == 6 && cells[0].empty())
+      for (const MaterialProperty& p : kMaterialProperties)
+        if (cells[1] == p.name) rows.push_back(cells);
+  }
+  ASSERT_EQ(rows.size(), std::size(kMaterialProperties));
+  const Material defaults;
+  for (size_t k = 0; k < rows.size(); ++k) {
+    const MaterialProperty& p = kMaterialProperties[k];
+    const std::vector<std::string>& r = rows[k];
+    SCOPED_TRACE(p.name);
+    EXPECT_EQ(r[1], p.name) << "the table's order is the genome's";
+    EXPECT_EQ(r[2], p.unit);
+    const size_t dots = r[3].find(" .. ");
+    ASSERT_NE(dots, std::string::npos) << r[3];
+    EXPECT_EQ(std::strtod(r[3].substr(0, dots).c_str(), nullptr), p.bounds.lo);
+    EXPECT_EQ(std::strtod(r[3].substr(dots + 4).c_str(), nullptr), p.bounds.hi);
+    EXPECT_EQ(std::strtod(r[4].c_str(), nullptr), defaults.*p.member);
+    EXPECT_EQ(r[5], p.description);
+  }
 }

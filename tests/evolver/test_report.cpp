@@ -53,7 +53,8 @@ struct Fixture {
   Fixture() {
     fs::remove_all(root);
     write_fixture_run(run, 30, 10, 15, true);
-    write_text(run + "/best.json", "{\"fitness\": 1.25, \"density\": \"medium\"}");
+    write_text(run + "/best.json", R"({"fitness": 1.25, "density": "medium", "properties": {"shear_modulus": 29400,
+      "poisson_ratio": 0.09, "damping": 0.0158, "friction": 0.8}})");
     const VoxelRobot robot = voxel_quadruped(1);
     const SoftBodyModel model(robot.mesh, robot.muscles);
     std::vector<int> map;
@@ -107,6 +108,14 @@ TEST(Report, PageHoldsPlotVideoSwitchesAndEvents) {
                       "<td class=\"num\">0.8</td><td class=\"num\">0.500</td><td class=\"num\">0.750</td>"),
             std::string::npos)
       << html.substr(html.find("switches"), 600);
+  // The best genome's properties, each with its unit, bounds and place in them.
+  EXPECT_NE(html.find("<tr><td>shear_modulus</td><td class=\"num\">29400</td><td>Pa</td><td>5000 .. 30000</td>"
+                      "<td class=\"num\">98%</td></tr>"),
+            std::string::npos)
+      << html.substr(html.find("properties"), 600);
+  EXPECT_NE(html.find("<tr><td>damping</td><td class=\"num\">0.0158</td><td>s</td><td>0.005 .. 0.05</td>"
+                      "<td class=\"num\">24%</td></tr>"),
+            std::string::npos);
   // Both densities, one from the bundle's preview (the magenta stand-in) and one rendered.
   EXPECT_EQ(count(html, "class=\"density\""), 2u);
   auto uri_length = [&](const std::string& alt) {

@@ -34,6 +34,24 @@ inline constexpr Range kPoissonRatioRange{0.0, 0.45};
 inline constexpr Range kDampingRange{0.005, 0.05};
 inline constexpr Range kFrictionRange{0.05, 1.5};
 
+/// One evolved property: its key in genome files, configs, checkpoints and reports, its unit, its
+/// evolution bounds, its Material member (whose initialiser is its default) and what it is.
+struct MaterialProperty {
+  const char* name;
+  const char* unit;  ///< "" for a dimensionless property
+  Range bounds;
+  double Material::*member;
+  const char* description;
+};
+/// The evolved properties, in genome order: the one list the genome reader and writer, the
+/// mutation, the config, the checkpoint and the CLI go through.
+inline constexpr MaterialProperty kMaterialProperties[4] = {
+    {"shear_modulus", "Pa", kShearModulusRange, &Material::shear_modulus, "stretching stiffness"},
+    {"poisson_ratio", "", kPoissonRatioRange, &Material::poisson_ratio, "volume stiffness (Poisson's ratio)"},
+    {"damping", "s", kDampingRange, &Material::damping, "viscosity over stiffness (strain-rate damping time)"},
+    {"friction", "", kFrictionRange, &Material::friction, "Coulomb coefficient against the ground"},
+};
+
 /// Young's modulus E = 2 mu (1 + nu), in Pa.
 inline double youngs_modulus(const Material& m) { return 2.0 * m.shear_modulus * (1.0 + m.poisson_ratio); }
 /// Lame's first parameter lambda = 2 mu nu / (1 - 2 nu), in Pa.
