@@ -18,6 +18,7 @@ include(cmake/sanitize.cmake)
 
 # Every design-card dependency is found here, so a missing package fails at configure time.
 include(cmake/dependencies.cmake)
+include(cmake/commit.cmake)
 
 add_library(softgait_warnings INTERFACE)
 target_compile_options(softgait_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${SOFTGAIT_WERROR}>:-Werror>)

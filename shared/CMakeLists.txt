@@ -6,6 +6,7 @@ add_library(softgait_bundle STATIC
   src/muscle.cpp
   src/bundle.cpp
   src/parallel.cpp
+  ${PROJECT_BINARY_DIR}/generated/build_commit.cpp
   json/json_reader.cpp
 )
 add_library(softgait::bundle ALIAS softgait_bundle)

@@ -12,6 +12,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/version.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/simulate.h"
 
@@ -142,17 +143,22 @@ RunConfig read_run_config(const std::string& path) {
   experiment.erase("version");
   const long long coulomb_revision = root.contains("coulomb_contact_revision") ? o.integer("coulomb_contact_revision", 1, 1000) : 1;
   experiment.erase("coulomb_contact_revision");
+  rc.commit = root.contains("commit") ? o.string("commit") : std::string();
+  experiment.erase("commit");
+  // A config.json holds every key of the settings since the key existed. One without it was
+  // written before, under a behaviour this version no longer has (the default then): refused,
+  // naming the commit that added the key, rather than read as something it did not run.
+  static const struct {
+    const char* key;
+    const char* since;
+  } kRecordedSince[] = {{"linear_solver", "ead739a"}, {"elasticity", "0d5d6e7"}, {"ground_contact", "208e535"}};
+  for (const auto& r : kRecordedSince)
+    if (!root.contains(r.key))
+      throw Error(path, 0,
+                  std::string("no \"") + r.key + "\": made by a softgait before commit " + r.since +
+                      ", so the run cannot continue or replay as it ran (expected a run made since; to reproduce it, " +
+                      "build a commit before " + r.since + ")");
   rc.settings = parse_experiment(experiment.dump(), path);
-  // Every run folder written since a contact key existed names it; one without it was made before,
-  // when Bullet's behaviour was the only one: it resumes (and replays) as it ran.
-  if (!root.contains("full_contact_correction")) rc.settings.sim.full_contact_correction = false;
-  if (!root.contains("contact_on_solved_velocity")) rc.settings.sim.contact_on_solved_velocity = false;
-  // Likewise the linear solve (2026-12-18): before it, every damping system was iterated.
-  if (!root.contains("linear_solver")) rc.settings.sim.solver.linear = LinearSolve::Cg;
-  // And the elastic formulation (commit 0d5d6e7): before it, every tet integrated its own energy.
-  if (!root.contains("elasticity")) rc.settings.sim.elasticity = Elasticity::Tet;
-  // And the ground contact (commit 208e535): before it, Bullet's was the only one.
-  if (!root.contains("ground_contact")) rc.settings.sim.ground_contact = GroundContact::Bullet;
   if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
     throw Error(path, 0,
                 "ground_contact: \"coulomb\" was recorded without coulomb_contact_revision " +
@@ -200,7 +206,8 @@ RunSummary start_run(const RunOptions& options) {
   Json extra = Json::object();
   extra["bundle"] = fs::absolute(options.bundle).lexically_normal().string();
   extra["bundle_hash"] = hash;
-  extra["version"] = SOFTGAIT_VERSION;
+  extra["version"] = kVersion;
+  extra["commit"] = build_commit();
   extra["coulomb_contact_revision"] = kCoulombContactRevision;
   write_file_atomic(join(options.out, "config.json"), format_experiment(settings, extra.dump()));
   RunFiles files{options.out, {}, {}};

@@ -20,6 +20,7 @@
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
 #include "softgait/render/renderer.h"
+#include "softgait/version.h"
 
 namespace softgait::evolve {
 
@@ -323,7 +324,7 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
     if (run.events.size() > kMaxEvents)
       h << "<p class=\"note\">" << run.events.size() - kMaxEvents << " more events in events.jsonl.</p>\n";
   }
-  h << "<p class=\"sub\">written by softgait " << SOFTGAIT_VERSION << "</p>\n</body>\n</html>\n";
+  h << "<p class=\"sub\">written by softgait " << kVersion << " (commit " << build_commit() << ")</p>\n</body>\n</html>\n";
   write_file_atomic(out_html, h.str());
 }
 

@@ -19,6 +19,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/version.h"
 #include "softgait/evolve/voxel_robot.h"
 #include "run_test_util.h"
 
@@ -63,45 +64,33 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   other.overrides.seed = 99;
   start_run(other);
   EXPECT_NE(log_without_time(t / "a"), log_without_time(t / "c"));
-  // The folder records seed, bundle hash and version.
+  // The folder records seed, bundle hash, version and commit.
   const json::Json c = json::read(t / "c/config.json");
   EXPECT_EQ(c["seed"], 99);
   EXPECT_EQ(c["bundle_hash"], bundle_hash(read_bundle(bundle).manifest));
-  EXPECT_EQ(c["version"], SOFTGAIT_VERSION);
-  // ... and the contact correction it ran with, which its resume reads back. A folder written
-  // before the key existed ran under Bullet's correction and reads as that; the reference run of
-  // 2026-12-15 kept in docs/results is one.
-  EXPECT_EQ(c["full_contact_correction"], true);
-  EXPECT_EQ(c["contact_on_solved_velocity"], true);
-  EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.full_contact_correction);
-  EXPECT_TRUE(read_run_config(t / "c/config.json").settings.sim.contact_on_solved_velocity);
-  json::Json old = c;
-  old.erase("full_contact_correction");
-  old.erase("contact_on_solved_velocity");
-  std::ofstream(t / "old.json") << old.dump();
-  EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.full_contact_correction);
-  EXPECT_FALSE(read_run_config(t / "old.json").settings.sim.contact_on_solved_velocity);
-  EXPECT_FALSE(read_settings_file(t / "old.json").sim.full_contact_correction);  // eval --config, replays
-  EXPECT_FALSE(read_settings_file(t / "old.json").sim.contact_on_solved_velocity);
-  // A folder from between the two keys (full correction, Bullet's contact test) reads as it ran.
-  json::Json between = c;
-  between.erase("contact_on_solved_velocity");
-  std::ofstream(t / "between.json") << between.dump();
-  EXPECT_TRUE(read_run_config(t / "between.json").settings.sim.full_contact_correction);
-  EXPECT_FALSE(read_run_config(t / "between.json").settings.sim.contact_on_solved_velocity);
-  const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/config.json";
-  EXPECT_FALSE(read_run_config(shipped).settings.sim.full_contact_correction);
-  EXPECT_FALSE(read_run_config(shipped).settings.sim.contact_on_solved_velocity);
-  // The ground contact, and the Coulomb contact's revision: a folder without ground_contact ran
-  // under Bullet's and reads as that; one under "coulomb" without the revision ran the active set
-  // that gripped too hard, cannot go on as it ran, and is refused in one line naming the commit.
+  EXPECT_EQ(c["version"], kVersion);
+  EXPECT_EQ(c["commit"], build_commit());
+  EXPECT_EQ(read_run_config(t / "c/config.json").commit, build_commit());
   EXPECT_EQ(c["ground_contact"], "coulomb");
   EXPECT_EQ(c["coulomb_contact_revision"], kCoulombContactRevision);
-  json::Json bullet_era = c;
-  bullet_era.erase("ground_contact");
-  bullet_era.erase("coulomb_contact_revision");
-  std::ofstream(t / "bullet_era.json") << bullet_era.dump();
-  EXPECT_EQ(read_run_config(t / "bullet_era.json").settings.sim.ground_contact, GroundContact::Bullet);
+  // A folder written before a setting was recorded ran under that day's default: it is refused in
+  // one line naming the key and the commit that began recording it, not read as today's.
+  for (const auto& [key, since] : std::vector<std::pair<std::string, std::string>>{
+           {"linear_solver", "ead739a"}, {"elasticity", "0d5d6e7"}, {"ground_contact", "208e535"}}) {
+    json::Json old = c;
+    old.erase(key);
+    std::ofstream(t / "old.json") << old.dump();
+    const std::string what = error_of([&] { read_run_config(t / "old.json"); });
+    EXPECT_EQ(what.rfind(t / "old.json", 0), 0u) << what;
+    EXPECT_NE(what.find("no \"" + key + "\": made by a softgait before commit " + since), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos);
+    EXPECT_EQ(error_of([&] { read_settings_file(t / "old.json"); }), what);  // eval --config, replays
+  }
+  // The recorded runs in docs/results were made before: refused alike.
+  const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/config.json";
+  EXPECT_NE(error_of([&] { read_run_config(shipped); }).find("no \"linear_solver\""), std::string::npos);
+  // Under "coulomb" without the revision a run ran the active set that gripped too hard, cannot go
+  // on as it ran, and is refused in one line naming the commit.
   json::Json active_set = c;
   active_set.erase("coulomb_contact_revision");
   std::ofstream(t / "active_set.json") << active_set.dump();
@@ -280,22 +269,14 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(parse_experiment(format_experiment(tet), "x").sim.ground_contact, GroundContact::Bullet);
   EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.elasticity, Elasticity::NodalBlend);
   EXPECT_EQ(parse_experiment(format_experiment(shipped), "x").sim.ground_contact, GroundContact::Coulomb);
-  // The recorded runs' config.json files resolve to their experiment files (a config.json without
-  // linear_solver reads as "cg", one without elasticity as "tet", one without ground_contact as
-  // "bullet"), and the two newest runs' (on the linear and on the nonlinear bundle) to
-  // reference.json as it was before the nodal element and the Coulomb contact became the defaults.
+  // The recorded runs in docs/results were made before the elastic formulation or the ground
+  // contact was recorded: their folders are refused, naming the commit (results.md names the
+  // commit that made each).
   const std::string results = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/";
-  same = reference;
-  same.sim.elasticity = Elasticity::Tet;
-  same.sim.ground_contact = GroundContact::Bullet;
-  EXPECT_EQ(format_experiment(read_run_config(results + "reference/config.json").settings), format_experiment(same));
-  EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-22/config.json").settings),
-            format_experiment(same));
-  same = cg_reference;
-  same.sim.elasticity = Elasticity::Tet;
-  same.sim.ground_contact = GroundContact::Bullet;
-  EXPECT_EQ(format_experiment(read_run_config(results + "reference-2026-12-17/config.json").settings),
-            format_experiment(same));
+  for (const char* run : {"reference", "reference-2026-12-22", "reference-2026-12-17", "reference-2026-12-15"})
+    EXPECT_NE(error_of([&] { read_run_config(results + run + "/config.json"); }).find("made by a softgait before commit"),
+              std::string::npos)
+        << run;
   // Formatting round-trips, max_substeps too.
   const ExperimentSettings back = parse_experiment(format_experiment(shipped), "x");
   EXPECT_EQ(format_experiment(back), format_experiment(shipped));

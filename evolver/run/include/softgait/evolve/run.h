@@ -57,6 +57,7 @@ RunSummary resume_run(const std::string& run_dir, int threads = 0, const Progres
 struct RunConfig {
   ExperimentSettings settings;
   std::string bundle, bundle_hash, version;
+  std::string commit;  ///< the commit that made the run (softgait/version.h); empty before it was recorded
 };
 /// Read a run's config.json; errors name the file and key.
 RunConfig read_run_config(const std::string& path);
