@@ -54,7 +54,9 @@ target_link_libraries(softgait_evolve_viz PUBLIC softgait_evolve_run
 # Experiment tables (configurations x seeds under one budget, thesis Table 1), transfer between
 # densities (ranks on each density against a reference), fidelity (how alike a bundle's densities
 # behave: settled height, each muscle on the ground and free).
-add_library(softgait_evolve_study STATIC study/experiment_table.cpp study/transfer.cpp study/fidelity.cpp)
+add_library(softgait_evolve_study STATIC
+  study/experiment_table_spec.cpp study/experiment_table_plan.cpp study/experiment_table.cpp
+  study/experiment_table_output.cpp study/transfer.cpp study/fidelity.cpp)
 target_link_libraries(softgait_evolve_study PUBLIC softgait_evolve_viz PRIVATE softgait_warnings softgait::json)
 
 foreach(layer IN LISTS SOFTGAIT_EVOLVE_LAYERS)
