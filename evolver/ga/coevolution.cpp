@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include "softgait/error.h"
-#include "softgait/json_reader.h"
 
 namespace softgait::evolve {
 
@@ -141,20 +140,12 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
   rec.phase = phase_of(g);
   rec.density = density_of(g, state.elapsed_seconds / 3600.0);
   Population& pop = active(state, rec.phase);
-  auto event = [&](const char* kind) {
-    json::Json e = json::Json::object();
-    e["generation"] = g;
-    e["event"] = kind;
-    return e;
-  };
-  auto number_or_null = [](double v) { return std::isfinite(v) ? json::Json(v) : json::Json(nullptr); };
-
   if (g > 0 && m_settings.mode == Mode::Coevolution && rec.phase != phase_of(g - 1)) {
-    json::Json e = event("phase");
-    e["from"] = to_string(phase_of(g - 1));
-    e["to"] = to_string(rec.phase);
-    e["best_so_far"] = state.best.valid ? json::Json(state.best.fitness) : json::Json(nullptr);
-    rec.events.push_back(e.dump());
+    PhaseSwitchEvent e;
+    e.from = phase_of(g - 1);
+    e.to = rec.phase;
+    if (state.best.valid) e.best_so_far = state.best.fitness;
+    rec.events.push_back(e);
   }
 
   // The generation's simulations: on the old mesh at a mesh switch, then on this generation's.
@@ -173,16 +164,16 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     }
     const double best_before = *std::max_element(fa.begin(), fa.end());
     const double best_after = *std::max_element(fb.begin(), fb.end());
-    json::Json e = event("mesh");
-    e["from"] = state.density;
-    e["to"] = rec.density;
-    e["population"] = to_string(pop.genes);
-    e["best_before"] = best_before;
-    e["best_after"] = best_after;
-    e["transfer_ratio"] = best_before > 0 ? number_or_null(best_after / best_before) : json::Json(nullptr);
-    e["rank_correlation"] = spearman(fa, fb);
-    e["simulations_from"] = static_cast<long long>(on_old_mesh);  // of rec.evaluations, those on `from`
-    rec.events.push_back(e.dump());
+    MeshSwitchEvent e;
+    e.from = state.density;
+    e.to = rec.density;
+    e.population = pop.genes;
+    e.best_before = best_before;
+    e.best_after = best_after;
+    e.transfer_ratio = best_before > 0 ? best_after / best_before : std::nan("");
+    e.rank_correlation = spearman(fa, fb);
+    e.simulations_from = static_cast<long long>(on_old_mesh);
+    rec.events.push_back(e);
     state.best = BestGenome{};  // fitness on different meshes is not comparable
   }
 
@@ -207,49 +198,33 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
   if (!diverged.empty()) {
     // count: simulations of this generation that diverged (listed by id); population_diverged:
     // members with a diverged fitness, cached ones included (log.csv's diverged column).
-    json::Json e = event("diverged");
-    e["population"] = to_string(pop.genes);
-    e["count"] = static_cast<long long>(diverged.size());
-    e["population_diverged"] = rec.diverged;
-    json::Json ids = json::Json::array(), reasons = json::Json::array();
+    DivergedEvent e;
+    e.population = pop.genes;
+    e.population_diverged = rec.diverged;
     for (const auto& [id, reason] : diverged) {
-      ids.push_back(id);
-      reasons.push_back(reason);
+      e.ids.push_back(id);
+      e.reasons.push_back(reason);
     }
-    e["ids"] = ids;
-    e["reasons"] = reasons;
-    rec.events.push_back(e.dump());
+    rec.events.push_back(e);
   }
   {
     // The simulations of this generation (the mesh switch's included) that blew up numerically at
     // the configured substeps and were run again with more: what they ran at and the steps lost.
-    json::Json ids = json::Json::array(), densities = json::Json::array(), substeps = json::Json::array(),
-               discarded = json::Json::array();
-    long long lost = 0;
+    RetriedEvent e;
+    e.population = pop.genes;
     auto add = [&](const std::vector<std::pair<long long, Evaluation>>& list, const std::string& density) {
-      for (const auto& [id, e] : list) {
-        if (e.substeps <= m_problem.sim().substeps) continue;
-        ids.push_back(id);
-        densities.push_back(density);
-        substeps.push_back(e.substeps);
-        discarded.push_back(static_cast<long long>(e.discarded_steps));
-        lost += e.discarded_steps;
+      for (const auto& [id, r] : list) {
+        if (r.substeps <= m_problem.sim().substeps) continue;
+        e.ids.push_back(id);
+        e.densities.push_back(density);
+        e.substeps.push_back(r.substeps);
+        e.discarded_steps.push_back(static_cast<long long>(r.discarded_steps));
       }
     };
     add(old_mesh_runs, state.density);
     add(new_mesh_runs, rec.density);
     add(runs, rec.density);
-    if (!ids.empty()) {
-      json::Json e = event("retried");
-      e["population"] = to_string(pop.genes);
-      e["count"] = static_cast<long long>(ids.size());
-      e["ids"] = ids;
-      e["densities"] = densities;
-      e["substeps"] = substeps;
-      e["discarded_steps"] = discarded;
-      e["discarded_steps_total"] = lost;
-      rec.events.push_back(e.dump());
-    }
+    if (!e.ids.empty()) rec.events.push_back(e);
   }
 
   const Candidate best = candidate_of(pop.best, pop.genes, state.partner);

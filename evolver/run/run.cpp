@@ -14,6 +14,7 @@
 #include "softgait/json_reader.h"
 #include "softgait/version.h"
 #include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/run_folder.h"
 #include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve {
@@ -102,7 +103,7 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.elapsed_seconds += seconds;
     files.log.push_back(log_row(rec, state.elapsed_seconds));
-    files.events.insert(files.events.end(), rec.events.begin(), rec.events.end());
+    for (const GenerationEvent& e : rec.events) files.events.push_back(format_event(rec.generation, e));
     // Logs first, checkpoint last: a kill in between leaves logs that resume cuts back.
     files.write_logs();
     write_best(files.dir, state.best, muscles);

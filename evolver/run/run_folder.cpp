@@ -19,6 +19,7 @@ namespace softgait::evolve {
 namespace {
 
 namespace fs = std::filesystem;
+using json::Json;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::string base_name(const std::string& path) {
@@ -206,7 +207,50 @@ void find_switches(RunData& run) {
   std::stable_sort(run.phase_switches.begin(), run.phase_switches.end(), by_gen);
 }
 
+Json number_or_null(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
 }  // namespace
+
+std::string format_event(long long generation, const GenerationEvent& event) {
+  Json e = Json::object();
+  e["generation"] = generation;
+  if (const auto* p = std::get_if<PhaseSwitchEvent>(&event)) {
+    e["event"] = "phase";
+    e["from"] = to_string(p->from);
+    e["to"] = to_string(p->to);
+    e["best_so_far"] = p->best_so_far ? Json(*p->best_so_far) : Json(nullptr);
+  } else if (const auto* m = std::get_if<MeshSwitchEvent>(&event)) {
+    e["event"] = "mesh";
+    e["from"] = m->from;
+    e["to"] = m->to;
+    e["population"] = to_string(m->population);
+    e["best_before"] = m->best_before;
+    e["best_after"] = m->best_after;
+    e["transfer_ratio"] = number_or_null(m->transfer_ratio);
+    e["rank_correlation"] = m->rank_correlation;
+    e["simulations_from"] = m->simulations_from;
+  } else if (const auto* d = std::get_if<DivergedEvent>(&event)) {
+    e["event"] = "diverged";
+    e["population"] = to_string(d->population);
+    e["count"] = static_cast<long long>(d->ids.size());
+    e["population_diverged"] = d->population_diverged;
+    e["ids"] = d->ids;
+    e["reasons"] = d->reasons;
+  } else {
+    const auto& r = std::get<RetriedEvent>(event);
+    long long lost = 0;
+    for (long long steps : r.discarded_steps) lost += steps;
+    e["event"] = "retried";
+    e["population"] = to_string(r.population);
+    e["count"] = static_cast<long long>(r.ids.size());
+    e["ids"] = r.ids;
+    e["densities"] = r.densities;
+    e["substeps"] = r.substeps;
+    e["discarded_steps"] = r.discarded_steps;
+    e["discarded_steps_total"] = lost;
+  }
+  return e.dump();
+}
 
 std::vector<LogRow> read_run_log(const std::string& path) {
   const std::string file = base_name(path);

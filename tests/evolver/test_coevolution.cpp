@@ -9,6 +9,7 @@
 #include "softgait/error.h"
 #include "softgait/json_reader.h"
 #include "softgait/evolve/evaluator.h"
+#include "softgait/evolve/run_folder.h"
 #include "softgait/evolve/voxel_robot.h"
 
 using namespace softgait;
@@ -69,9 +70,16 @@ std::vector<GenerationRecord> run(const EvolutionSettings& settings, Evaluator& 
   return out;
 }
 
+// A generation's events as the run folder's events.jsonl lines.
+std::vector<std::string> event_lines(const GenerationRecord& r) {
+  std::vector<std::string> out;
+  for (const GenerationEvent& e : r.events) out.push_back(format_event(r.generation, e));
+  return out;
+}
+
 json::Json find_event(const std::vector<GenerationRecord>& recs, const std::string& kind, long long generation) {
   for (const GenerationRecord& r : recs)
-    for (const std::string& e : r.events) {
+    for (const std::string& e : event_lines(r)) {
       const json::Json j = json::parse(e, "event");
       if (j["event"] == kind && j["generation"] == generation) return j;
     }
@@ -134,7 +142,7 @@ TEST(Coevolution, SameSeedSameRunAndThreadsDoNotMatter) {
     EXPECT_EQ(a[i].best, b[i].best);
     EXPECT_EQ(a[i].mean, b[i].mean);
     EXPECT_EQ(a[i].evaluations, b[i].evaluations);
-    EXPECT_EQ(a[i].events, b[i].events);
+    EXPECT_EQ(event_lines(a[i]), event_lines(b[i]));
     differs |= a[i].best != c[i].best || a[i].mean != c[i].mean;
   }
   EXPECT_TRUE(differs) << "another seed gave the same run";

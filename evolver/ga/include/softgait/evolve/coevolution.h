@@ -3,8 +3,10 @@
 /// phases, each handing its best to the other as the fixed partner; the joint, gait-only and
 /// properties-only baselines; and the mesh-density schedule with its transfer measurements.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "softgait/evolve/ga.h"
@@ -58,6 +60,38 @@ struct EvolutionState {
   long long simulations = 0;   ///< total simulations run
 };
 
+/// The co-evolution handed over from one population to the other (Mode::Coevolution).
+struct PhaseSwitchEvent {
+  Phase from = Phase::Gait, to = Phase::Gait;
+  std::optional<double> best_so_far;  ///< none before any valid best
+};
+/// The schedule moved to another mesh: the active population evaluated on both.
+struct MeshSwitchEvent {
+  std::string from, to;
+  GeneSet population = GeneSet::Gait;
+  double best_before = 0, best_after = 0;
+  double transfer_ratio = 0;    ///< best_after / best_before; NaN where undefined (best_before <= 0)
+  double rank_correlation = 0;  ///< Spearman of the population's fitness on the two meshes (NaN if undefined)
+  long long simulations_from = 0;  ///< of the generation's simulations, those on `from`
+};
+/// Simulations of the generation that diverged, by individual id.
+struct DivergedEvent {
+  GeneSet population = GeneSet::Gait;
+  int population_diverged = 0;  ///< members with a diverged fitness, cached ones included
+  std::vector<long long> ids;
+  std::vector<std::string> reasons;
+};
+/// Simulations that blew up numerically at the configured substeps and were run again with more.
+struct RetriedEvent {
+  GeneSet population = GeneSet::Gait;
+  std::vector<long long> ids;
+  std::vector<std::string> densities;
+  std::vector<int> substeps;               ///< what each ran at in the end
+  std::vector<long long> discarded_steps;  ///< steps of its attempts that blew up
+};
+/// One line of a run's events.jsonl (format_event in softgait/evolve/run_folder.h writes it).
+using GenerationEvent = std::variant<PhaseSwitchEvent, MeshSwitchEvent, DivergedEvent, RetriedEvent>;
+
 /// What one generation did (a log.csv row and its events.jsonl lines).
 struct GenerationRecord {
   long long generation = 0;
@@ -66,7 +100,7 @@ struct GenerationRecord {
   double best = 0, mean = 0;  ///< mean over members that did not diverge
   int diverged = 0;           ///< members with kDivergedFitness
   long evaluations = 0;       ///< simulations run (cache misses), mesh switch included
-  std::vector<std::string> events;  ///< one compact JSON object each
+  std::vector<GenerationEvent> events;  ///< in the order they happened
 };
 
 /// Phase of generation g under these settings (alternating phases in co-evolution).

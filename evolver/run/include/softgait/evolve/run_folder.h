@@ -4,7 +4,13 @@
 #include <string>
 #include <vector>
 
+#include "softgait/evolve/coevolution.h"
+
 namespace softgait::evolve {
+
+/// The events.jsonl line (one compact JSON object) of `event` in `generation`: {"generation",
+/// "event": "phase" | "mesh" | "diverged" | "retried", then the event's fields} (docs/evolution.md).
+std::string format_event(long long generation, const GenerationEvent& event);
 
 /// One row of a run's log.csv (one generation).
 struct LogRow {
