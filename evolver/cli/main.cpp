@@ -267,7 +267,7 @@ int main(int argc, char** argv) {
       for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
         std::printf("wrote %s/%s\n", table.out.c_str(), f);
     } else if (report_cmd->parsed()) {
-      if (report_bundle.empty()) report_bundle = ev::read_run_config(report_run + "/config.json").bundle;
+      if (report_bundle.empty()) report_bundle = ev::RunFolder(report_run).config().bundle;
       ev::write_report(report_run, report_bundle, report_out, report);
       std::printf("wrote %s\n", report_out.c_str());
     }

@@ -32,22 +32,22 @@ std::string g17(double v) {
   return b;
 }
 
-std::string join(const std::string& dir, const std::string& name) { return (fs::path(dir) / name).string(); }
 
 // ---- run folder ---------------------------------------------------------------------------------
 
+// What the run writes into its folder after every generation.
 struct RunFiles {
-  std::string dir;
+  RunFolder folder;
   std::vector<std::string> log;     // rows without the header
   std::vector<std::string> events;  // lines
 
   void write_logs() const {
     std::string csv = std::string(kLogHeader) + "\n";
     for (const std::string& row : log) csv += row + "\n";
-    write_file_atomic(join(dir, "log.csv"), csv);
+    write_file_atomic(folder.log_file(), csv);
     std::string ev;
     for (const std::string& line : events) ev += line + "\n";
-    write_file_atomic(join(dir, "events.jsonl"), ev);
+    write_file_atomic(folder.events_file(), ev);
   }
 };
 
@@ -58,14 +58,14 @@ std::string log_row(const GenerationRecord& r, double wall_seconds) {
          g17(r.mean) + "," + std::to_string(r.diverged) + "," + std::to_string(r.evaluations) + "," + wall;
 }
 
-void write_best(const std::string& dir, const BestGenome& best, const std::vector<std::string>& muscles) {
+void write_best(const RunFolder& folder, const BestGenome& best, const std::vector<std::string>& muscles) {
   if (!best.valid) return;
   Genome g{muscles, best.gait, best.properties};
   Json extra = Json::object();
   extra["fitness"] = best.fitness;
   extra["density"] = best.density;
   extra["generation"] = best.generation;
-  write_file_atomic(join(dir, "best.json"), format_genome(g, extra.dump()));
+  write_file_atomic(folder.best_file(), format_genome(g, extra.dump()));
 }
 
 std::vector<std::string> density_names(const ExperimentSettings& s) {
@@ -106,8 +106,8 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
     for (const GenerationEvent& e : rec.events) files.events.push_back(format_event(rec.generation, e));
     // Logs first, checkpoint last: a kill in between leaves logs that resume cuts back.
     files.write_logs();
-    write_best(files.dir, state.best, muscles);
-    write_checkpoint(files.dir, state, hash);
+    write_best(files.folder, state.best, muscles);
+    write_checkpoint(files.folder.dir(), state, hash);
     ++summary.generations_run;
     if (progress) {
       Progress p;
@@ -129,46 +129,6 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
 }
 
 }  // namespace
-
-RunConfig read_run_config(const std::string& path) {
-  const Json root = json::read(path);
-  if (!root.is_object()) throw Error(path, 0, "top level: expected an object");
-  Json experiment = root;
-  RunConfig rc;
-  json::Object o(root, path, "");
-  rc.bundle = o.string("bundle");
-  rc.bundle_hash = o.string("bundle_hash");
-  rc.version = o.string("version");
-  experiment.erase("bundle");
-  experiment.erase("bundle_hash");
-  experiment.erase("version");
-  const long long coulomb_revision = root.contains("coulomb_contact_revision") ? o.integer("coulomb_contact_revision", 1, 1000) : 1;
-  experiment.erase("coulomb_contact_revision");
-  rc.commit = root.contains("commit") ? o.string("commit") : std::string();
-  experiment.erase("commit");
-  // A config.json holds every key of the settings since the key existed. One without it was
-  // written before, under a behaviour this version no longer has (the default then): refused,
-  // naming the commit that added the key, rather than read as something it did not run.
-  static const struct {
-    const char* key;
-    const char* since;
-  } kRecordedSince[] = {{"linear_solver", "ead739a"}, {"elasticity", "0d5d6e7"}, {"ground_contact", "208e535"}};
-  for (const auto& r : kRecordedSince)
-    if (!root.contains(r.key))
-      throw Error(path, 0,
-                  std::string("no \"") + r.key + "\": made by a softgait before commit " + r.since +
-                      ", so the run cannot continue or replay as it ran (expected a run made since; to reproduce it, " +
-                      "build a commit before " + r.since + ")");
-  rc.settings = parse_experiment(experiment.dump(), path);
-  if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
-    throw Error(path, 0,
-                "ground_contact: \"coulomb\" was recorded without coulomb_contact_revision " +
-                    std::to_string(kCoulombContactRevision) + ", by a softgait before commit " +
-                    std::string(kCoulombContactRevisionCommit) +
-                    ", whose Coulomb contact may move differently: the run cannot continue or replay as it ran "
-                    "(expected a run made since; start it again with this version)");
-  return rc;
-}
 
 ExperimentSettings resolve_settings(const RunOptions& options) {
   return apply_overrides(options.config.empty() ? ExperimentSettings{} : read_experiment(options.config),
@@ -210,8 +170,8 @@ RunSummary start_run(const RunOptions& options) {
   extra["version"] = kVersion;
   extra["commit"] = build_commit();
   extra["coulomb_contact_revision"] = kCoulombContactRevision;
-  write_file_atomic(join(options.out, "config.json"), format_experiment(settings, extra.dump()));
-  RunFiles files{options.out, {}, {}};
+  RunFiles files{RunFolder(options.out), {}, {}};
+  write_file_atomic(files.folder.config_file(), format_experiment(settings, extra.dump()));
   files.write_logs();
   return evolve_loop(files, settings, problem, hash, state, *evaluator, options.progress, options.stop_after);
 }
@@ -220,11 +180,12 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
                       const WarningCallback& warn) {
   // First, so that under MPI the workers are released (by its destructor) whatever fails below.
   std::unique_ptr<Evaluator> evaluator = make_evaluator(threads);
-  const RunConfig rc = read_run_config(join(run_dir, "config.json"));
+  const RunFolder folder(run_dir);
+  const RunConfig rc = folder.config();
   const Bundle bundle = read_bundle(rc.bundle);
   const std::string hash = bundle_hash(bundle.manifest);
   if (hash != rc.bundle_hash)
-    throw Error(join(run_dir, "config.json"), 0,
+    throw Error(folder.config_file(), 0,
                 "bundle_hash: the bundle " + rc.bundle + " now hashes to " + hash + ", expected " + rc.bundle_hash);
   // checkpoint.json, else checkpoint.prev.json (warned); neither file: the run stopped during
   // generation 0, whose initial state is a function of the config (set below, once the problem exists).
@@ -233,9 +194,9 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   if (!loaded.warning.empty() && warn) warn(loaded.warning);
   EvolutionState state = loaded.state;
   // Cut the logs back to the checkpoint: rows and events of generations it does not contain go.
-  RunFiles files{run_dir, {}, {}};
+  RunFiles files{folder, {}, {}};
   {
-    std::istringstream csv(fs::exists(join(run_dir, "log.csv")) ? read_file(join(run_dir, "log.csv")) : "");
+    std::istringstream csv(fs::exists(folder.log_file()) ? read_file(folder.log_file()) : "");
     std::string line;
     std::getline(csv, line);
     long row = 1;
@@ -245,15 +206,15 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
       long long generation = -1;
       const auto [end, ec] = std::from_chars(line.data(), line.data() + line.size(), generation);
       if (ec != std::errc() || end == line.data() + line.size() || *end != ',')
-        throw Error(join(run_dir, "log.csv"), row, "expected a generation number and a comma at the start of the row");
+        throw Error(folder.log_file(), row, "expected a generation number and a comma at the start of the row");
       if (generation < state.generation) files.log.push_back(line);
     }
-    std::istringstream ev(fs::exists(join(run_dir, "events.jsonl")) ? read_file(join(run_dir, "events.jsonl")) : "");
+    std::istringstream ev(fs::exists(folder.events_file()) ? read_file(folder.events_file()) : "");
     long n = 0;
     while (std::getline(ev, line)) {
       ++n;
       if (line.empty()) continue;
-      const Json e = json::parse(line, join(run_dir, "events.jsonl") + ":" + std::to_string(n));
+      const Json e = json::parse(line, folder.events_file() + ":" + std::to_string(n));
       if (e.contains("generation") && e["generation"].is_number_integer() &&
           e["generation"].get<long long>() < state.generation)
         files.events.push_back(line);
@@ -262,7 +223,7 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   files.write_logs();
   const Problem problem(bundle, density_names(rc.settings), rc.settings.sim);
   evaluator->connect({rc.bundle, density_names(rc.settings), rc.settings.sim});
-  write_best(run_dir, state.best, problem.muscle_names(rc.settings.evolution.schedule.front().density));
+  write_best(folder, state.best, problem.muscle_names(rc.settings.evolution.schedule.front().density));
   if (!loaded.found) {
     SerialEvaluator unused;  // initial_state() evaluates nothing
     state = Evolution(rc.settings.evolution, problem, unused).initial_state();

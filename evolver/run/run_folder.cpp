@@ -361,13 +361,54 @@ RunData read_run(const std::string& dir) {
   RunData run;
   run.dir = dir;
   run.name = base_name(dir);
-  const std::string log = dir + "/log.csv";
+  const RunFolder folder(dir);
+  const std::string log = folder.log_file();
   if (!fs::exists(log, ec)) throw Error(log, 0, "not found (is " + dir + " a run folder?)");
   run.log = read_run_log(log);
-  const std::string events = dir + "/events.jsonl";
+  const std::string events = folder.events_file();
   if (fs::exists(events, ec)) run.events = read_run_events(events);
   find_switches(run);
   return run;
+}
+
+RunConfig read_run_config(const std::string& path) {
+  const Json root = json::read(path);
+  if (!root.is_object()) throw Error(path, 0, "top level: expected an object");
+  Json experiment = root;
+  RunConfig rc;
+  json::Object o(root, path, "");
+  rc.bundle = o.string("bundle");
+  rc.bundle_hash = o.string("bundle_hash");
+  rc.version = o.string("version");
+  experiment.erase("bundle");
+  experiment.erase("bundle_hash");
+  experiment.erase("version");
+  const long long coulomb_revision = root.contains("coulomb_contact_revision") ? o.integer("coulomb_contact_revision", 1, 1000) : 1;
+  experiment.erase("coulomb_contact_revision");
+  rc.commit = root.contains("commit") ? o.string("commit") : std::string();
+  experiment.erase("commit");
+  // A config.json holds every key of the settings since the key existed. One without it was
+  // written before, under a behaviour this version no longer has (the default then): refused,
+  // naming the commit that added the key, rather than read as something it did not run.
+  static const struct {
+    const char* key;
+    const char* since;
+  } kRecordedSince[] = {{"linear_solver", "ead739a"}, {"elasticity", "0d5d6e7"}, {"ground_contact", "208e535"}};
+  for (const auto& r : kRecordedSince)
+    if (!root.contains(r.key))
+      throw Error(path, 0,
+                  std::string("no \"") + r.key + "\": made by a softgait before commit " + r.since +
+                      ", so the run cannot continue or replay as it ran (expected a run made since; to reproduce it, " +
+                      "build a commit before " + r.since + ")");
+  rc.settings = parse_experiment(experiment.dump(), path);
+  if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
+    throw Error(path, 0,
+                "ground_contact: \"coulomb\" was recorded without coulomb_contact_revision " +
+                    std::to_string(kCoulombContactRevision) + ", by a softgait before commit " +
+                    std::string(kCoulombContactRevisionCommit) +
+                    ", whose Coulomb contact may move differently: the run cannot continue or replay as it ran "
+                    "(expected a run made since; start it again with this version)");
+  return rc;
 }
 
 }  // namespace softgait::evolve

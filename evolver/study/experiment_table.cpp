@@ -194,7 +194,7 @@ bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vect
     };
 
     // A folder without config.json holds at most a killed writer's temporaries: start again.
-    if (fs::exists(run_dir, ec) && !fs::exists(join(run_dir, "config.json"), ec)) {
+    if (fs::exists(run_dir, ec) && !fs::exists(RunFolder(run_dir).config_file(), ec)) {
       for (const auto& entry : fs::directory_iterator(run_dir))
         if (entry.path().filename().string().find(".tmp-") == std::string::npos)
           throw Error(run_dir, 0, "has no config.json but holds " + entry.path().filename().string() +
@@ -217,9 +217,9 @@ bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vect
       summary = start_run(ro);
       status = "started";
     } else {
-      const RunConfig rc = read_run_config(join(run_dir, "config.json"));
+      const RunConfig rc = RunFolder(run_dir).config();
       if (format_experiment(rc.settings) != experiment_text)
-        throw Error(join(run_dir, "config.json"), 0,
+        throw Error(RunFolder(run_dir).config_file(), 0,
                     "is not the experiment this table plans for the run (" + experiment +
                         "), expected the run folder this table made; remove it to run it again");
       summary = resume_run(run_dir, options.threads, progress, options.stop_after,
@@ -255,7 +255,7 @@ std::vector<EvalRecord> reevaluate_bests(const TableOptions& options, const Tabl
   std::vector<Job> jobs;
   std::vector<EvalRecord> evals(total);
   for (size_t i = 0; i < total; ++i) {
-    const std::string best = join(join(join(dir, "runs"), plan.runs[i].name), "best.json");
+    const std::string best = RunFolder(join(join(dir, "runs"), plan.runs[i].name)).best_file();
     const std::string hash = content_hash(read_file(best));
     evals[i] = read_eval(eval_file(dir, plan.runs[i]), hash, plan.eval_density, plan.runs[i].settings.sim.steps);
     if (!evals[i].valid) jobs.push_back({i, best, hash});
@@ -268,7 +268,7 @@ std::vector<EvalRecord> reevaluate_bests(const TableOptions& options, const Tabl
     eo.bundle = plan.bundle;
     eo.genome = job.best;
     eo.density = plan.eval_density;
-    eo.config = join(join(join(dir, "runs"), run.name), "config.json");
+    eo.config = RunFolder(join(join(dir, "runs"), run.name)).config_file();
     const EvalReport rep = evaluate_genome(eo);
     Json e = Json::object();
     e["format"] = kEvalFormat;
@@ -296,8 +296,9 @@ void read_back(const TablePlan& plan, const std::string& dir, const std::vector<
   for (size_t i = 0; i < runs.size(); ++i) {
     TableRunResult& r = runs[i];
     const std::string run_dir = join(join(dir, "runs"), r.name);
-    const RunData data = read_run(run_dir);
-    if (data.log.empty()) throw Error(join(run_dir, "log.csv"), 0, "has no generations, expected a finished run");
+    const RunFolder folder(run_dir);
+    const RunData data = folder.data();
+    if (data.log.empty()) throw Error(folder.log_file(), 0, "has no generations, expected a finished run");
     r.generations = static_cast<long>(data.log.size());
     r.end_mesh = data.log.back().density;
     r.mesh_switches = static_cast<int>(data.mesh_switches.size());
@@ -313,7 +314,7 @@ void read_back(const TablePlan& plan, const std::string& dir, const std::vector<
     for (const SwitchEvent& s : data.mesh_switches)
       if (s.simulations_from > 0 && plan.cost.count(s.from) && plan.cost.count(s.to))
         r.compute -= static_cast<double>(s.simulations_from) * (plan.cost.at(s.to) - plan.cost.at(s.from));
-    r.final_fitness = best_fitness(join(run_dir, "best.json"));
+    r.final_fitness = best_fitness(folder.best_file());
     r.eval_fitness = evals[i].fitness;
     r.eval_diverged = evals[i].diverged;
   }

@@ -131,10 +131,11 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     throw Error("plot: " + std::to_string(o.labels.size()) + " labels for " + std::to_string(run_dirs.size()) + " runs");
   std::vector<RunData> runs;
   for (const std::string& d : run_dirs) {
-    runs.push_back(read_run(d));
-    if (runs.back().log.empty()) throw Error(d + "/log.csv", 0, "has no generations yet");
+    const RunFolder folder(d);
+    runs.push_back(folder.data());
+    if (runs.back().log.empty()) throw Error(folder.log_file(), 0, "has no generations yet");
     if (o.by_hours && runs.back().log.front().wall_seconds < 0)
-      throw Error(d + "/log.csv", 1, "no wall-clock seconds column, needed for the hours axis");
+      throw Error(folder.log_file(), 1, "no wall-clock seconds column, needed for the hours axis");
   }
   const std::vector<std::string> labels = o.labels.empty() ? [&] {
     std::vector<std::string> l;
@@ -171,7 +172,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   std::vector<std::string> data_files;
   for (size_t r = 0; r < runs.size(); ++r) {
     std::ostringstream d;
-    d << "# " << runs[r].dir << "/log.csv\n# generation\thours\tbest\tmean\n";
+    d << "# " << RunFolder(runs[r].dir).log_file() << "\n# generation\thours\tbest\tmean\n";
     // A blank line breaks the curves at a mesh switch: fitness on two meshes is not one series.
     size_t next_switch = 0;
     const std::vector<SwitchEvent>& sw = runs[r].mesh_switches;

@@ -14,14 +14,14 @@ namespace fs = std::filesystem;
 
 ReplayResult replay_genome(const ReplayRequest& request) {
   const bool is_run = fs::is_directory(request.source);
-  const std::string genome_path = is_run ? (fs::path(request.source) / "best.json").string() : request.source;
+  const RunFolder run(request.source);
+  const std::string genome_path = is_run ? run.best_file() : request.source;
   ReplayOptions options = request.options;
   std::string bundle_dir = request.bundle, config = request.config;
   if (is_run) {
-    const std::string run_config = (fs::path(request.source) / "config.json").string();
-    if (config.empty()) config = run_config;
-    if (bundle_dir.empty()) bundle_dir = read_run_config(run_config).bundle;
-    if (options.out_dir.empty()) options.out_dir = (fs::path(request.source) / "replay").string();
+    if (config.empty()) config = run.config_file();
+    if (bundle_dir.empty()) bundle_dir = run.config().bundle;
+    if (options.out_dir.empty()) options.out_dir = run.replay_dir();
   }
   if (bundle_dir.empty()) throw Error("replay: a bundle folder is required with a genome file");
   if (options.out_dir.empty()) throw Error("replay: -o: an output folder is required");

@@ -181,7 +181,8 @@ figcaption { text-align: center; color: #444; font-size: 0.9em; }
 void write_report(const std::string& run_dir, const std::string& bundle_dir, const std::string& out_html,
                   const ReportOptions& options) {
   if (out_html.empty()) throw Error("report: no output file given");
-  const RunData run = read_run(run_dir);
+  const RunFolder folder(run_dir);
+  const RunData run = folder.data();
   detail::TempDir tmp("softgait-report");
 
   std::ostringstream h;
@@ -213,7 +214,7 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
 
   // Best gait.
   h << "<h2>Best gait</h2>\n";
-  const std::string replay_dir = options.replay_dir.empty() ? run_dir + "/replay" : options.replay_dir;
+  const std::string replay_dir = options.replay_dir.empty() ? folder.replay_dir() : options.replay_dir;
   const std::string strip = replay_dir + "/filmstrip.png", video = replay_dir + "/replay.mp4";
   if (exists(strip)) h << png_img(read_file(strip), "filmstrip of the best gait", "filmstrip") << "\n";
   if (exists(video)) {
@@ -243,9 +244,9 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
   if (!exists(strip) && !exists(video))
     h << "<p class=\"note\">No replay in " << html_escape(replay_dir)
       << " (render one with the replay command to see the best gait here).</p>\n";
-  if (exists(run_dir + "/best.json")) {
-    h << properties_table(run_dir + "/best.json");
-    h << "<p>best.json:</p>\n<pre>" << html_escape(pretty_json_file(run_dir + "/best.json")) << "</pre>\n";
+  if (exists(folder.best_file())) {
+    h << properties_table(folder.best_file());
+    h << "<p>best.json:</p>\n<pre>" << html_escape(pretty_json_file(folder.best_file())) << "</pre>\n";
   }
 
   // Densities.
@@ -302,8 +303,8 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
 
   // Config.
   h << "<h2>Configuration</h2>\n";
-  if (exists(run_dir + "/config.json"))
-    h << "<pre>" << html_escape(pretty_json_file(run_dir + "/config.json")) << "</pre>\n";
+  if (exists(folder.config_file()))
+    h << "<pre>" << html_escape(pretty_json_file(folder.config_file())) << "</pre>\n";
   else
     h << "<p class=\"note\">No config.json in the run folder.</p>\n";
 

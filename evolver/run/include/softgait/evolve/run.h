@@ -9,6 +9,7 @@
 #include "softgait/evolve/coevolution.h"
 #include "softgait/evolve/experiment.h"
 #include "softgait/evolve/genome.h"
+#include "softgait/evolve/run_folder.h"
 
 namespace softgait::evolve {
 
@@ -52,15 +53,6 @@ RunSummary start_run(const RunOptions& options);
 /// readable. log.csv and events.jsonl are cut back to the checkpoint's generation first.
 RunSummary resume_run(const std::string& run_dir, int threads = 0, const ProgressCallback& progress = {},
                       long long stop_after = -1, const WarningCallback& warn = {});
-
-/// A run folder's config.json: the resolved experiment and the fields a run adds to it.
-struct RunConfig {
-  ExperimentSettings settings;
-  std::string bundle, bundle_hash, version;
-  std::string commit;  ///< the commit that made the run (softgait/version.h); empty before it was recorded
-};
-/// Read a run's config.json; errors name the file and key.
-RunConfig read_run_config(const std::string& path);
 
 /// Settings from an experiment JSON or from a run's config.json.
 ExperimentSettings read_settings_file(const std::string& path);

@@ -1,10 +1,13 @@
 #pragma once
-/// The tolerant readers of a run folder's log.csv and events.jsonl (docs/evolution.md, Run
-/// folders), which plots, reports and experiment tables share.
+/// A run folder (docs/evolution.md, Run folders): RunFolder names its files, and the readers here
+/// read them; the run (run.h) writes them through it. Plots, reports, replays and experiment
+/// tables read a run through it.
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "softgait/evolve/coevolution.h"
+#include "softgait/evolve/experiment.h"
 
 namespace softgait::evolve {
 
@@ -64,5 +67,35 @@ std::vector<RunEvent> read_run_events(const std::string& path);
 /// Read `dir`/log.csv (required) and `dir`/events.jsonl (optional) and find the switches.
 /// Throws Error naming the missing folder or file.
 RunData read_run(const std::string& dir);
+
+/// A run folder's config.json: the resolved experiment and the fields a run adds to it.
+struct RunConfig {
+  ExperimentSettings settings;
+  std::string bundle, bundle_hash, version;
+  std::string commit;  ///< the commit that made the run (softgait/version.h); empty before it was recorded
+};
+/// Read a run's config.json; errors name the file and key.
+RunConfig read_run_config(const std::string& path);
+
+/// The files of the run folder `dir`, the one place they are named (its checkpoints, checkpoint.json
+/// and checkpoint.prev.json, are the run layer's internal checkpoint.h).
+class RunFolder {
+ public:
+  explicit RunFolder(std::string dir) : m_dir(std::move(dir)) {}
+  const std::string& dir() const { return m_dir; }
+  std::string config_file() const { return file("config.json"); }  ///< the experiment and what made the run
+  std::string log_file() const { return file("log.csv"); }        ///< a row a generation
+  std::string events_file() const { return file("events.jsonl"); }  ///< an event a line (format_event)
+  std::string best_file() const { return file("best.json"); }     ///< the best genome so far
+  std::string replay_dir() const { return file("replay"); }       ///< where `replay` renders by default
+  /// config.json (read_run_config).
+  RunConfig config() const { return read_run_config(config_file()); }
+  /// log.csv and events.jsonl (read_run).
+  RunData data() const { return read_run(m_dir); }
+
+ private:
+  std::string file(const char* name) const { return m_dir.empty() || m_dir.back() == '/' ? m_dir + name : m_dir + "/" + name; }
+  std::string m_dir;
+};
 
 }  // namespace softgait::evolve
