@@ -2,6 +2,8 @@
 # Other parts append their sources with target_sources(softgait_author PRIVATE ...).
 add_library(softgait_author STATIC
   author/src/import.cpp
+  author/src/import_guards.cpp
+  author/src/import_surface.cpp
   author/src/tetrahedralize_cgal.cpp
   author/src/shape_cgal.cpp
   author/src/mirror_cgal.cpp
