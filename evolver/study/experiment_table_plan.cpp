@@ -28,6 +28,75 @@ std::string describe_budget(const TablePlan& plan, const Json& budget, const Exp
          "cost of one simulation: " + cost + ")";
 }
 
+// Configuration `c` as one experiment: `base` with the schedule and generation (or hour) budget the
+// spec's shares of the budget buy at the plan's mesh costs; `schedule` describes it, `planned` is
+// its compute (simulations x mesh cost; 0 under an hours budget).
+ExperimentSettings planned_configuration(const Spec& spec, const SpecConfiguration& c, const ExperimentSettings& base,
+                                         const TablePlan& plan, std::string* schedule_text, double* planned_compute) {
+  ExperimentSettings s = base;
+  EvolutionSettings& e = s.evolution;
+  e.schedule.clear();
+  e.hours = 0;
+  std::string schedule;
+  double planned = 0;
+  long long start = 0;
+  // The compute generation g costs: the simulations the run will make in it, by mesh cost.
+  auto cost_of = [&](long long g) {
+    double cost = 0;
+    for (const auto& [density, count] : planned_simulations(e, g))
+      cost += static_cast<double>(count) * plan.cost.at(density);
+    return cost;
+  };
+  const size_t n = c.schedule.size();
+  for (size_t i = 0; i < n; ++i) {
+    const SpecEntry& se = c.schedule[i];
+    const double share = (i + 1 < n ? c.schedule[i + 1].start : 1.0) - se.start;
+    ScheduleEntry entry{se.density, start, -1};
+    std::string when = "g" + std::to_string(start);
+    if (spec.kind == BudgetKind::Hours) {
+      entry.start_generation = i == 0 ? 0 : -1;
+      entry.start_hour = i == 0 ? -1 : se.start * spec.amount;
+      when = fmt("%.4g", se.start * spec.amount) + " h";
+      e.schedule.push_back(entry);
+    } else {
+      e.schedule.push_back(entry);
+      long long g = 0;
+      double buys = 0;  // generations this entry's share buys, for the error below
+      if (spec.kind == BudgetKind::Generations) {
+        buys = share * spec.amount;
+        g = std::llround((se.start + share) * spec.amount) - std::llround(se.start * spec.amount);
+        for (long long k = 0; k < g; ++k) planned += cost_of(start + k);
+      } else {
+        // Evaluations: the generations that bring the compute planned so far closest to the
+        // budget's share up to the end of this entry (rounding does not accumulate over entries).
+        const double target = (se.start + share) * spec.amount;
+        for (;;) {
+          const double next = cost_of(start + g);
+          if (next <= 0)
+            throw Error(spec.file, 0, "base.cull_fraction: " + fmt("%g", base.evolution.ga.cull_fraction) +
+                                          " breeds no child, so generations cost nothing; expected a larger "
+                                          "cull_fraction or a \"generations\" budget");
+          if (planned + 0.5 * next >= target) break;
+          planned += next;
+          ++g;
+        }
+        if (g < 1) buys = (target - planned) / cost_of(start);
+      }
+      if (g < 1)
+        throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
+                                      fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", buys) +
+                                      " generations), expected a larger share or budget");
+      start += g;
+    }
+    schedule += (i ? " → " : "") + se.density + (i ? " (" + when + ")" : "");
+  }
+  e.generations = spec.kind == BudgetKind::Hours ? kNoGenerationLimit : start;
+  if (spec.kind == BudgetKind::Hours) e.hours = spec.amount;
+  *schedule_text = schedule;
+  *planned_compute = planned;
+  return s;
+}
+
 }  // namespace
 
 TablePlan plan_table(const TableOptions& options) {
@@ -93,65 +162,10 @@ TablePlan plan_table(const TableOptions& options) {
   const Problem problem(bundle, compile, base.sim);
   SerialEvaluator serial;
   for (const SpecConfiguration& c : spec.configurations) {
-    ExperimentSettings s = base;
-    EvolutionSettings& e = s.evolution;
-    e.schedule.clear();
-    e.hours = 0;
     std::string schedule;
     double planned = 0;
-    long long start = 0;
-    // The compute generation g costs: the simulations the run will make in it, by mesh cost.
-    auto cost_of = [&](long long g) {
-      double cost = 0;
-      for (const auto& [density, count] : planned_simulations(e, g))
-        cost += static_cast<double>(count) * plan.cost.at(density);
-      return cost;
-    };
-    const size_t n = c.schedule.size();
-    for (size_t i = 0; i < n; ++i) {
-      const SpecEntry& se = c.schedule[i];
-      const double share = (i + 1 < n ? c.schedule[i + 1].start : 1.0) - se.start;
-      ScheduleEntry entry{se.density, start, -1};
-      std::string when = "g" + std::to_string(start);
-      if (spec.kind == BudgetKind::Hours) {
-        entry.start_generation = i == 0 ? 0 : -1;
-        entry.start_hour = i == 0 ? -1 : se.start * spec.amount;
-        when = fmt("%.4g", se.start * spec.amount) + " h";
-        e.schedule.push_back(entry);
-      } else {
-        e.schedule.push_back(entry);
-        long long g = 0;
-        double buys = 0;  // generations this entry's share buys, for the error below
-        if (spec.kind == BudgetKind::Generations) {
-          buys = share * spec.amount;
-          g = std::llround((se.start + share) * spec.amount) - std::llround(se.start * spec.amount);
-          for (long long k = 0; k < g; ++k) planned += cost_of(start + k);
-        } else {
-          // Evaluations: the generations that bring the compute planned so far closest to the
-          // budget's share up to the end of this entry (rounding does not accumulate over entries).
-          const double target = (se.start + share) * spec.amount;
-          for (;;) {
-            const double next = cost_of(start + g);
-            if (next <= 0)
-              throw Error(spec.file, 0, "base.cull_fraction: " + fmt("%g", base.evolution.ga.cull_fraction) +
-                                            " breeds no child, so generations cost nothing; expected a larger "
-                                            "cull_fraction or a \"generations\" budget");
-            if (planned + 0.5 * next >= target) break;
-            planned += next;
-            ++g;
-          }
-          if (g < 1) buys = (target - planned) / cost_of(start);
-        }
-        if (g < 1)
-          throw Error(spec.file, 0, se.where + ": \"" + se.density + "\" gets no generation (its share " +
-                                        fmt("%.3g", share) + " of the budget buys " + fmt("%.3g", buys) +
-                                        " generations), expected a larger share or budget");
-        start += g;
-      }
-      schedule += (i ? " → " : "") + se.density + (i ? " (" + when + ")" : "");
-    }
-    e.generations = spec.kind == BudgetKind::Hours ? kNoGenerationLimit : start;
-    if (spec.kind == BudgetKind::Hours) e.hours = spec.amount;
+    const ExperimentSettings s = planned_configuration(spec, c, base, plan, &schedule, &planned);
+    const EvolutionSettings& e = s.evolution;
     try {
       const Evolution check(e, problem, serial);
     } catch (const Error& err) {

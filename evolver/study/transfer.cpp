@@ -230,6 +230,70 @@ std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
   return seeds;
 }
 
+namespace {
+
+// The densities to measure (--densities, or all of the bundle's), each once and in the bundle, and
+// the reference among them.
+std::vector<std::string> measured_densities(const Bundle& bundle, const TransferOptions& o, std::string* reference) {
+  std::vector<std::string> available;
+  for (const Density& d : bundle.densities) available.push_back(d.name);
+  std::vector<std::string> densities = o.densities.empty() ? available : o.densities;
+  for (size_t i = 0; i < densities.size(); ++i) {
+    if (std::find(available.begin(), available.end(), densities[i]) == available.end())
+      throw Error(o.bundle + ": no density \"" + densities[i] + "\", expected one of: " + join(available));
+    if (std::find(densities.begin(), densities.begin() + static_cast<long>(i), densities[i]) !=
+        densities.begin() + static_cast<long>(i))
+      throw Error("--densities: \"" + densities[i] + "\" is listed twice, expected each once");
+  }
+  *reference = o.reference.empty() ? densities.back() : o.reference;
+  if (std::find(densities.begin(), densities.end(), *reference) == densities.end())
+    throw Error("--reference \"" + *reference + "\": not among the densities measured (" + join(densities) +
+                "), expected one of them");
+  return densities;
+}
+
+// The reference's muscle names, which every measured density must share (so a genome runs on all).
+std::vector<std::string> shared_muscles(const Bundle& bundle, const std::vector<std::string>& densities,
+                                        const std::string& reference, const std::string& bundle_dir) {
+  auto muscle_names = [&](const std::string& density) {
+    std::vector<std::string> names;
+    for (const Muscle& m : bundle.density(density).muscles) names.push_back(m.name);
+    return names;
+  };
+  const std::vector<std::string> muscles = muscle_names(reference);
+  for (const std::string& d : densities)
+    if (muscle_names(d) != muscles)
+      throw Error(bundle_dir + ": density \"" + d + "\" has other muscles than \"" + reference + "\" (" +
+                  std::to_string(muscle_names(d).size()) + " vs " + std::to_string(muscles.size()) +
+                  "), expected the same muscles in the same order, so that a genome runs on both");
+  return muscles;
+}
+
+// The genomes measured: `eval --seed` draws of the seeds, then the genome files. `names` are the
+// report's (seed:N or the path), `identities` the checkpoint's (seed:N or genome:<hash of the file>).
+std::vector<Candidate> measured_genomes(const TransferOptions& o, const std::vector<std::string>& muscles,
+                                        std::vector<std::string>& names, std::vector<std::string>& identities) {
+  std::vector<Candidate> batch;
+  for (const std::uint64_t seed : o.seeds) {
+    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);  // as evaluate_genome (run.cpp) draws `eval --seed`
+    Candidate c;
+    c.gait = random_gait(rng, muscles.size());
+    c.properties = random_material(rng);
+    batch.push_back(c);
+    names.push_back("seed:" + std::to_string(seed));
+    identities.push_back(names.back());
+  }
+  for (const std::string& path : o.genomes) {
+    const Genome g = read_genome(path, muscles);
+    batch.push_back({g.gait, g.properties});
+    names.push_back(path);
+    identities.push_back("genome:" + content_hash(read_file(path)));
+  }
+  return batch;
+}
+
+}  // namespace
+
 TransferReport run_transfer(const TransferOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   if (o.seeds.empty() && o.genomes.empty()) throw Error("transfer: no genomes, expected --seeds or --genome");
@@ -243,57 +307,20 @@ TransferReport run_transfer(const TransferOptions& o) {
       throw Error("-o " + o.out + ": folder " + dir.string() + " does not exist, expected an existing folder");
   }
   const Bundle bundle = read_bundle(o.bundle);
-  std::vector<std::string> available;
-  for (const Density& d : bundle.densities) available.push_back(d.name);
-  std::vector<std::string> densities = o.densities.empty() ? available : o.densities;
-  for (size_t i = 0; i < densities.size(); ++i) {
-    if (std::find(available.begin(), available.end(), densities[i]) == available.end())
-      throw Error(o.bundle + ": no density \"" + densities[i] + "\", expected one of: " + join(available));
-    if (std::find(densities.begin(), densities.begin() + static_cast<long>(i), densities[i]) !=
-        densities.begin() + static_cast<long>(i))
-      throw Error("--densities: \"" + densities[i] + "\" is listed twice, expected each once");
-  }
-  const std::string reference = o.reference.empty() ? densities.back() : o.reference;
-  if (std::find(densities.begin(), densities.end(), reference) == densities.end())
-    throw Error("--reference \"" + reference + "\": not among the densities measured (" + join(densities) +
-                "), expected one of them");
+  std::string reference;
+  const std::vector<std::string> densities = measured_densities(bundle, o, &reference);
 
   const SimSettings sim = settings_with_steps(o.config, o.steps).sim;
   // The genomes and muscles first: a typo fails before any mesh is compiled.
-  auto muscle_names = [&](const std::string& density) {
-    std::vector<std::string> names;
-    for (const Muscle& m : bundle.density(density).muscles) names.push_back(m.name);
-    return names;
-  };
-  const std::vector<std::string> muscles = muscle_names(reference);
-  for (const std::string& d : densities)
-    if (muscle_names(d) != muscles)
-      throw Error(o.bundle + ": density \"" + d + "\" has other muscles than \"" + reference + "\" (" +
-                  std::to_string(muscle_names(d).size()) + " vs " + std::to_string(muscles.size()) +
-                  "), expected the same muscles in the same order, so that a genome runs on both");
+  const std::vector<std::string> muscles = shared_muscles(bundle, densities, reference, o.bundle);
 
   TransferReport report;
   report.bundle = o.bundle;
   report.reference = reference;
   report.steps = sim.steps;
   report.nudge = o.nudge;
-  std::vector<Candidate> batch;
   std::vector<std::string> identities;  // per genome, its checkpoint entries' name
-  for (const std::uint64_t seed : o.seeds) {
-    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);  // as evaluate_genome (run.cpp) draws `eval --seed`
-    Candidate c;
-    c.gait = random_gait(rng, muscles.size());
-    c.properties = random_material(rng);
-    batch.push_back(c);
-    report.genomes.push_back("seed:" + std::to_string(seed));
-    identities.push_back(report.genomes.back());
-  }
-  for (const std::string& path : o.genomes) {
-    const Genome g = read_genome(path, muscles);
-    batch.push_back({g.gait, g.properties});
-    report.genomes.push_back(path);
-    identities.push_back("genome:" + content_hash(read_file(path)));
-  }
+  const std::vector<Candidate> batch = measured_genomes(o, muscles, report.genomes, identities);
 
   const Problem problem(bundle, densities, sim);
   SimSettings nudged = sim;
