@@ -236,6 +236,31 @@ TEST(Simulate, DivergenceIsData) {
   }
 }
 
+// The fall rule (DivergenceLimits::max_fall_g): a centre of mass below min_com_height_ratio x its
+// rest height is the body giving way, which a shorter step would not change (not retried), unless
+// it fell faster than max_fall_g in its last steps: the ground only pushes, so only a blow-up falls
+// faster than gravity. A free fall through a raised threshold, at 1 g, shows both sides.
+TEST(Simulate, ASinkingFasterThanTheFallLimitIsNumericalAndRetried) {
+  const SoftBodyModel& model = quadruped(1);
+  SimSettings s = voxel_settings();
+  s.steps = 60;
+  s.start_offset = Vec3{0, 1.0, 0};  // 1 m above the ground
+  const double rest_com = model.rest_com().y - model.rest_box().lo.y;
+  s.limits.min_com_height_ratio = (rest_com + 0.6) / rest_com;  // crossed 0.4 m into the fall, at 1 g
+  s.limits.max_fall_g = 2.0;
+  const SimResult giving_way = simulate(model, Material{}, muscles_off(model), s);
+  ASSERT_EQ(giving_way.status, SimStatus::Diverged);
+  EXPECT_NE(giving_way.diverged_reason.find("centre of mass"), std::string::npos) << giving_way.diverged_reason;
+  EXPECT_EQ(giving_way.diverged_reason.find("numerical"), std::string::npos) << giving_way.diverged_reason;
+  EXPECT_EQ(giving_way.substeps, s.substeps) << "a body giving way is not retried";
+  s.limits.max_fall_g = 0.5;  // 1 g is now faster than the limit
+  const SimResult blow_up = simulate(model, Material{}, muscles_off(model), s);
+  ASSERT_EQ(blow_up.status, SimStatus::Diverged);
+  EXPECT_NE(blow_up.diverged_reason.find("(faster than 0.5 g: numerical)"), std::string::npos) << blow_up.diverged_reason;
+  EXPECT_EQ(blow_up.substeps, s.max_substeps) << "retried up to max_substeps";
+  EXPECT_GT(blow_up.discarded_steps, 0);
+}
+
 // Elasticity nodal at the default 2 substeps: on the free body under every muscle it keeps the
 // centre of mass and the angular momentum (the body, softer than with per-tet elasticity, turns
 // further by changing shape, as a falling cat does: the best-fit rotation is no check here), and
