@@ -120,8 +120,12 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   sim.ground_contact = parse_choice(o, "ground_contact", sim.ground_contact, {GroundContact::Coulomb, GroundContact::Bullet});
   sim.slope_deg = o.number_in("slope_deg", -60.0, 60.0, sim.slope_deg);
   sim.slope_ramp = o.number_in("slope_ramp", 0.0, 1e6, sim.slope_ramp);
-  sim.full_contact_correction = o.boolean("full_contact_correction", sim.full_contact_correction);
-  sim.contact_on_solved_velocity = o.boolean("contact_on_solved_velocity", sim.contact_on_solved_velocity);
+  // Two switches of Bullet's contact, retired after commit 7eb9000 (both on since 2026-12-17, and
+  // now its only behaviour): configs written before may hold them set true; false is refused.
+  for (const char* retired : {"full_contact_correction", "contact_on_solved_velocity"})
+    if (!o.boolean(retired, true))
+      o.fail(retired, "false (Bullet's contact of the runs recorded before 2026-12-17) was retired after commit 7eb9000, "
+                      "expected true or no key (to reproduce such a run, build that commit)");
   parse_muscles(o, sim.muscles);
   if (o.has("divergence")) {
     json::Object d = o.object("divergence");
@@ -177,8 +181,6 @@ std::string format_experiment(const ExperimentSettings& s, const std::string& ex
   o["ground_contact"] = to_string(s.sim.ground_contact);
   o["slope_deg"] = s.sim.slope_deg;
   o["slope_ramp"] = s.sim.slope_ramp;
-  o["full_contact_correction"] = s.sim.full_contact_correction;
-  o["contact_on_solved_velocity"] = s.sim.contact_on_solved_velocity;
   o["muscle_model"] = to_string(s.sim.muscles.model);
   if (s.sim.muscles.model == MuscleModel::Force)
     o["muscle_force"] = s.sim.muscles.force;

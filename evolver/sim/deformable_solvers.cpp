@@ -57,13 +57,12 @@ const PaddedBlock& own_damping(const SoftBodyModel& model, const NeoHookeanForce
 }  // namespace
 
 TunedSolver::TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance,
-                         int max_iterations, LinearSolve linear, bool solved_contact, double contact_margin,
+                         int max_iterations, LinearSolve linear, double contact_margin,
                          bool coulomb, bool ground, double friction)
     : m_model(model),
       m_elastic(elastic),
       m_tolerance(tolerance),
       m_max_iterations(max_iterations),
-      m_solved_contact(solved_contact),
       m_contact_margin(contact_margin),
       m_coulomb(coulomb),
       m_ground(ground),
@@ -100,10 +99,6 @@ void TunedSolver::add_tangential_penalty(const NodeVectors& x, NodeVectors& y) c
 }
 
 void TunedSolver::predictMotion(btScalar solverdt) {
-  if (!m_solved_contact && !m_coulomb) {
-    btDeformableBodySolver::predictMotion(solverdt);
-    return;
-  }
   // Bullet's predictMotion for the explicit scheme (the only one configured), with two changes.
   // First, the explicit velocity v* is kept: predictDeformableMotion scales a node faster than the
   // body's size per substep back to that speed, but v* carries the explicit elastic impulse that
@@ -164,7 +159,7 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   m_objective->applyDynamicFriction(m_residual);
   m_bound_normals.clear();
   int it = solve_system(m_dv, m_residual);
-  if (m_solved_contact) it += bind_penetrating_contacts(solverdt);
+  it += bind_penetrating_contacts(solverdt);
   ++m_stats.solves;
   m_stats.iterations += it;
   if (!m_converged) ++m_stats.capped;

@@ -33,9 +33,8 @@ struct SolveStats {
 ///    or spin the body,
 ///  - stop when |r| <= tol * max(|b|, |r0|) (Bullet's rule, relative to |b| alone, is unreachable
 ///    when a body rests and b ~ 0),
-///  - with `solved_contact` (SimSettings::contact_on_solved_velocity), ground contacts judged on the
-///    solved velocity rather than on Bullet's explicit prediction (predictMotion and
-///    bind_penetrating_contacts below).
+///  - ground contacts judged on the solved velocity rather than on Bullet's explicit prediction
+///    (predictMotion and bind_penetrating_contacts below).
 ///  - with `coulomb` (SimSettings::ground_contact Coulomb) the ground y = 0 is ours, not Bullet's
 ///    (Bullet then has no contacts): coulomb_contact_solve below.
 class TunedSolver : public btDeformableBodySolver {
@@ -43,7 +42,7 @@ class TunedSolver : public btDeformableBodySolver {
   /// `friction`: the Coulomb coefficient of the ground (Coulomb contact only); `ground`: whether
   /// there is one.
   TunedSolver(const SoftBodyModel& model, const NeoHookeanForce& elastic, double tolerance, int max_iterations,
-              LinearSolve linear, bool solved_contact, double contact_margin, bool coulomb = false,
+              LinearSolve linear, double contact_margin, bool coulomb = false,
               bool ground = false, double friction = 0);
   /// True when the damping systems are factored rather than iterated (LinearSolve).
   bool direct() const { return m_direct; }
@@ -66,7 +65,6 @@ class TunedSolver : public btDeformableBodySolver {
   const NeoHookeanForce& m_elastic;
   double m_tolerance;
   int m_max_iterations;
-  bool m_solved_contact;
   double m_contact_margin;
   std::vector<char> m_bound;                       ///< per node: normal bound by bind_penetrating_contacts
   std::vector<std::pair<int, btVector3>> m_bound_normals;  ///< those nodes and their contact normals

@@ -224,7 +224,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   if (tuned) {
     own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping, s.elasticity);
     w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
-                                                     s.solver.linear, s.contact_on_solved_velocity, s.contact_margin,
+                                                     s.solver.linear, s.contact_margin,
                                                      coulomb, s.ground, material.friction);
   } else {
     w.solver = std::make_unique<detail::ReferenceSolver>(s.solver.tolerance, s.solver.max_iterations);
@@ -246,10 +246,10 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   world.setImplicit(false);
   world.setLineSearch(false);
   world.setUseProjection(true);
-  if (s.full_contact_correction) {
-    world.getSolverInfo().m_splitImpulse = 0;
-    world.getSolverInfo().m_deformable_erp = 1.0;
-  }
+  // A node that sank into the ground is pushed back out within one substep (Bullet's split impulse
+  // pushed it at most 0.1 m/s, so feet that muscles push down sank up to 9.9 cm on `low`).
+  world.getSolverInfo().m_splitImpulse = 0;
+  world.getSolverInfo().m_deformable_erp = 1.0;
 
   if (s.ground && !coulomb) {  // the Coulomb contact is the solver's: Bullet sees no ground
     const double half = 50.0;

@@ -485,23 +485,21 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   EXPECT_EQ(sinks.substeps, ground.substeps);
 }
 
-// Feet that muscles push down sink into the ground under Bullet's default contact correction;
-// with full_contact_correction they are pushed back out within a substep. Measured (at 4 substeps
-// and with Bullet's contact test, the defaults when the option came): this random gait on `low`
-// (default material) puts a node 4.4 cm below the ground at step 8 under Bullet's correction and
-// none below it in these 60 steps with the option; at rest both settle on the 1 cm contact margin.
-TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
+// Bullet's contact pushes a node that sank into the ground back out within a substep and judges
+// contact on the solved velocity (the split impulse and Bullet's own contact test, retired after
+// commit 7eb9000, let feet sink 4.4 cm here and drove a foot through the ground in the stiff gait
+// below). This random gait on `low` (default material) keeps every node within 5 mm of the ground
+// in 60 steps at 4 substeps; at rest the body settles on its 1 cm contact margin.
+TEST(QuadrupedSim, BulletsContactKeepsFeetOutOfTheGround) {
   const SoftBodyModel& model = quadruped_tet_model("low");
   const Gait gait = eval_seed_genome(model, 5).gait;
   double settled = 0;  // the lowest node at the end of the last run
-  auto lowest = [&](bool full, const std::vector<MuscleWave>& waves) {
+  auto lowest = [&](const std::vector<MuscleWave>& waves) {
     SimSettings s;
     s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
     s.steps = 60;
     s.substeps = 4;
     s.ground_contact = GroundContact::Bullet;
-    s.contact_on_solved_velocity = false;
-    s.full_contact_correction = full;
     double y = 0;
     const SimResult r = simulate_lowest(model, Material{}, waves, s, y);
     EXPECT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
@@ -509,80 +507,36 @@ TEST(QuadrupedSim, FullContactCorrectionKeepsFeetOutOfTheGround) {
     for (const Vec3& p : r.final_positions) settled = std::min(settled, p.y);
     return y;
   };
-  const double bullet = lowest(false, gait), full = lowest(true, gait);
-  RecordProperty("lowest_bullet_m", std::to_string(bullet));
-  RecordProperty("lowest_full_m", std::to_string(full));
-  EXPECT_LT(bullet, -0.02);
-  EXPECT_GT(full, -0.005);
-  // Without muscles the body settles on its contact margin either way; landing from its start,
-  // its lowest node dips to 1.7 mm above the ground under Bullet's correction, not below 9 mm with
-  // the option.
-  EXPECT_GT(lowest(false, muscles_off(model)), 0.0);
-  EXPECT_NEAR(settled, SimSettings{}.contact_margin, 0.002);
-  EXPECT_GT(lowest(true, muscles_off(model)), 0.008);
+  const double pushed = lowest(gait);
+  RecordProperty("lowest_m", std::to_string(pushed));
+  EXPECT_GT(pushed, -0.005);
+  EXPECT_GT(lowest(muscles_off(model)), 0.008);
   EXPECT_NEAR(settled, SimSettings{}.contact_margin, 0.002);
 }
 
-// Bullet tests contact at a prediction that includes the explicit elastic impulse and decides it
-// before the damping solve; contact_on_solved_velocity tests near the current position and holds
-// nodes the solve drives into the ground (both under Bullet's ground contact). This first-generation
-// genome (eval --seed 24) on `low` at the default 2 substeps, with Bullet's test, drives a foot
-// into the ground; with the option it walks. (On the low mesh before it kept the model's shape,
-// seed 5 did the same; on today's, 1 of seeds 1-24 does.)
-TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsStiffFeet) {
+// This first-generation genome (eval --seed 24) on `low` at the default 2 substeps drove a foot
+// into the ground under Bullet's contact test; judged on the solved velocity, it walks.
+TEST(QuadrupedSim, BulletsContactHoldsStiffFeet) {
   const SoftBodyModel& model = quadruped_tet_model("low");
   const Genome0 g = eval_seed_genome(model, 24);
-  auto run = [&](bool solved, double& lowest) {
-    SimSettings s;
-    s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
-    s.ground_contact = GroundContact::Bullet;
-    s.steps = 600;
-    s.max_substeps = 0;
-    s.contact_on_solved_velocity = solved;
-    return simulate_lowest(model, g.material, g.gait, s, lowest);
-  };
-  double lowest_bullet = 0, lowest_solved = 0;
-  const SimResult bullet = run(false, lowest_bullet);
-  EXPECT_EQ(bullet.status, SimStatus::Diverged);
-  EXPECT_NE(bullet.diverged_reason.find("below the ground"), std::string::npos) << bullet.diverged_reason;
-  const SimResult solved = run(true, lowest_solved);
-  ASSERT_EQ(solved.status, SimStatus::Ok) << solved.diverged_reason;
-  RecordProperty("lowest_m", std::to_string(lowest_solved));
-  EXPECT_GT(lowest_solved, -0.005);
-  EXPECT_GT(solved.distance, 0.1);  // it moved, so the contact was exercised
-}
-
-// The same under Bullet's split impulse (full_contact_correction off), where a bound contact's
-// target ignores the penetration and the split impulse pushes the node out. Measured on `low` at 2
-// substeps, 600 steps, random genomes eval --seed 1..10: with Bullet's test 5 of 10 diverge (nodes
-// 11-18 cm below the ground); with the option none does, the lowest node 4.6 mm below the ground.
-// This one (seed 9; seed 7 on the low mesh before it kept the model's shape) diverges at step 8
-// under Bullet's test; with the option it holds.
-TEST(QuadrupedSim, ContactOnTheSolvedVelocityHoldsUnderTheSplitImpulse) {
-  const SoftBodyModel& model = quadruped_tet_model("low");
-  const Genome0 g = eval_seed_genome(model, 9);
   SimSettings s;
   s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
   s.ground_contact = GroundContact::Bullet;
   s.steps = 600;
   s.max_substeps = 0;
-  s.full_contact_correction = false;
-  s.contact_on_solved_velocity = false;
-  EXPECT_EQ(simulate(model, g.material, g.gait, s).status, SimStatus::Diverged);
-  s.contact_on_solved_velocity = true;
   double lowest = 0;
-  const SimResult r = simulate_lowest(model, g.material, g.gait, s, lowest);
-  ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
+  const SimResult solved = simulate_lowest(model, g.material, g.gait, s, lowest);
+  ASSERT_EQ(solved.status, SimStatus::Ok) << solved.diverged_reason;
   RecordProperty("lowest_m", std::to_string(lowest));
   EXPECT_GT(lowest, -0.005);
+  EXPECT_GT(solved.distance, 0.1);  // it moved, so the contact was exercised
 }
 
 // Bullet scales a node faster than the body's size per substep back to that speed before its
 // contact test, though that velocity still carries the explicit impulse the damping solve takes
-// back: the clamp removed momentum. This random gait (eval --seed 1's) on med at 2 substeps and
-// tolerance 1e-4 passes the clamp and drifts 0.76 mm in zero gravity in 300 steps under Bullet's
-// prediction (Bullet's ground contact); with the explicit velocity kept it drifts nothing. (The
-// shape-keeping low and medlow meshes have no node fast enough to be clamped.)
+// back: the clamp removed momentum (this random gait, eval --seed 1's, on med at 2 substeps and
+// tolerance 1e-4 drifted 0.76 mm in zero gravity in 300 steps under Bullet's prediction, retired
+// after commit 7eb9000). The tuned solver keeps the explicit velocity: it drifts nothing.
 TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
   const SoftBodyModel& model = quadruped_tet_model("med");
   const Gait gait = eval_seed_genome(model, 1).gait;
@@ -603,46 +557,6 @@ TEST(QuadrupedSim, BulletsVelocityClampNoLongerLeaksMomentum) {
   for (int i = 0; i < model.vertex_count(); ++i)
     moved = std::max(moved, norm(r.final_positions[i] - model.rest_positions()[i]));
   EXPECT_GT(moved, 0.01);
-  // Bullet's prediction, clamp included, loses momentum on this gait.
-  s.ground_contact = GroundContact::Bullet;
-  s.contact_on_solved_velocity = false;
-  const SimResult bullet = simulate(model, Material{}, gait, s);
-  EXPECT_GT(norm(bullet.com_end - bullet.com_start), 1e-4);
-}
-
-// A centre of mass that sinks faster than gravity can pull it is a blow-up, not a body giving way
-// (the ground only pushes): it is retried. Measured: this random gait (softgait_bench_eval's
-// density batch, index 1) on `high` with the default material, under Bullet's contact correction,
-// "collapses" at step 17 at 4 substeps, its centre of mass falling at 9.6 g, and runs at 8; bodies
-// that give way on `low` fall at up to 0.9 g. (With full_contact_correction or
-// contact_on_solved_velocity, the defaults since, the same gait does not blow up at 4 substeps.)
-TEST(QuadrupedSim, AFallFasterThanGravityIsRetriedAsNumerical) {
-  const SoftBodyModel& model = quadruped_tet_model("high");
-  Rng rng(5, 0, 1, RngPurpose::EvalCommand);
-  const Gait gait = random_gait(rng, model.muscles().size());
-  SimSettings s;
-  s.elasticity = Elasticity::Tet;  // the per-tet body these measurements were made on
-  s.substeps = 4;
-  s.ground_contact = GroundContact::Bullet;
-  s.full_contact_correction = false;
-  s.contact_on_solved_velocity = false;
-  s.steps = 30;
-  s.max_substeps = 0;
-  s.solver.linear = LinearSolve::Cg;  // as measured (the default on `high`; a factorisation there is dear)
-  const SimResult plain = simulate(model, Material{}, gait, s);
-  ASSERT_EQ(plain.status, SimStatus::Diverged);
-  EXPECT_NE(plain.diverged_reason.find("centre of mass"), std::string::npos) << plain.diverged_reason;
-  EXPECT_NE(plain.diverged_reason.find("numerical"), std::string::npos) << plain.diverged_reason;
-  s.max_substeps = 16;
-  const SimResult retried = simulate(model, Material{}, gait, s);
-  EXPECT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
-  EXPECT_GT(retried.substeps, 4);
-  // With the fall limit raised out of reach the same sinking counts as a collapse again: no retry.
-  s.limits.max_fall_g = 1e9;
-  const SimResult unchecked = simulate(model, Material{}, gait, s);
-  ASSERT_EQ(unchecked.status, SimStatus::Diverged);
-  EXPECT_EQ(unchecked.substeps, 4);
-  EXPECT_EQ(unchecked.diverged_reason.find("numerical"), std::string::npos) << unchecked.diverged_reason;
 }
 
 // A run that asks to factor a scheduled mesh too large for it stops before its first evaluation,

@@ -232,31 +232,27 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
-  // The reference run of 2026-12-15 is kept with the experiment file that reproduces it: the time
-  // step, contact and fall rule of that day (4 substeps, Bullet's correction and contact test,
-  // every sinking a collapse).
-  const ExperimentSettings old_reference =
-      read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/experiment.json");
-  EXPECT_FALSE(old_reference.sim.full_contact_correction);
-  EXPECT_FALSE(old_reference.sim.contact_on_solved_velocity);
-  EXPECT_EQ(old_reference.sim.substeps, 4);
-  EXPECT_EQ(old_reference.sim.limits.max_fall_g, 1e9);
-  EXPECT_EQ(old_reference.sim.solver.linear, LinearSolve::Cg);
-  same = old_reference;
-  same.sim.substeps = reference.sim.substeps;
-  same.sim.full_contact_correction = true;
-  same.sim.contact_on_solved_velocity = true;
-  same.sim.limits.max_fall_g = reference.sim.limits.max_fall_g;
-  same.sim.solver.linear = reference.sim.solver.linear;
-  EXPECT_EQ(format_experiment(same), format_experiment(reference));
-  // So is the run of 2026-12-17, made before the damping systems were factored: all iterated.
+  // The reference run of 2026-12-15 is kept with the experiment file it was made with, whose
+  // Bullet contact of that day (no full correction, Bullet's contact test) is retired: refused in
+  // one line naming the key and the commit to build. A config that sets the retired keys true
+  // (today's only behaviour), as the run folders written since 2026-12-17 do, reads as before.
+  const std::string old_reference = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/experiment.json";
+  const std::string refused = error_of([&] { read_experiment(old_reference); });
+  EXPECT_EQ(refused, old_reference + ": full_contact_correction: false (Bullet's contact of the runs recorded before "
+                                     "2026-12-17) was retired after commit 7eb9000, expected true or no key (to "
+                                     "reproduce such a run, build that commit)");
+  EXPECT_NE(error_of([&] { parse_experiment(R"({"contact_on_solved_velocity": false})", "x"); }).find("retired"),
+            std::string::npos);
+  EXPECT_EQ(format_experiment(parse_experiment(R"({"full_contact_correction": true, "contact_on_solved_velocity": true})", "x")),
+            format_experiment(ExperimentSettings{}));
+  // The run of 2026-12-17, made before the damping systems were factored: all iterated.
   const ExperimentSettings cg_reference =
       read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-17/experiment.json");
   EXPECT_EQ(cg_reference.sim.solver.linear, LinearSolve::Cg);
   EXPECT_EQ(reference.sim.solver.linear, LinearSolve::Auto);
-  same = cg_reference;
-  same.sim.solver.linear = LinearSolve::Auto;
-  EXPECT_EQ(format_experiment(same), format_experiment(reference));
+  ExperimentSettings same_solver = cg_reference;
+  same_solver.sim.solver.linear = LinearSolve::Auto;
+  EXPECT_EQ(format_experiment(same_solver), format_experiment(reference));
   EXPECT_EQ(parse_experiment(R"({"linear_solver": "direct"})", "x").sim.solver.linear, LinearSolve::Direct);
   // The element formulation and the ground contact: nodal and Coulomb unless asked, and they
   // round-trip.
@@ -283,16 +279,9 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   ExperimentSettings plain = shipped;
   plain.sim.max_substeps = 0;
   EXPECT_EQ(parse_experiment(format_experiment(plain), "x").sim.max_substeps, 0);
-  // And the contact correction and the fall limit.
-  plain.sim.full_contact_correction = false;
+  // And the fall limit.
   plain.sim.limits.max_fall_g = 3.0;
-  const ExperimentSettings back2 = parse_experiment(format_experiment(plain), "x");
-  plain.sim.contact_on_solved_velocity = false;
-  EXPECT_FALSE(parse_experiment(format_experiment(plain), "x").sim.contact_on_solved_velocity);
-  EXPECT_FALSE(back2.sim.full_contact_correction);
-  EXPECT_EQ(back2.sim.limits.max_fall_g, 3.0);
-  EXPECT_TRUE(shipped.sim.full_contact_correction);
-  EXPECT_TRUE(shipped.sim.contact_on_solved_velocity);
+  EXPECT_EQ(parse_experiment(format_experiment(plain), "x").sim.limits.max_fall_g, 3.0);
   EXPECT_EQ(shipped.sim.limits.max_fall_g, 2.0);
   // Absent, max_substeps is 16, or substeps where a config raises substeps above it (no retry).
   EXPECT_EQ(shipped.sim.max_substeps, 16);

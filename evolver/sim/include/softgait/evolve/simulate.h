@@ -107,10 +107,12 @@ enum class GroundContact {
   /// the solved velocities, whose friction at a node is limited by mu times the ground's reaction
   /// there, so a body's grip is mu times its weight on any mesh (TunedSolver::coulomb_contact_solve).
   Coulomb,
-  /// Bullet's node contacts (full_contact_correction and contact_on_solved_velocity tune them; the
-  /// default before, and the untuned benchmark world's): friction limited by each contact's own
-  /// velocity change, which holds a body on a slope only up to 0.80-0.90 of tan = mu on the
-  /// shipped robot.
+  /// Bullet's node contacts (the default before, and the untuned benchmark world's): friction
+  /// limited by each contact's own velocity change, which holds a body on a slope only up to
+  /// 0.80-0.90 of tan = mu on the shipped robot. A node that sank into the ground is pushed back out
+  /// within one substep (error reduction 1, no split impulse), and under the tuned solver contact is
+  /// tested near where a node is and held where the damping solve drives a node into the ground
+  /// (TunedSolver; docs/design.md, Ground contact).
   Bullet,
 };
 /// "coulomb" or "bullet": the experiment key ground_contact.
@@ -151,19 +153,6 @@ struct SimSettings {
   double axis_lock_rate = 20.0;  ///< 1/s, how fast the axis lock pulls back (spring rate^2, damper 2 rate)
   double contact_margin = 0.01;  ///< m, collision margin of the soft body's nodes
   GroundContact ground_contact = GroundContact::Coulomb;
-  /// GroundContact::Bullet only. How a node that has sunk into the ground is pushed back out. On (the default since
-  /// 2026-12-17): within one substep (error reduction 1, no split impulse). Off (Bullet's defaults,
-  /// and softgait's before): by Bullet's split impulse, at most 0.1 m/s, so feet that muscles push
-  /// down sink into the ground, up to 9.9 cm on the shipped robot's `low` with random materials,
-  /// against 1.5 cm with it on (docs/design.md). The runs recorded before set it off in their configs.
-  bool full_contact_correction = true;
-  /// GroundContact::Bullet only. Which nodes the ground holds. On (the default since 2026-12-17; the tuned solver only): each
-  /// substep tests nodes for contact near where they are, and a contact node that the damping solve
-  /// drives into the ground is held and the solve repeated; Bullet's clamp of fast explicit
-  /// velocities, which lost momentum, is skipped. Off (Bullet's, and softgait's before): contact is
-  /// tested at Bullet's explicit prediction and decided before the damping solve, which misses feet
-  /// that stiff materials press into the ground (docs/design.md, Ground contact).
-  bool contact_on_solved_velocity = true;
   double sdf_voxel = 0.05;       ///< m, voxel size of Bullet's signed-distance field of the ground
   Vec3 start_offset{};           ///< m, translation of the rest shape at t = 0 (for perturbed starts)
   Elasticity elasticity = kDefaultElasticity;  ///< the tuned solver's element formulation
