@@ -125,6 +125,44 @@ EvolutionState Evolution::initial_state() const {
   return state;
 }
 
+namespace {
+
+using Runs = std::vector<std::pair<long long, Evaluation>>;  // (individual id, its simulation)
+
+// The simulations of a generation (a mesh switch's included), each list with its density, that blew
+// up numerically at the configured substeps and ran again with more: what they ran at, the steps lost.
+RetriedEvent retried_runs(GeneSet genes, int configured_substeps, const std::vector<std::pair<const Runs*, std::string>>& lists) {
+  RetriedEvent e;
+  e.population = genes;
+  for (const auto& [list, density] : lists)
+    for (const auto& [id, r] : *list) {
+      if (r.substeps <= configured_substeps) continue;
+      e.ids.push_back(id);
+      e.densities.push_back(density);
+      e.substeps.push_back(r.substeps);
+      e.discarded_steps.push_back(static_cast<long long>(r.discarded_steps));
+    }
+  return e;
+}
+
+// The active population's best becomes the partner's genes of its kind, and the run's best when it
+// beats it.
+void hand_over_best(const Population& pop, const std::string& density, long long generation, EvolutionState& state) {
+  const Candidate best = candidate_of(pop.best, pop.genes, state.partner);
+  if (pop.genes != GeneSet::Properties) state.partner.gait = best.gait;
+  if (pop.genes != GeneSet::Gait) state.partner.properties = best.properties;
+  if (!state.best.valid || pop.best.fitness > state.best.fitness) {
+    state.best.valid = true;
+    state.best.gait = best.gait;
+    state.best.properties = best.properties;
+    state.best.fitness = pop.best.fitness;
+    state.best.density = density;
+    state.best.generation = generation;
+  }
+}
+
+}  // namespace
+
 Population& Evolution::active(EvolutionState& state, Phase phase) const {
   switch (phase) {
     case Phase::Gait: return state.gaits;
@@ -149,7 +187,7 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
   }
 
   // The generation's simulations: on the old mesh at a mesh switch, then on this generation's.
-  std::vector<std::pair<long long, Evaluation>> old_mesh_runs, new_mesh_runs;
+  Runs old_mesh_runs, new_mesh_runs;
   if (!state.density.empty() && rec.density != state.density) {
     // Re-evaluate the population on both meshes: the transfer ratio compares the bests, the rank
     // correlation says whether the old mesh ranked the population as the new one does.
@@ -177,7 +215,7 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     state.best = BestGenome{};  // fitness on different meshes is not comparable
   }
 
-  std::vector<std::pair<long long, Evaluation>> runs;
+  Runs runs;
   rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &runs);
   std::vector<std::pair<long long, std::string>> diverged;
   for (const auto& [id, e] : runs)
@@ -207,37 +245,11 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     }
     rec.events.push_back(e);
   }
-  {
-    // The simulations of this generation (the mesh switch's included) that blew up numerically at
-    // the configured substeps and were run again with more: what they ran at and the steps lost.
-    RetriedEvent e;
-    e.population = pop.genes;
-    auto add = [&](const std::vector<std::pair<long long, Evaluation>>& list, const std::string& density) {
-      for (const auto& [id, r] : list) {
-        if (r.substeps <= m_problem.sim().substeps) continue;
-        e.ids.push_back(id);
-        e.densities.push_back(density);
-        e.substeps.push_back(r.substeps);
-        e.discarded_steps.push_back(static_cast<long long>(r.discarded_steps));
-      }
-    };
-    add(old_mesh_runs, state.density);
-    add(new_mesh_runs, rec.density);
-    add(runs, rec.density);
-    if (!e.ids.empty()) rec.events.push_back(e);
-  }
+  const RetriedEvent retried = retried_runs(pop.genes, m_problem.sim().substeps,
+                                            {{&old_mesh_runs, state.density}, {&new_mesh_runs, rec.density}, {&runs, rec.density}});
+  if (!retried.ids.empty()) rec.events.push_back(retried);
 
-  const Candidate best = candidate_of(pop.best, pop.genes, state.partner);
-  if (pop.genes != GeneSet::Properties) state.partner.gait = best.gait;
-  if (pop.genes != GeneSet::Gait) state.partner.properties = best.properties;
-  if (!state.best.valid || pop.best.fitness > state.best.fitness) {
-    state.best.valid = true;
-    state.best.gait = best.gait;
-    state.best.properties = best.properties;
-    state.best.fitness = pop.best.fitness;
-    state.best.density = rec.density;
-    state.best.generation = g;
-  }
+  hand_over_best(pop, rec.density, g, state);
 
   breed(pop, m_settings.ga, m_settings.seed, g);
   state.density = rec.density;
