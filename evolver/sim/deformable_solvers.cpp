@@ -18,13 +18,8 @@ constexpr bool kDeflateEachIteration = false;
 // LinearSolve::Auto factors when one factorisation takes at most this many 3x3 block updates per
 // block of the matrix: a CG iteration costs one product (one pass over the blocks), and a solve
 // takes 35-100 of them. On the shipped robot that factors `low` (3.4 updates per block), `medlow`
-// (6.1) and `med` (38.6); `high` (211) iterates. Measured (docs/performance.md): on 2026-12-18
-// factored `low` ran 1.4-3.3x faster than the CG over 2000 steps (eval, seeds 1-3), `medlow`
-// 2.9-3.2x, `high` 1.4-1.7x slower (and took 2.4x the memory). `med` iterated until 2026-12-20
-// (the limit was 16): the 8000-step leg wave there took 215 s factored against 142-147 s with the
-// CG, each contact bound after a solve costing a new factorisation. With the AVX factorisation of
-// 2026-12-20 the leg wave's first 2000 steps on `med` took 14.6 s factored against 17.1-17.6 s
-// with the CG, and eval --seed 1..3 over 300 steps ran 1.1-2.6x faster.
+// (6.1) and `med` (38.6); `high` (211) iterates, where factoring was slower and took 2.4x the
+// memory (the measurements: docs/performance.md, Factored damping solves).
 constexpr long kDirectMaxUpdatesPerBlock = 64;
 // LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this, and Auto
 // iterates there: the plan keeps one int per update (80 MB here, per simulation running), and

@@ -16,19 +16,13 @@ struct Range {
   double lo, hi;
 };
 
-/// Bounds of the evolved properties: the region the 1/240 s substep (the default until 2026-12-17,
-/// under Bullet's contact test) simulates on the shipped robot's low to med meshes. Damping below
-/// ~dt/2 of the substep is unstable with explicit elasticity (0.002 s at 1/240 s, 0.004 s at the
-/// default 1/120 s), hence the lower bound (2.4x that limit at 1/240 s, now 1.2x). At 1/120 s the
-/// corners of the bounds run with retries (none of 64 simulations at the damping floor ended
-/// diverged), but evolution drives genomes to the stiff, lightly damped corner, where a third of
-/// them blow up at 2 substeps and are retried at 4 (docs/evolution.md, docs/results.md).
-/// Poisson ratios near 0.5 make the explicit volume term too stiff. Above ~3e4 Pa shear modulus or
-/// ~0.05 s damping, muscle pulls drive nodes through the ground contact (Bullet's projection
-/// contact under a stiff implicit solve): at 1e5 Pa every random gait tried diverged within 2-200 steps, at 5e4 one in five (docs/evolution.md). Studies of
-/// stiffer bodies raise `substeps` (16 substeps simulate 1e5 Pa) and edit these bounds. Finer meshes
-/// need shorter steps at the stiff, lightly damped corner of these bounds (genomes evolved there
-/// blow up on med at 4 substeps and hold at 8): SimSettings::max_substeps retries them.
+/// Bounds of the evolved properties: a region the default time step simulates on the shipped
+/// robot's meshes, retries included (the measurements: docs/evolution.md, Genome). Damping below
+/// about half the substep is unstable with explicit elasticity (0.004 s at the default 1/120 s),
+/// hence the lower bound. Poisson ratios near 0.5 make the volume term too stiff. Stiffer or less
+/// damped bodies drive nodes through the ground contact at the default step; a study of them
+/// raises `substeps` and edits these bounds. Finer meshes need shorter steps at the stiff, lightly
+/// damped corner: SimSettings::max_substeps retries them.
 inline constexpr Range kShearModulusRange{5.0e3, 3.0e4};
 inline constexpr Range kPoissonRatioRange{0.0, 0.45};
 inline constexpr Range kDampingRange{0.005, 0.05};

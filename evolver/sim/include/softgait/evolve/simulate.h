@@ -62,11 +62,10 @@ enum class SolverKind {
 
 /// How the tuned solver solves each substep's damping system (M + dt C, contacts projected).
 enum class LinearSolve {
-  /// Direct where a factorisation costs less than the iterations (the mesh decides: `low` and
-  /// `medlow` of the shipped robot), the CG elsewhere (`med`, `high`, `max`). The default since
-  /// 2026-12-18.
+  /// Direct where a factorisation costs less than the iterations (the mesh decides: `low`,
+  /// `medlow` and `med` of the shipped robot), the CG elsewhere (`high`, `max`). The default.
   Auto,
-  Cg,      ///< the deflated, Jacobi-preconditioned CG to `tolerance` (the only one before 2026-12-18)
+  Cg,      ///< the deflated, Jacobi-preconditioned CG to `tolerance`: bounded memory on any mesh
   Direct,  ///< a block Cholesky factorisation of the projected system, every solve
 };
 
@@ -93,10 +92,8 @@ struct DivergenceLimits {
   /// A centre of mass below min_com_height_ratio is the body giving way (not retried), unless it
   /// fell faster than this many g in its last 10 steps: the ground only pushes, so gravity bounds
   /// a real fall, and a faster one is a numerical blow-up (retried, see max_substeps). Judged
-  /// only with gravity_accel > 0. Set it to 1e9 for the rule before 2026-12-17 (every sinking
-  /// centre of mass a collapse), under which the runs recorded in docs/results were made.
-  /// Measured on the shipped robot: bodies giving way on `low` fell at up to 0.9 g, a blow-up on
-  /// `high` at 9.6 g.
+  /// only with gravity_accel > 0; 1e9 counts every sinking centre of mass a collapse. On the
+  /// shipped robot bodies giving way on `low` fell at up to 0.9 g, a blow-up on `high` at 9.6 g.
   double max_fall_g = 2.0;
   double max_speed = 100.0;          ///< m/s, any node
 };
@@ -128,7 +125,7 @@ inline constexpr const char* kCoulombContactRevisionCommit = "b9ba38c";
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
-  int substeps = 2;        ///< Bullet steps per step (2 x 1/120 s by default; 4 before 2026-12-17)
+  int substeps = 2;        ///< Bullet steps per step (2 x 1/120 s by default)
   /// Numerical blow-ups: when a run diverges for a numerical reason (anything but the centre of
   /// mass sinking, which is a body collapsing, unless it fell faster than limits.max_fall_g), run
   /// it again from the start with twice the substeps, up to this many; the result says which
