@@ -146,12 +146,10 @@ void send(int rank, Tag tag, const std::vector<char>& bytes) {
   MPI_Send(bytes.data(), static_cast<int>(bytes.size()), MPI_BYTE, rank, tag, MPI_COMM_WORLD);
 }
 
-// The longest sleep between two polls, in microseconds. Rank 0 waits all the time: with 2 workers
-// its polls took 1.5% of a core at 1 ms and 0.9% at 5 ms (runs of 16 to 55 s, start-up cost
-// taken out, 2026-12-17). A result waits up to that long for rank 0, and so does the worker for its
-// next candidate: with evaluations of about 0.1 s (1000 steps on `low` since 2026-12-20) 2 MPI
-// workers scaled 1.73-1.75x at 5 ms and 1.84-1.93x at 1 ms (softgait_bench_eval --modes scaling,
-// medians of 3, runs interleaved, one disturbed 1 ms run at 1.67x; docs/performance.md).
+// The longest sleep between two polls, in microseconds. Rank 0 waits all the time, so a longer
+// pause costs less of its core, but a result waits up to that long for rank 0, and so does a
+// worker for its next candidate: 1 ms keeps short evaluations (about 0.1 s) scaling near the
+// batch's limit at about 1.5% of a core (docs/performance.md, Parallel evaluation).
 constexpr useconds_t kMaxPollPause = 1000;
 
 // Wait for the next message from `source` (or MPI_ANY_SOURCE) and receive it. Polls with a short

@@ -141,15 +141,8 @@ inline int muscle_index(const SoftBodyModel& model, const std::string& name) {
   throw Error("no muscle \"" + name + "\"");
 }
 
-/// The walking tests' leg-wave period (s). A sweep on 2026-12-17 (default material, 8000 steps, 2
-/// substeps and contact_on_solved_velocity, at commit 5cbe0cf): at 0.5 / 0.6 / 0.75 / 0.9 / 1.0 /
-/// 1.25 / 1.5 / 2.0 s the wave traveled 2.14 / 2.83 / 3.42 / collapsed / 2.50 / 19.9 / 21.7 / 0.34 m
-/// on low and 9.70 / 1.20 / 3.02 / 5.07 / 2.70 / 0.25 / 0.52 / 0.95 m on medlow; on med 2.23 /
-/// 22.5 / 6.09 / 1.55 / 1.26 m at 0.5 to 1.0 s (body length 1.15 m). 0.75 s walks on all three, as
-/// it did under the defaults before (4 substeps, Bullet's contact test: 2.12 / 7.63 / 4.17 m). With
-/// the contact as committed (Bullet's target velocity for bound contacts, no velocity clamp) it
-/// travels 6.30 / 13.95 / 4.11 m. At 4 substeps with the new contact it travels only 0.73 m on low:
-/// the choice is not robust to physics changes.
+/// The walking tests' leg-wave period (s): one that walks on low, medlow and med (the sweep that
+/// chose it: docs/journal/2026-12-17-leg-wave-period.md).
 inline constexpr double kLegWavePeriod = 0.75;
 
 /// A travelling wave over the shipped robot's legs (names as in assets/quadruped/quadruped.spec.json:
