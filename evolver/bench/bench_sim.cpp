@@ -35,7 +35,7 @@
 #include "softgait/bundle.h"
 #include "softgait/error.h"
 #include "softgait/evolve/genome.h"
-#include "softgait/evolve/rng.h"
+#include "softgait/evolve/problem.h"
 #include "softgait/evolve/simulate.h"
 #include "softgait/evolve/voxel_robot.h"
 
@@ -315,8 +315,7 @@ int main(int argc, char** argv) {
         const SoftBodyModel model(density->tet, density->muscles);
         std::vector<Gait> gaits;
         for (int g = 1; g <= gait_count; ++g) {
-          Rng rng(static_cast<std::uint64_t>(g), 0, 0, RngPurpose::EvalCommand);  // eval --seed g's gait
-          gaits.push_back(random_gait(rng, model.muscles().size()));
+          gaits.push_back(eval_seed_candidate(static_cast<std::uint64_t>(g), model.muscles().size()).gait);
         }
         bench_model(name, model, gaits, material, base, drift, repeats);
       }

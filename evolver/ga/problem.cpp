@@ -3,8 +3,17 @@
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/evolve/rng.h"
 
 namespace softgait::evolve {
+
+Candidate eval_seed_candidate(std::uint64_t seed, std::size_t muscles) {
+  Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
+  Candidate c;
+  c.gait = random_gait(rng, muscles);
+  c.properties = random_material(rng);
+  return c;
+}
 
 Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim)
     : m_sim(sim) {

@@ -120,11 +120,11 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
   sim.ground_contact = parse_choice(o, "ground_contact", sim.ground_contact, {GroundContact::Coulomb, GroundContact::Bullet});
   sim.slope_deg = o.number_in("slope_deg", -60.0, 60.0, sim.slope_deg);
   sim.slope_ramp = o.number_in("slope_ramp", 0.0, 1e6, sim.slope_ramp);
-  // Two switches of Bullet's contact, retired after commit 7eb9000 (both on since 2026-12-17, and
-  // now its only behaviour): configs written before may hold them set true; false is refused.
+  // Two switches of Bullet's contact, retired after commit 7eb9000 (on is now its only behaviour):
+  // configs written before may hold them set true; false is refused.
   for (const char* retired : {"full_contact_correction", "contact_on_solved_velocity"})
     if (!o.boolean(retired, true))
-      o.fail(retired, "false (Bullet's contact of the runs recorded before 2026-12-17) was retired after commit 7eb9000, "
+      o.fail(retired, "false (Bullet's contact of the first recorded runs) was retired after commit 7eb9000, "
                       "expected true or no key (to reproduce such a run, build that commit)");
   parse_muscles(o, sim.muscles);
   if (o.has("divergence")) {

@@ -32,7 +32,6 @@ std::string g17(double v) {
   return b;
 }
 
-
 // ---- run folder ---------------------------------------------------------------------------------
 
 // What the run writes into its folder after every generation.
@@ -257,10 +256,8 @@ EvalReport evaluate_genome(const EvalOptions& options) {
   if (!options.genome.empty()) {
     report.genome = read_genome(options.genome, muscles);
   } else {
-    Rng rng(options.seed, 0, 0, RngPurpose::EvalCommand);
-    report.genome.muscles = muscles;
-    report.genome.gait = random_gait(rng, muscles.size());
-    report.genome.properties = random_material(rng);
+    const Candidate c = eval_seed_candidate(options.seed, muscles.size());
+    report.genome = Genome{muscles, c.gait, c.properties};
   }
   const auto t0 = std::chrono::steady_clock::now();
   // What Problem::evaluate runs, called directly to learn the substeps a retry ended with.

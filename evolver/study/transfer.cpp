@@ -21,7 +21,6 @@
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/ga.h"
 #include "softgait/evolve/genome.h"
-#include "softgait/evolve/rng.h"
 #include "softgait/evolve/run.h"
 
 namespace softgait::evolve {
@@ -275,11 +274,7 @@ std::vector<Candidate> measured_genomes(const TransferOptions& o, const std::vec
                                         std::vector<std::string>& names, std::vector<std::string>& identities) {
   std::vector<Candidate> batch;
   for (const std::uint64_t seed : o.seeds) {
-    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);  // as evaluate_genome (run.cpp) draws `eval --seed`
-    Candidate c;
-    c.gait = random_gait(rng, muscles.size());
-    c.properties = random_material(rng);
-    batch.push_back(c);
+    batch.push_back(eval_seed_candidate(seed, muscles.size()));
     names.push_back("seed:" + std::to_string(seed));
     identities.push_back(names.back());
   }

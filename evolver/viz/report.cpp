@@ -85,25 +85,26 @@ bool exists(const std::string& p) {
   return fs::is_regular_file(p, ec);
 }
 
-// A JSON file pretty-printed, or its text as it is when it does not parse (a report shows what is there).
-std::string pretty_json_file(const std::string& path) {
-  const std::string text = read_file(path, 16LL << 20);
+// A JSON file as read: its text and, when it parses, its value (null when it does not).
+struct JsonFile {
+  std::string text;
+  json::Json value;
+};
+JsonFile read_json_file(const std::string& path) {
+  JsonFile f{read_file(path, 16LL << 20), nullptr};
   try {
-    return json::dump(json::parse(text, path));
+    f.value = json::parse(f.text, path);
   } catch (const Error&) {
-    return text;
+    f.value = nullptr;
   }
+  return f;
 }
+// Pretty-printed, or its text as it is when it does not parse (a report shows what is there).
+std::string pretty(const JsonFile& f) { return f.value.is_null() ? f.text : json::dump(f.value); }
 
 // The best genome's properties (kMaterialProperties) with their units and where each lies in its
 // evolution bounds, or nothing when best.json holds none that parse (a report shows what is there).
-std::string properties_table(const std::string& best_json) {
-  json::Json best;
-  try {
-    best = json::parse(read_file(best_json, 16LL << 20), best_json);
-  } catch (const Error&) {
-    return {};
-  }
+std::string properties_table(const json::Json& best) {
   if (!best.is_object() || !best.contains("properties") || !best["properties"].is_object()) return {};
   const json::Json& p = best["properties"];
   std::ostringstream h;
@@ -245,8 +246,9 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
     h << "<p class=\"note\">No replay in " << html_escape(replay_dir)
       << " (render one with the replay command to see the best gait here).</p>\n";
   if (exists(folder.best_file())) {
-    h << properties_table(folder.best_file());
-    h << "<p>best.json:</p>\n<pre>" << html_escape(pretty_json_file(folder.best_file())) << "</pre>\n";
+    const JsonFile best = read_json_file(folder.best_file());
+    h << properties_table(best.value);
+    h << "<p>best.json:</p>\n<pre>" << html_escape(pretty(best)) << "</pre>\n";
   }
 
   // Densities.
@@ -304,7 +306,7 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
   // Config.
   h << "<h2>Configuration</h2>\n";
   if (exists(folder.config_file()))
-    h << "<pre>" << html_escape(pretty_json_file(folder.config_file())) << "</pre>\n";
+    h << "<pre>" << html_escape(pretty(read_json_file(folder.config_file()))) << "</pre>\n";
   else
     h << "<p class=\"note\">No config.json in the run folder.</p>\n";
 

@@ -37,9 +37,10 @@ void parallel_for(std::size_t count, int threads, const std::function<void(std::
       }
     }
   };
+  const int n = thread_count(threads, count);
   std::vector<std::thread> pool;
   try {
-    for (int t = 1; t < thread_count(threads, count); ++t) pool.emplace_back(work);
+    for (int t = 1; t < n; ++t) pool.emplace_back(work);
   } catch (const std::system_error&) {
     // Fewer threads than asked for: the ones started and this one share the tasks.
   }

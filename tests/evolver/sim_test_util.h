@@ -16,8 +16,7 @@
 
 #include "softgait/bundle.h"
 #include "softgait/error.h"
-#include "softgait/evolve/genome.h"
-#include "softgait/evolve/rng.h"
+#include "softgait/evolve/problem.h"
 #include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve::test {
@@ -81,11 +80,8 @@ struct Genome0 {
   Material material;
 };
 inline Genome0 eval_seed_genome(const SoftBodyModel& model, std::uint64_t seed) {
-  Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
-  Genome0 g;
-  g.gait = random_gait(rng, model.muscles().size());
-  g.material = random_material(rng);
-  return g;
+  const Candidate c = eval_seed_candidate(seed, model.muscles().size());
+  return {c.gait, c.properties};
 }
 
 /// Settings of the voxel test quadruped's checks: its legs (0.25 m cubes, 0.0625 m^2, two muscles

@@ -196,8 +196,7 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
   double moved = 0;
   const int kSeeds = 6;
   for (int seed = 1; seed <= kSeeds; ++seed) {
-    Rng rng(seed, 0, 0, RngPurpose::EvalCommand);
-    const Gait gait = random_gait(rng, model.muscles().size());
+    const Gait gait = eval_seed_genome(model, seed).gait;
     const SimResult r = simulate(model, Material{}, gait, s);
     RecordProperty("seed_" + std::to_string(seed), r.status == SimStatus::Ok ? std::to_string(r.distance) : r.diverged_reason);
     if (r.status != SimStatus::Ok) continue;

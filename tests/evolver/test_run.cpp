@@ -232,20 +232,20 @@ TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   same.evolution.generations = shipped.evolution.generations;
   same.evolution.schedule = shipped.evolution.schedule;
   EXPECT_EQ(format_experiment(same), format_experiment(shipped));
-  // The reference run of 2026-12-15 is kept with the experiment file it was made with, whose
+  // The first recorded reference run is kept with the experiment file it was made with, whose
   // Bullet contact of that day (no full correction, Bullet's contact test) is retired: refused in
   // one line naming the key and the commit to build. A config that sets the retired keys true
-  // (today's only behaviour), as the run folders written since 2026-12-17 do, reads as before.
+  // (today's only behaviour), as the run folders written since the switches existed do, reads as before.
   const std::string old_reference = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/experiment.json";
   const std::string refused = error_of([&] { read_experiment(old_reference); });
-  EXPECT_EQ(refused, old_reference + ": full_contact_correction: false (Bullet's contact of the runs recorded before "
-                                     "2026-12-17) was retired after commit 7eb9000, expected true or no key (to "
-                                     "reproduce such a run, build that commit)");
+  EXPECT_EQ(refused, old_reference + ": full_contact_correction: false (Bullet's contact of the first recorded runs) "
+                                     "was retired after commit 7eb9000, expected true or no key (to reproduce such a "
+                                     "run, build that commit)");
   EXPECT_NE(error_of([&] { parse_experiment(R"({"contact_on_solved_velocity": false})", "x"); }).find("retired"),
             std::string::npos);
   EXPECT_EQ(format_experiment(parse_experiment(R"({"full_contact_correction": true, "contact_on_solved_velocity": true})", "x")),
             format_experiment(ExperimentSettings{}));
-  // The run of 2026-12-17, made before the damping systems were factored: all iterated.
+  // The second recorded reference run, made before the damping systems were factored: all iterated.
   const ExperimentSettings cg_reference =
       read_experiment(std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-17/experiment.json");
   EXPECT_EQ(cg_reference.sim.solver.linear, LinearSolve::Cg);

@@ -4,6 +4,8 @@
 /// (softgait/evolve/evaluator.h). Results never depend on the back end or on the number of
 /// workers: simulate() is deterministic and an evaluator only places each result at its
 /// candidate's index.
+#include <cstddef>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
@@ -21,6 +23,10 @@ struct Candidate {
   Gait gait;
   Material properties;
 };
+
+/// The random first-generation genome `softgait-evolve eval --seed seed` draws for `muscles`
+/// muscles (and `transfer --seeds` measures): the same seed gives the same genome everywhere.
+Candidate eval_seed_candidate(std::uint64_t seed, std::size_t muscles);
 
 /// What the evolution keeps of one simulation.
 struct Evaluation {
