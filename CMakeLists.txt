@@ -11,10 +11,17 @@ endif()
 option(SOFTGAIT_BUILD_TESTS "Build the test suite" ON)
 option(SOFTGAIT_BUILD_AUTHOR "Build softgait-author (tools/)" ON)
 option(SOFTGAIT_BUILD_EVOLVER "Build softgait-evolve (evolver/)" ON)
+option(SOFTGAIT_BUILD_PYTHON "Build the Python module (python/; needs the evolver)" ON)
 option(SOFTGAIT_WERROR "Treat warnings in our own code as errors" OFF)
 option(SOFTGAIT_FUZZ "Build the libFuzzer harnesses in tests/fuzz (needs clang)" OFF)
 set(SOFTGAIT_SANITIZE "" CACHE STRING "Sanitizers for all targets, e.g. address,undefined (docs/reliability.md)")
 include(cmake/sanitize.cmake)
+if(NOT SOFTGAIT_BUILD_EVOLVER)
+  set(SOFTGAIT_BUILD_PYTHON OFF)
+endif()
+# Every library is position-independent, so the Python module (a shared object) can link them and
+# the programs and the module run the same code.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # Every design-card dependency is found here, so a missing package fails at configure time.
 include(cmake/dependencies.cmake)
@@ -34,6 +41,10 @@ endif()
 if(SOFTGAIT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+# After tests/, so the module's pytest suite is registered with CTest.
+if(SOFTGAIT_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(SOFTGAIT_FUZZ)
   add_subdirectory(tests/fuzz)

@@ -42,6 +42,19 @@ softgait_require(MPI_CXX_FOUND "libopenmpi-dev openmpi-bin" "MPI (OpenMPI)")
 
 find_package(Threads REQUIRED)
 
+if(SOFTGAIT_BUILD_PYTHON)
+  # Debian's interpreter, not whichever python3 comes first on PATH (pyenv, a venv): the Debian
+  # packages the module and its tests use (python3-numpy, python3-pandas, python3-pytest) are its.
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the softgait module is built for")
+  endif()
+  find_package(Python 3 QUIET COMPONENTS Interpreter Development.Module)
+  softgait_require(Python_Development.Module_FOUND python3-dev "Python 3 headers")
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG QUIET)
+  softgait_require(pybind11_FOUND "pybind11-dev python3-pybind11" "pybind11")
+endif()
+
 if(SOFTGAIT_BUILD_TESTS)
   find_package(GTest CONFIG QUIET)
   softgait_require(GTest_FOUND libgtest-dev "GoogleTest")

@@ -19,6 +19,7 @@ add_library(softgait_evolve_sim STATIC
   sim/deformable_solvers.cpp
   sim/reference_solver.cpp
   sim/simulate.cpp
+  sim/trajectory.cpp
 )
 target_link_libraries(softgait_evolve_sim
   PUBLIC softgait::bundle

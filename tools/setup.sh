@@ -12,6 +12,8 @@ packages=(
   libosmesa6-dev libgtest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libopenmpi-dev openmpi-bin ffmpeg
   gnuplot-nox chromium   # fitness plots; the HTML report's browser test
+  # The Python module and its tests, for Debian's /usr/bin/python3 (docs/python.md)
+  python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-pandas
 )
 
 sudo=()

@@ -1,5 +1,6 @@
 #include "softgait/evolve/genome.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <sstream>
@@ -22,11 +23,14 @@ double reflect(double x, double lo, double hi) {
 }
 
 
+// The shortest decimal that reads back as v (0.99, not 0.98999999999999999).
 std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
+  for (int digits = 15;; digits = 17) {
+    std::ostringstream s;
+    s.precision(digits);
+    s << v;
+    if (digits == 17 || std::stod(s.str()) == v) return s.str();
+  }
 }
 
 }  // namespace
@@ -201,6 +205,63 @@ std::string genome_key(const Gait& gait, const Material& properties, const std::
   // Two independent 64-bit hashes (of the bytes and of their reverse) make collisions negligible.
   std::string reversed(bytes.rbegin(), bytes.rend());
   return density + ":" + content_hash(bytes) + content_hash(reversed);
+}
+
+std::vector<GeneInfo> gene_layout(const std::vector<std::string>& muscles, GeneScale scale) {
+  const bool unit = scale == GeneScale::Unit;
+  const auto gene = [&](std::string name, const char* physical_unit, Range r) {
+    return unit ? GeneInfo{std::move(name), "", 0.0, 1.0} : GeneInfo{std::move(name), physical_unit, r.lo, r.hi};
+  };
+  std::vector<GeneInfo> genes;
+  for (const std::string& m : muscles) {
+    genes.push_back(gene(m + ".period", "s", kPeriodRange));
+    genes.push_back(gene(m + ".duty", "", kDutyRange));
+    genes.push_back(gene(m + ".phase", "s", Range{0.0, kPeriodRange.hi}));
+  }
+  for (const MaterialProperty& p : kMaterialProperties) genes.push_back(gene(p.name, p.unit, p.bounds));
+  return genes;
+}
+
+std::vector<double> to_vector(const Genome& genome, GeneScale scale) {
+  const bool unit = scale == GeneScale::Unit;
+  const auto encode = [&](double v, Range r) { return unit ? (v - r.lo) / (r.hi - r.lo) : v; };
+  std::vector<double> v;
+  for (const MuscleWave& w : genome.gait) {
+    v.push_back(encode(w.period, kPeriodRange));
+    v.push_back(encode(w.duty, kDutyRange));
+    v.push_back(unit ? w.phase / w.period : w.phase);
+  }
+  for (const MaterialProperty& p : kMaterialProperties) v.push_back(encode(genome.properties.*p.member, p.bounds));
+  return v;
+}
+
+Genome from_vector(const std::vector<double>& genes, const std::vector<std::string>& muscles, GeneScale scale) {
+  const std::vector<GeneInfo> layout = gene_layout(muscles, scale);
+  if (genes.size() != layout.size())
+    throw Error("gene vector: " + std::to_string(genes.size()) + " genes, expected " + std::to_string(layout.size()) +
+                " (3 per muscle for " + std::to_string(muscles.size()) + " muscles, then " +
+                std::to_string(std::size(kMaterialProperties)) + " properties)");
+  for (size_t i = 0; i < genes.size(); ++i)
+    if (!(genes[i] >= layout[i].lo && genes[i] <= layout[i].hi))
+      throw Error("gene vector: gene " + std::to_string(i) + " (" + layout[i].name + "): " + num(genes[i]) +
+                  " is out of bounds, expected a value in [" + num(layout[i].lo) + ", " + num(layout[i].hi) + "]");
+  const bool unit = scale == GeneScale::Unit;
+  // Clamped: lo + 1 (hi - lo) can round past hi.
+  const auto decode = [&](double v, Range r) { return unit ? std::clamp(r.lo + v * (r.hi - r.lo), r.lo, r.hi) : v; };
+  Genome g;
+  g.muscles = muscles;
+  g.gait.resize(muscles.size());
+  for (size_t m = 0; m < muscles.size(); ++m) {
+    MuscleWave& w = g.gait[m];
+    w.period = decode(genes[3 * m], kPeriodRange);
+    w.duty = decode(genes[3 * m + 1], kDutyRange);
+    const double phase = unit ? genes[3 * m + 2] * w.period : std::fmod(genes[3 * m + 2], w.period);
+    w.phase = phase < w.period ? phase : 0.0;  // a whole period is the same wave as none
+  }
+  size_t i = 3 * muscles.size();
+  for (const MaterialProperty& p : kMaterialProperties) g.properties.*p.member = decode(genes[i++], p.bounds);
+  check_bounds(g.gait, g.properties, g.muscles, "gene vector");
+  return g;
 }
 
 }  // namespace softgait::evolve

@@ -15,8 +15,7 @@ Candidate eval_seed_candidate(std::uint64_t seed, std::size_t muscles) {
   return c;
 }
 
-Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim)
-    : m_sim(sim) {
+void check_calibration(const Bundle& bundle, const SimSettings& sim) {
   // Muscle strength scales hold for the formulation they were computed in (calibration.h).
   if (bundle.manifest.calibration && bundle.manifest.calibration->elasticity != sim.elasticity)
     throw Error((bundle.manifest_path.empty() ? std::string("bundle.json") : bundle.manifest_path) +
@@ -28,15 +27,22 @@ Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities
                      ? std::string("; bundles built before commit ") + kNodalDefaultCommit + " are calibrated per tet"
                      : std::string()) +
                 ")");
-  for (const std::string& name : densities) {
-    if (m_models.count(name)) continue;
-    const Density& d = bundle.density(name);
-    try {
-      m_models[name] = std::make_shared<const SoftBodyModel>(d.tet, d.muscles);
-    } catch (const Error& e) {
-      throw Error("density \"" + name + "\": " + e.what());
-    }
+}
+
+std::shared_ptr<const SoftBodyModel> compile_density(const Bundle& bundle, const std::string& density) {
+  const Density& d = bundle.density(density);
+  try {
+    return std::make_shared<const SoftBodyModel>(d.tet, d.muscles);
+  } catch (const Error& e) {
+    throw Error("density \"" + density + "\": " + e.what());
   }
+}
+
+Problem::Problem(const Bundle& bundle, const std::vector<std::string>& densities, const SimSettings& sim)
+    : m_sim(sim) {
+  check_calibration(bundle, sim);
+  for (const std::string& name : densities)
+    if (!m_models.count(name)) m_models[name] = compile_density(bundle, name);
 }
 
 Problem::Problem(const std::string& density, const TetMesh& mesh, const std::vector<Muscle>& muscles,

@@ -185,15 +185,10 @@ std::string check_state(const SoftBodyModel& model, const btSoftBody& body, cons
 }
 
 Vec3 centre_of_mass(const SoftBodyModel& model, const btSoftBody& body) {
-  const auto& m = model.node_masses();
-  double x = 0, y = 0, z = 0;
-  for (int i = 0; i < model.vertex_count(); ++i) {
+  return evolve::centre_of_mass(model, [&](int i) {
     const btVector3& p = body.m_nodes[i].m_x;
-    x += m[i] * p.getX();
-    y += m[i] * p.getY();
-    z += m[i] * p.getZ();
-  }
-  return Vec3{x, y, z} / model.total_mass();
+    return Vec3{p.getX(), p.getY(), p.getZ()};
+  });
 }
 
 }  // namespace

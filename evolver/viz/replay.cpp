@@ -68,13 +68,6 @@ void check_inputs(const SoftBodyModel& model, const std::vector<Muscle>& muscles
       if (v < 0 || v >= ns) throw Error("replay: surface face index " + std::to_string(v) + " out of range");
 }
 
-Vec3 centre_of_mass(const SoftBodyModel& model, const std::vector<Vec3>& x) {
-  Vec3 c{};
-  const auto& m = model.node_masses();
-  for (size_t i = 0; i < x.size(); ++i) c += x[i] * m[i];
-  return c / model.total_mass();
-}
-
 void grow(Box3& box, bool& empty, Vec3 p) {
   if (empty) {
     box = {p, p};

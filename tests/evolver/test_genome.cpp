@@ -166,11 +166,11 @@ TEST(Genome, ErrorsNameTheFileAndTheElement) {
             "g.json: gait[1].muscle: is \"b\", expected \"x\" (the bundle's muscle 1)");
   Genome bad = g;
   bad.gait[2].duty = 0.99;
-  EXPECT_EQ(error_of([&] { parse_genome(format_genome(bad), "g.json"); }).rfind("g.json: gait[2] (muscle \"c\").duty: 0.98999999999999999 is out of bounds", 0), 0u)
+  EXPECT_EQ(error_of([&] { parse_genome(format_genome(bad), "g.json"); }).rfind("g.json: gait[2] (muscle \"c\").duty: 0.99 is out of bounds", 0), 0u)
       << error_of([&] { parse_genome(format_genome(bad), "g.json"); });
   bad = g;
   bad.properties.poisson_ratio = 0.48;
-  EXPECT_NE(error_of([&] { parse_genome(format_genome(bad), "g.json"); }).find("g.json: properties.poisson_ratio: 0.47999"),
+  EXPECT_NE(error_of([&] { parse_genome(format_genome(bad), "g.json"); }).find("g.json: properties.poisson_ratio: 0.48 is out of bounds"),
             std::string::npos);
   bad = g;
   bad.gait[0].phase = bad.gait[0].period;

@@ -49,6 +49,30 @@ Genome parse_genome(const std::string& text, const std::string& file,
 /// read_file + parse_genome.
 Genome read_genome(const std::string& path, const std::vector<std::string>& expected_muscles = {});
 
+/// How a genome is laid out as one flat vector, for optimisers that want an array: 3 #M + 4 genes,
+/// per muscle in gait order its period, duty and phase, then the kMaterialProperties in order.
+enum class GeneScale {
+  /// Every gene mapped linearly onto [0, 1]: period, duty and the properties from their bounds, the
+  /// phase as a fraction of its period (1 is the same wave as 0).
+  Unit,
+  /// Physical units (s, a fraction, Pa, ...). A phase may take any value in [0, kPeriodRange.hi]
+  /// and is read modulo its period (the same wave).
+  Physical,
+};
+/// One gene of the flat layout: "MUSCLE.period", "MUSCLE.duty", "MUSCLE.phase" or a property name.
+struct GeneInfo {
+  std::string name;
+  std::string unit;  ///< "" for a dimensionless gene; "" for every gene under GeneScale::Unit
+  double lo = 0, hi = 1;  ///< the bounds a vector's value must lie in
+};
+/// The 3 #M + 4 genes of a genome for `muscles` under `scale`.
+std::vector<GeneInfo> gene_layout(const std::vector<std::string>& muscles, GeneScale scale);
+/// The genes of `genome` as a flat vector under `scale` (gene_layout's order).
+std::vector<double> to_vector(const Genome& genome, GeneScale scale);
+/// The genome a flat vector encodes for `muscles`. Throws Error naming the first gene out of its
+/// gene_layout bounds (or not finite) and a length other than 3 #M + 4.
+Genome from_vector(const std::vector<double>& genes, const std::vector<std::string>& muscles, GeneScale scale);
+
 /// Exact identity of a (gait, properties) pair on a density: a hash of the doubles' bits.
 std::string genome_key(const Gait& gait, const Material& properties, const std::string& density);
 

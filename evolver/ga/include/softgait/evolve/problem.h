@@ -28,6 +28,11 @@ struct Candidate {
 /// muscles (and `transfer --seeds` measures): the same seed gives the same genome everywhere.
 Candidate eval_seed_candidate(std::uint64_t seed, std::size_t muscles);
 
+/// Throws Error when `bundle`'s muscles are calibrated for another elasticity than `sim`'s.
+void check_calibration(const Bundle& bundle, const SimSettings& sim);
+/// The compiled model of `bundle`'s density `density` (Error naming it when it is missing or invalid).
+std::shared_ptr<const SoftBodyModel> compile_density(const Bundle& bundle, const std::string& density);
+
 /// What the evolution keeps of one simulation.
 struct Evaluation {
   double fitness = 0;   ///< distance in m, or kDivergedFitness

@@ -77,4 +77,23 @@ class SoftBodyModel {
   std::vector<std::array<int, 16>> m_tet_blocks;
 };
 
+/// Mass-weighted centre of the model's nodes at the positions `position(i)` gives (a Vec3 for node
+/// i). The one summation order, so every centre of mass of the same positions is bitwise the same.
+template <class Position>
+Vec3 centre_of_mass(const SoftBodyModel& model, Position position) {
+  const std::vector<double>& m = model.node_masses();
+  double x = 0, y = 0, z = 0;
+  for (int i = 0; i < model.vertex_count(); ++i) {
+    const Vec3 p = position(i);
+    x += m[i] * p.x;
+    y += m[i] * p.y;
+    z += m[i] * p.z;
+  }
+  return Vec3{x, y, z} / model.total_mass();
+}
+/// The centre of mass at #V node positions `x`.
+inline Vec3 centre_of_mass(const SoftBodyModel& model, const std::vector<Vec3>& x) {
+  return centre_of_mass(model, [&](int i) { return x[static_cast<size_t>(i)]; });
+}
+
 }  // namespace softgait::evolve

@@ -1,0 +1,92 @@
+"""softgait from Python: bundles, genomes, simulations and run folders (docs/python.md).
+
+The simulation, the genome's checks and bounds, and every error message are softgait's C++
+libraries (the extension module softgait._softgait); this package adds run folders as pandas
+DataFrames, importing pandas only when read_run is called.
+"""
+import json
+import math
+import os
+from dataclasses import dataclass
+
+from softgait._softgait import (  # noqa: F401  (the public API)
+    GAIT_BOUNDS,
+    Bundle,
+    Error,
+    Genome,
+    Result,
+    Trajectory,
+    __version__,
+    commit,
+    evaluate,
+    gene_layout,
+    material_properties,
+    random_genome,
+    simulate,
+    usable_cpus,
+)
+from softgait import _softgait
+
+__all__ = [
+    "GAIT_BOUNDS", "Bundle", "Error", "Genome", "Result", "Run", "Trajectory", "commit", "evaluate",
+    "gene_bounds", "gene_layout", "material_properties", "random_genome", "read_run", "simulate",
+    "usable_cpus",
+]
+
+
+def gene_bounds(muscles, scale="unit"):
+    """(lo, hi) numpy arrays of the flat gene vector's bounds, in gene_layout's order."""
+    import numpy as np
+
+    layout = gene_layout(muscles, scale)
+    return np.array([g["lo"] for g in layout]), np.array([g["hi"] for g in layout])
+
+
+@dataclass
+class Run:
+    """A run folder read into pandas: log (a row a generation), events (a row an event), the mesh
+    switches (generation, from, to, transfer_ratio, rank_correlation, ...), the best genome and
+    its fields (fitness, density, generation), and config.json as a dict."""
+
+    path: str
+    config: dict
+    log: "object"
+    events: "object"
+    mesh_switches: "object"
+    best: dict
+    best_genome: Genome
+
+
+def _complete_lines(path):
+    """The file's lines, without a last line a running writer has not finished."""
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    lines = text.split("\n")
+    return lines[:-1]  # after the last newline: empty, or an unfinished line
+
+
+def read_run(path):
+    """Read a run folder (softgait-evolve run -o PATH) into a Run of pandas DataFrames. The folder
+    is checked by softgait's own reader first, so a damaged file raises softgait.Error naming it."""
+    import io
+
+    import pandas as pd
+
+    files = _softgait._run_files(str(path))
+    log = pd.read_csv(io.StringIO("\n".join(_complete_lines(files["log"])) + "\n"))
+    events = []
+    if os.path.exists(files["events"]):
+        events = [json.loads(line) for line in _complete_lines(files["events"]) if line.strip()]
+    with open(files["config"], encoding="utf-8") as f:
+        config = json.load(f)
+    best, best_genome = {}, None
+    if os.path.exists(files["best"]):
+        with open(files["best"], encoding="utf-8") as f:
+            best = json.load(f)
+        best_genome = Genome.from_dict(best)
+    switches = pd.DataFrame(files["mesh_switches"],
+                            columns=["generation", "from", "to", "transfer_ratio", "best_before", "best_after",
+                                     "rank_correlation", "simulations_from", "from_log"])
+    for column in ("transfer_ratio", "best_before", "best_after", "rank_correlation"):
+        switches[column] = [math.nan if v is None else v for v in switches[column]]
+    return Run(str(path), config, log, pd.DataFrame(events), switches, best, best_genome)
