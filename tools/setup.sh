@@ -14,6 +14,7 @@ packages=(
   gnuplot-nox chromium   # fitness plots; the HTML report's browser test
   # The Python module and its tests, for Debian's /usr/bin/python3 (docs/python.md)
   python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-pandas
+  python3-matplotlib python3-cmaes python3-optuna   # examples/
 )
 
 sudo=()
