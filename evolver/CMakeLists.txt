@@ -8,6 +8,7 @@
 #   study  experiment tables, transfer between densities, fidelity of a bundle's densities
 # softgait::evolve is all of them, for the CLI, the benchmarks and the tests.
 set(SOFTGAIT_EVOLVE_LAYERS sim ga run viz study)
+set(SOFTGAIT_EVOLVE_LAYERS ${SOFTGAIT_EVOLVE_LAYERS} PARENT_SCOPE)  # cmake/install.cmake
 
 add_library(softgait_evolve_sim STATIC
   sim/material.cpp
@@ -61,7 +62,7 @@ add_library(softgait_evolve_study STATIC
 target_link_libraries(softgait_evolve_study PUBLIC softgait_evolve_viz PRIVATE softgait_warnings softgait::json)
 
 foreach(layer IN LISTS SOFTGAIT_EVOLVE_LAYERS)
-  target_include_directories(softgait_evolve_${layer} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/include)
+  target_include_directories(softgait_evolve_${layer} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/${layer}/include>)
 endforeach()
 
 add_library(softgait_evolve INTERFACE)

@@ -26,3 +26,10 @@ if(SOFTGAIT_BUILD_TESTS)
       ENVIRONMENT "PYTHONPATH=${SOFTGAIT_PYTHON_DIR};SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle;SOFTGAIT_EVOLVE=$<TARGET_FILE:softgait-evolve>")
   endforeach()
 endif()
+
+# Installed where Debian's interpreter looks under the install prefix (/usr/local by default:
+# /usr/local/lib/python3.11/dist-packages); another prefix needs that folder on PYTHONPATH.
+set(SOFTGAIT_PYTHON_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages
+    CACHE PATH "Where cmake --install puts the Python package softgait, under the prefix")
+install(TARGETS softgait_python LIBRARY DESTINATION ${SOFTGAIT_PYTHON_INSTALL_DIR}/softgait)
+install(FILES ${SOFTGAIT_PYTHON_FILES} DESTINATION ${SOFTGAIT_PYTHON_INSTALL_DIR}/softgait)

@@ -10,7 +10,7 @@ add_library(softgait_author STATIC
   author/src/mirror.cpp
 )
 add_library(softgait::author ALIAS softgait_author)
-target_include_directories(softgait_author PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/author/include)
+target_include_directories(softgait_author PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/author/include>)
 target_link_libraries(softgait_author
   PUBLIC softgait::bundle
   PRIVATE softgait_warnings assimp::assimp CGAL::CGAL)
