@@ -45,3 +45,6 @@ configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/softgaitConfig.cmake.i
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/softgaitConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/softgaitConfig.cmake ${PROJECT_BINARY_DIR}/softgaitConfigVersion.cmake
         DESTINATION ${SOFTGAIT_CMAKE_INSTALL_DIR})
+
+install(FILES ${PROJECT_SOURCE_DIR}/LICENSES/GPL-3.0-or-later.txt ${PROJECT_SOURCE_DIR}/CITATION.cff
+        DESTINATION ${CMAKE_INSTALL_DOCDIR})
