@@ -248,7 +248,10 @@ PYBIND11_MODULE(_softgait, m) {
       }, py::arg("density") = py::none(),
          "A density's mesh: vertices (V, 3) float64 in m, tets (T, 4) int64, boundary_faces (F, 3) int64 "
          "(outward, tet-vertex numbers), muscles (name, vertices, anchors, strength_scale), shape measures.")
-      .def("__repr__", [](const PyBundle& b) { return "softgait.Bundle('" + b.path() + "')"; });
+      .def("__repr__", [](const PyBundle& b) { return "softgait.Bundle('" + b.path() + "')"; })
+      // Pickled as its path (for multiprocessing): the other process reads and checks it again.
+      .def(py::pickle([](const PyBundle& b) { return b.path(); },
+                      [](const std::string& path) { return std::make_shared<PyBundle>(path); }));
 
   // ---- genomes
   py::class_<Genome>(m, "Genome", "A gait (period, duty, phase per muscle) and the four material properties.")

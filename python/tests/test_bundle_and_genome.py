@@ -28,6 +28,18 @@ def test_bundle_lists_the_manifests_densities_and_their_meshes_as_arrays(bundle)
         assert names == bundle.muscles(entry["name"]) and len(names) == counts["muscles"]
 
 
+def test_importing_softgait_does_not_import_pandas_and_a_bundle_pickles_as_its_path(bundle):
+    import pickle
+    import subprocess
+    import sys
+
+    code = "import sys, softgait; assert 'pandas' not in sys.modules, 'pandas imported'"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert p.returncode == 0, p.stderr
+    again = pickle.loads(pickle.dumps(bundle))
+    assert again.path == bundle.path and again.hash == bundle.hash
+
+
 def test_a_random_genome_is_the_one_eval_seed_draws(bundle, cli_eval):
     for seed in (7, 8):
         cli = cli_eval("--seed", seed, "--steps", 300, "--density", "medlow")
@@ -85,6 +97,8 @@ def test_bad_input_raises_the_one_line_errors_of_the_command_line(bundle, bundle
     with pytest.raises(softgait.Error, match=r'no density "huge" \(it has: low, medlow'):
         bundle.mesh("huge")
     g = softgait.random_genome(bundle, 2)
+    with pytest.raises(softgait.Error, match='no density "huge"'):
+        softgait.simulate(bundle, g, "huge", steps=10)
     with pytest.raises(softgait.Error, match=r"gait: has 15 muscle waves, expected 16"):
         short = g.to_dict()
         short["gait"] = short["gait"][:15]
