@@ -1,7 +1,7 @@
 # `cmake --install`: the programs, the libraries and their public headers, a CMake package
-# (find_package(softgait) gives softgait::bundle, softgait::render, softgait::author,
-# softgait::evolve and its layers softgait::evolve_sim ... evolve_study, with their Debian
-# dependencies found by softgaitConfig.cmake) and the Python module (python/CMakeLists.txt).
+# (find_package(softgait) gives softgait::bundle, softgait::render, softgait::evolve and its layers
+# softgait::evolve_sim ... evolve_study; COMPONENTS author adds softgait::author; their Debian
+# dependencies are found by softgaitConfig.cmake) and the Python module (python/CMakeLists.txt).
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
@@ -12,7 +12,6 @@ set(exports softgait_bundle:bundle softgait_json:json softgait_warnings:warnings
             softgait_stb:stb)
 set(headers ${PROJECT_SOURCE_DIR}/shared/include/ ${PROJECT_SOURCE_DIR}/shared/render/include/)
 if(SOFTGAIT_BUILD_AUTHOR)
-  list(APPEND exports softgait_author:author)
   list(APPEND headers ${PROJECT_SOURCE_DIR}/tools/author/include/)
   install(TARGETS softgait-author RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
@@ -37,6 +36,13 @@ install(TARGETS ${targets} EXPORT softgait ARCHIVE DESTINATION ${CMAKE_INSTALL_L
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY ${headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT softgait NAMESPACE softgait:: FILE softgaitTargets.cmake DESTINATION ${SOFTGAIT_CMAKE_INSTALL_DIR})
+if(SOFTGAIT_BUILD_AUTHOR)  # its own export, loaded by find_package(softgait COMPONENTS author)
+  set_target_properties(softgait_author PROPERTIES EXPORT_NAME author)
+  install(TARGETS softgait_author EXPORT softgait_author ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT softgait_author NAMESPACE softgait:: FILE softgaitAuthorTargets.cmake
+          DESTINATION ${SOFTGAIT_CMAKE_INSTALL_DIR})
+endif()
 
 set(SOFTGAIT_PACKAGE_AUTHOR ${SOFTGAIT_BUILD_AUTHOR})
 set(SOFTGAIT_PACKAGE_EVOLVER ${SOFTGAIT_BUILD_EVOLVER})

@@ -47,11 +47,12 @@ def run_ga(bundle, density, steps, evaluations, seed, threads, population, evolv
     """softgait's GA on the same density and steps, for about `evaluations` simulations."""
     with tempfile.TemporaryDirectory() as tmp:
         config = os.path.join(tmp, "experiment.json")
-        per_generation = max(2, int(round(population * 0.5)))
+        cull = 0.5  # each generation after the first simulates cull x population children
+        per_generation = max(2, int(round(population * cull)))
         generations = 1 + -(-(evaluations - population) // per_generation)
         with open(config, "w") as f:
             json.dump({"population": population, "generations": max(1, generations), "steps": steps, "seed": seed,
-                       "schedule": [{"density": density, "start_generation": 0}]}, f)
+                       "cull_fraction": cull, "schedule": [{"density": density, "start_generation": 0}]}, f)
         out = os.path.join(tmp, "run")
         p = subprocess.run([evolve, "run", bundle.path, "--config", config, "-o", out, "--threads", str(threads)],
                            capture_output=True, text=True)

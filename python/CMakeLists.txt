@@ -14,8 +14,9 @@ foreach(file IN LISTS SOFTGAIT_PYTHON_FILES)
   configure_file(${file} ${SOFTGAIT_PYTHON_DIR}/${file} COPYONLY)
 endforeach()
 
-# The pytest suite (python/tests), one CTest test a file, on the shipped robot's bundle.
-if(SOFTGAIT_BUILD_TESTS)
+# The pytest suite (python/tests), one CTest test a file, on the shipped robot's bundle (which the
+# author builds).
+if(SOFTGAIT_BUILD_TESTS AND SOFTGAIT_BUILD_AUTHOR)
   file(GLOB SOFTGAIT_PYTHON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.py)
   foreach(test IN LISTS SOFTGAIT_PYTHON_TESTS)
     get_filename_component(name ${test} NAME_WE)
@@ -27,9 +28,14 @@ if(SOFTGAIT_BUILD_TESTS)
   endforeach()
 endif()
 
-# Installed where Debian's interpreter looks under the install prefix (/usr/local by default:
-# /usr/local/lib/python3.11/dist-packages); another prefix needs that folder on PYTHONPATH.
-set(SOFTGAIT_PYTHON_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages
-    CACHE PATH "Where cmake --install puts the Python package softgait, under the prefix")
+# Installed where Debian's interpreter looks under the install prefix: /usr/local (the default) ->
+# /usr/local/lib/python3.11/dist-packages, /usr -> /usr/lib/python3/dist-packages. Another prefix
+# needs PREFIX/lib/python3.11/dist-packages on PYTHONPATH.
+if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
+  set(python_site lib/python3/dist-packages)
+else()
+  set(python_site lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages)
+endif()
+set(SOFTGAIT_PYTHON_INSTALL_DIR ${python_site} CACHE PATH "Where cmake --install puts the Python package softgait, under the prefix")
 install(TARGETS softgait_python LIBRARY DESTINATION ${SOFTGAIT_PYTHON_INSTALL_DIR}/softgait)
 install(FILES ${SOFTGAIT_PYTHON_FILES} DESTINATION ${SOFTGAIT_PYTHON_INSTALL_DIR}/softgait)

@@ -32,10 +32,13 @@ using namespace softgait::evolve;
 
 namespace {
 
+std::string path_of(const py::object& path, const std::string& what);
+
 /// A bundle read once, with its densities compiled on first use and shared by every simulation.
 class PyBundle {
  public:
   explicit PyBundle(const std::string& path) : m_path(path), m_bundle(read_bundle(path)) {}
+  explicit PyBundle(const py::object& path) : PyBundle(path_of(path, "bundle")) {}
   const std::string& path() const { return m_path; }
   const Bundle& bundle() const { return m_bundle; }
   /// `density`, or the first density when empty (as `softgait-evolve eval`).
@@ -66,13 +69,13 @@ class PyBundle {
 /// #P points as a (P, 3) array.
 py::array_t<double> vec3_array(const std::vector<Vec3>& v) {
   py::array_t<double> out({py::ssize_t(v.size()), py::ssize_t(3)});
-  std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec3));
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec3));
   return out;
 }
 /// frames x vertices points as a (frames, vertices, 3) array.
 py::array_t<double> frames_array(const std::vector<Vec3>& v, py::ssize_t frames, py::ssize_t vertices) {
   py::array_t<double> out({frames, vertices, py::ssize_t(3)});
-  std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec3));
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec3));
   return out;
 }
 static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 is three packed doubles");
@@ -96,24 +99,44 @@ GeneScale gene_scale(const std::string& name) {
   throw Error("scale: \"" + name + "\", expected \"unit\" or \"physical\"");
 }
 
-/// The settings `softgait-evolve eval --config CONFIG --steps STEPS` simulates with; CONFIG is a
-/// file (an experiment JSON or a run's config.json), a dict of experiment keys, or None (defaults).
-SimSettings resolve_settings(const py::object& config, std::optional<long long> steps) {
-  ExperimentSettings s;
-  if (py::isinstance<py::dict>(config)) {
-    const std::string text = py::module_::import("json").attr("dumps")(config).cast<std::string>();
-    s = parse_experiment(text, "config dict");
-  } else if (!config.is_none()) {
-    s = read_settings_file(py::str(config).cast<std::string>());
+/// A str or os.PathLike argument as a path; Error naming `what` otherwise.
+std::string path_of(const py::object& path, const std::string& what) {
+  if (!py::isinstance<py::str>(path) && !py::hasattr(path, "__fspath__"))
+    throw Error(what + ": expected a path (str or os.PathLike), found " + py::str(py::type::of(path).attr("__name__")).cast<std::string>());
+  return py::module_::import("os").attr("fspath")(path).cast<std::string>();
+}
+
+/// A dict as JSON text; Error naming `what` when it holds NaN, an infinity or something JSON has not.
+std::string json_text(const py::dict& d, const std::string& what) {
+  try {
+    return py::module_::import("json").attr("dumps")(d, py::arg("allow_nan") = false).cast<std::string>();
+  } catch (const py::error_already_set& e) {
+    throw Error(what + ": " + py::str(e.value()).cast<std::string>() + " (expected finite numbers, strings, lists and dicts)");
   }
-  Overrides o;
-  o.steps = steps;
-  return apply_overrides(s, o).sim;
+}
+
+constexpr const char* kCaller = "simulate()";
+
+/// The settings `softgait-evolve eval --config CONFIG --steps STEPS` simulates with; CONFIG is a
+/// path (an experiment JSON or a run's config.json; "" for the defaults), a dict of experiment keys,
+/// or None (the defaults).
+SimSettings resolve_settings(const py::object& config, std::optional<long long> steps) {
+  if (py::isinstance<py::dict>(config)) {
+    Overrides o;
+    o.steps = steps;
+    o.source = kCaller;
+    return apply_overrides(parse_experiment(json_text(config, "config dict"), "config dict"), o).sim;
+  }
+  if (!config.is_none() && !py::isinstance<py::str>(config) && !py::hasattr(config, "__fspath__"))
+    throw Error(std::string("config: expected a path, a dict of experiment keys or None, found ") +
+                py::str(py::type::of(config).attr("__name__")).cast<std::string>());
+  return settings_with_steps(config.is_none() ? std::string() : path_of(config, "config"), steps, kCaller).sim;
 }
 
 /// `genome` checked as a genome file for `muscles` is (bounds, muscle count and names).
 Genome checked(const Genome& genome, const std::vector<std::string>& muscles) {
-  return parse_genome(format_genome(genome), "genome", muscles);
+  check_genome(genome, muscles, "genome");
+  return genome;
 }
 
 /// One simulation as Python sees it.
@@ -178,19 +201,33 @@ py::dict genome_dict(const Genome& g) {
   return py::module_::import("json").attr("loads")(format_genome(g));
 }
 Genome genome_from_dict(const py::dict& d, const std::optional<std::vector<std::string>>& muscles) {
-  py::dict full(d);
-  if (!full.contains("format")) full["format"] = "softgait-genome";
-  if (!full.contains("version")) full["version"] = 1;
-  const std::string text = py::module_::import("json").attr("dumps")(full).cast<std::string>();
-  return parse_genome(text, "genome dict", muscles.value_or(std::vector<std::string>{}));
+  return parse_genome(json_text(d, "genome dict"), "genome dict", muscles.value_or(std::vector<std::string>{}));
 }
 
-std::vector<std::string> muscles_of(const py::object& muscles_or_bundle, const std::optional<std::string>& density) {
+/// Muscle names from a list of names or a Bundle (its first density's).
+std::vector<std::string> muscles_of(const py::object& muscles_or_bundle) {
   if (py::isinstance<PyBundle>(muscles_or_bundle)) {
     const PyBundle& b = muscles_or_bundle.cast<const PyBundle&>();
-    return b.muscle_names(b.resolve(density));
+    return b.muscle_names(b.resolve(std::nullopt));
   }
-  return muscles_or_bundle.cast<std::vector<std::string>>();
+  try {
+    if (!py::isinstance<py::str>(muscles_or_bundle)) return muscles_or_bundle.cast<std::vector<std::string>>();
+  } catch (const py::cast_error&) {
+  }
+  throw Error("muscles: expected a list of muscle names or a Bundle, found " +
+              py::str(py::type::of(muscles_or_bundle).attr("__name__")).cast<std::string>());
+}
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+std::string property_names() {
+  std::string names;
+  for (const MaterialProperty& p : kMaterialProperties) names += (names.empty() ? "" : ", ") + std::string(p.name);
+  return names;
 }
 
 }  // namespace
@@ -203,7 +240,7 @@ PYBIND11_MODULE(_softgait, m) {
 
   // ---- bundles
   py::class_<PyBundle, std::shared_ptr<PyBundle>>(m, "Bundle", "A bundle folder softgait-author wrote, read and checked.")
-      .def(py::init<const std::string&>(), py::arg("path"))
+      .def(py::init<const py::object&>(), py::arg("path"))
       .def_property_readonly("path", &PyBundle::path)
       .def_property_readonly("densities", [](const PyBundle& b) {
         std::vector<std::string> names;
@@ -258,7 +295,7 @@ PYBIND11_MODULE(_softgait, m) {
       .def(py::init([](std::vector<std::string> muscles, py::array_t<double, py::array::c_style | py::array::forcecast> gait,
                        const py::dict& properties) {
              if (gait.ndim() != 2 || gait.shape(1) != 3 || size_t(gait.shape(0)) != muscles.size())
-               throw Error("gait: expected an array of shape (" + std::to_string(muscles.size()) +
+               throw Error("gait: an array of shape " + shape_of(gait) + ", expected (" + std::to_string(muscles.size()) +
                            ", 3): period, duty, phase per muscle");
              Genome g;
              g.muscles = std::move(muscles);
@@ -268,8 +305,14 @@ PYBIND11_MODULE(_softgait, m) {
                const MaterialProperty* p = nullptr;
                for (const MaterialProperty& q : kMaterialProperties)
                  if (name == q.name) p = &q;
-               if (!p) throw Error("properties." + name + ": unknown property, expected shear_modulus, poisson_ratio, damping or friction");
-               g.properties.*p->member = value.cast<double>();
+               if (!p) throw Error("properties." + name + ": unknown property, expected one of " + property_names());
+               try {
+                 if (py::isinstance<py::str>(value)) throw py::cast_error();
+                 g.properties.*p->member = value.cast<double>();
+               } catch (const py::cast_error&) {
+                 throw Error("properties." + name + ": expected a number, found " +
+                             py::str(py::type::of(value).attr("__name__")).cast<std::string>());
+               }
              }
              return checked(g, {});
            }),
@@ -293,10 +336,10 @@ PYBIND11_MODULE(_softgait, m) {
       .def("to_dict", &genome_dict, "The genome file's JSON object.")
       .def_static("from_dict", &genome_from_dict, py::arg("data"), py::arg("muscles") = py::none(),
                   "A genome from a genome file's JSON object (checked as the file is).")
-      .def_static("read", [](const std::string& path, const std::optional<std::vector<std::string>>& muscles) {
-        return read_genome(path, muscles.value_or(std::vector<std::string>{}));
-      }, py::arg("path"), py::arg("muscles") = py::none())
-      .def("write", [](const Genome& g, const std::string& path) { write_file_atomic(path, format_genome(g)); },
+      .def_static("read", [](const py::object& path, const py::object& muscles) {
+        return read_genome(path_of(path, "genome"), muscles.is_none() ? std::vector<std::string>{} : muscles_of(muscles));
+      }, py::arg("path"), py::arg("muscles") = py::none(), "Read a genome file; muscles (names or a Bundle) checks its muscles.")
+      .def("write", [](const Genome& g, const py::object& path) { write_file_atomic(path_of(path, "genome"), format_genome(g)); },
            py::arg("path"), "Write a genome file (to a temporary name, renamed into place).")
       .def("to_vector", [](const Genome& g, const std::string& scale) {
         const std::vector<double> v = to_vector(g, gene_scale(scale));
@@ -304,8 +347,8 @@ PYBIND11_MODULE(_softgait, m) {
       }, py::arg("scale") = "unit", "The 3 M + 4 genes as a flat array (see gene_layout).")
       .def_static("from_vector", [](py::array_t<double, py::array::c_style | py::array::forcecast> v,
                                     const py::object& muscles, const std::string& scale) {
-        if (v.ndim() != 1) throw Error("gene vector: expected a 1-D array");
-        return from_vector(std::vector<double>(v.data(), v.data() + v.size()), muscles_of(muscles, {}), gene_scale(scale));
+        if (v.ndim() != 1) throw Error("gene vector: an array of shape " + shape_of(v) + ", expected a 1-D array");
+        return from_vector(std::vector<double>(v.data(), v.data() + v.size()), muscles_of(muscles), gene_scale(scale));
       }, py::arg("genes"), py::arg("muscles"), py::arg("scale") = "unit",
          "The genome a flat array encodes; muscles: names or a Bundle (its first density's).")
       .def("__eq__", [](const Genome& a, const Genome& b) { return format_genome(a) == format_genome(b); })
@@ -324,7 +367,7 @@ PYBIND11_MODULE(_softgait, m) {
 
   m.def("gene_layout", [](const py::object& muscles, const std::string& scale) {
     py::list out;
-    for (const GeneInfo& g : gene_layout(muscles_of(muscles, {}), gene_scale(scale))) {
+    for (const GeneInfo& g : gene_layout(muscles_of(muscles), gene_scale(scale))) {
       py::dict d;
       d["name"] = g.name;
       d["unit"] = g.unit;
@@ -375,7 +418,7 @@ PYBIND11_MODULE(_softgait, m) {
       .def_property_readonly("steps_done", [](const PyResult& r) { return r.sim.steps_done; })
       .def_property_readonly("fitness", [](const PyResult& r) { return r.sim.fitness; })
       .def_property_readonly("distance", [](const PyResult& r) { return r.sim.distance; })
-      .def_property_readonly("status", [](const PyResult& r) { return r.sim.status == SimStatus::Ok ? "ok" : "diverged"; })
+      .def_property_readonly("status", [](const PyResult& r) { return to_string(r.sim.status); })
       .def_property_readonly("reason", [](const PyResult& r) { return r.sim.diverged_reason; })
       .def_property_readonly("heading", [](const PyResult& r) { return r.sim.heading; })
       .def_property_readonly("path_length", [](const PyResult& r) { return r.sim.path_length; })
@@ -389,10 +432,9 @@ PYBIND11_MODULE(_softgait, m) {
       .def_property_readonly("final_positions", [](const PyResult& r) {
         return vec3_array(r.sim.final_positions);
       })
-      .def_property_readonly("trajectory", [](const PyResult& r) -> py::object {
-        if (!r.trajectory) return py::none();
-        return py::cast(*r.trajectory);
-      }, "The Trajectory when simulate() was given record_every, else None.")
+      .def_property_readonly("trajectory", [](const PyResult& r) -> const Trajectory* {
+        return r.trajectory ? &*r.trajectory : nullptr;
+      }, py::return_value_policy::reference_internal, "The Trajectory when simulate() was given record_every, else None.")
       .def("as_dict", [](const PyResult& r) {
         py::dict d;
         d["density"] = r.density;
@@ -400,7 +442,7 @@ PYBIND11_MODULE(_softgait, m) {
         d["steps_done"] = r.sim.steps_done;
         d["fitness"] = r.sim.fitness;
         d["distance"] = r.sim.distance;
-        d["status"] = r.sim.status == SimStatus::Ok ? "ok" : "diverged";
+        d["status"] = to_string(r.sim.status);
         d["reason"] = r.sim.diverged_reason;
         d["heading"] = r.sim.heading;
         d["path_length"] = r.sim.path_length;
@@ -411,7 +453,7 @@ PYBIND11_MODULE(_softgait, m) {
       }, "The scalar fields, for a pandas row.")
       .def("__repr__", [](const PyResult& r) {
         return "softgait.Result(" + r.density + ", distance " + std::to_string(r.sim.distance) + " m, " +
-               (r.sim.status == SimStatus::Ok ? "ok" : "diverged") + ")";
+               (to_string(r.sim.status)) + ")";
       });
 
   m.def("simulate", [](const PyBundle& b, const Genome& genome, const std::optional<std::string>& density,
@@ -458,9 +500,10 @@ PYBIND11_MODULE(_softgait, m) {
     const RunData data = folder.data();  // checks log.csv and events.jsonl, finds the switches
     py::dict d;
     d["config"] = folder.config_file();
-    d["log"] = folder.log_file();
-    d["events"] = folder.events_file();
     d["best"] = folder.best_file();
+    // The files' complete lines, for pandas (a running writer may have added some since the check).
+    d["log_lines"] = complete_lines(read_file(folder.log_file()));
+    d["event_lines"] = data.events.empty() ? std::vector<std::string>{} : complete_lines(read_file(folder.events_file()));
     py::list switches;
     for (const SwitchEvent& s : data.mesh_switches) {
       py::dict e;

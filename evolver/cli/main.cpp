@@ -248,7 +248,7 @@ int main(int argc, char** argv) {
     } else if (replay_cmd->parsed()) {
       replay.options.mp4 = !no_mp4;
       const ev::ReplayResult r = ev::replay_genome(replay);
-      std::printf("replay: %s, distance %.4g m, %zu frames\n", r.sim.status == ev::SimStatus::Ok ? "ok" : "diverged",
+      std::printf("replay: %s, distance %.4g m, %zu frames\n", ev::to_string(r.sim.status).c_str(),
                   r.sim.distance, r.frame_steps.size());
       for (const std::string& f : {r.mp4_path, r.filmstrip_path, r.frames_dir})
         if (!f.empty()) std::printf("wrote %s\n", f.c_str());

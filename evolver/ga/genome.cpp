@@ -1,6 +1,7 @@
 #include "softgait/evolve/genome.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <sstream>
@@ -25,12 +26,9 @@ double reflect(double x, double lo, double hi) {
 
 // The shortest decimal that reads back as v (0.99, not 0.98999999999999999).
 std::string num(double v) {
-  for (int digits = 15;; digits = 17) {
-    std::ostringstream s;
-    s.precision(digits);
-    s << v;
-    if (digits == 17 || std::stod(s.str()) == v) return s.str();
-  }
+  char buf[32];
+  const std::to_chars_result r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
 
 }  // namespace
@@ -121,6 +119,20 @@ void check_bounds(const Gait& gait, const Material& properties, const std::vecto
   }
 }
 
+void check_genome(const Genome& genome, const std::vector<std::string>& expected, const std::string& file) {
+  if (genome.muscles.size() != genome.gait.size())
+    throw Error(file, 0, "gait: " + std::to_string(genome.gait.size()) + " muscle waves for " +
+                             std::to_string(genome.muscles.size()) + " muscle names, expected one wave per muscle");
+  if (!expected.empty() && genome.gait.size() != expected.size())
+    throw Error(file, 0, "gait: has " + std::to_string(genome.gait.size()) + " muscle waves, expected " +
+                             std::to_string(expected.size()) + " (one per muscle of the bundle)");
+  for (size_t i = 0; i < expected.size(); ++i)
+    if (genome.muscles[i] != expected[i])
+      throw Error(file, 0, json::item("gait", i) + ".muscle: is \"" + genome.muscles[i] + "\", expected \"" +
+                               expected[i] + "\" (the bundle's muscle " + std::to_string(i) + ")");
+  check_bounds(genome.gait, genome.properties, genome.muscles, file);
+}
+
 std::string format_genome(const Genome& genome, const std::string& extra_json) {
   json::Json out = json::Json::object();
   out["format"] = "softgait-genome";
@@ -159,15 +171,9 @@ Genome parse_genome(const std::string& text, const std::string& file, const std:
   Genome g;
   const json::Json& gait = top.at("gait");
   if (!gait.is_array()) top.fail("gait", "expected an array of muscle waves");
-  if (!expected.empty() && gait.size() != expected.size())
-    top.fail("gait", "has " + std::to_string(gait.size()) + " muscle waves, expected " +
-                         std::to_string(expected.size()) + " (one per muscle of the bundle)");
   for (size_t i = 0; i < gait.size(); ++i) {
     json::Object w(gait[i], file, json::item("gait", i));
     const std::string name = w.string("muscle");
-    if (!expected.empty() && name != expected[i])
-      w.fail("muscle", "is \"" + name + "\", expected \"" + expected[i] + "\" (the bundle's muscle " +
-                           std::to_string(i) + ")");
     MuscleWave wave;
     wave.period = w.number("period");
     wave.duty = w.number("duty");
@@ -180,7 +186,7 @@ Genome parse_genome(const std::string& text, const std::string& file, const std:
   for (const MaterialProperty& m : kMaterialProperties) g.properties.*m.member = p.number(m.name);
   p.finish();
   top.finish();
-  check_bounds(g.gait, g.properties, g.muscles, file);
+  check_genome(g, expected, file);
   return g;
 }
 

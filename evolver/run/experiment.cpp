@@ -205,7 +205,7 @@ ExperimentSettings apply_overrides(const ExperimentSettings& settings, const Ove
   if (o.generations) j["generations"] = *o.generations;
   if (o.hours) j["hours"] = *o.hours;
   if (o.steps) j["steps"] = *o.steps;
-  const ExperimentSettings checked = parse_experiment(j.dump(), "the command line");
+  const ExperimentSettings checked = parse_experiment(j.dump(), o.source);
   ExperimentSettings out = settings;  // what the experiment JSON does not hold stays as it was
   out.evolution.seed = checked.evolution.seed;
   out.evolution.generations = checked.evolution.generations;

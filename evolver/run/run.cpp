@@ -230,9 +230,11 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   return evolve_loop(files, rc.settings, problem, hash, state, *evaluator, progress, stop_after);
 }
 
-ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps) {
+ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps,
+                                       const std::string& source) {
   Overrides overrides;
   overrides.steps = steps;
+  overrides.source = source;
   return apply_overrides(path.empty() ? ExperimentSettings{} : read_settings_file(path), overrides);
 }
 
@@ -265,7 +267,7 @@ EvalReport evaluate_genome(const EvalOptions& options) {
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   report.fitness = e.fitness;
   report.distance = e.distance;
-  report.status = e.status == SimStatus::Diverged ? "diverged" : "ok";
+  report.status = to_string(e.status);
   report.reason = e.diverged_reason;
   report.substeps = e.substeps;
   report.retried = e.substeps != sim.substeps;

@@ -104,6 +104,17 @@ std::vector<std::string> split_lines(const std::string& text, bool* complete) {
   return lines;
 }
 
+}  // namespace
+
+std::vector<std::string> complete_lines(const std::string& text) {
+  bool complete = true;
+  std::vector<std::string> lines = split_lines(text, &complete);
+  if (!complete) lines.pop_back();
+  return lines;
+}
+
+namespace {
+
 std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;

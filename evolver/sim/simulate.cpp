@@ -38,6 +38,8 @@ std::string to_string(GroundContact contact) { return contact == GroundContact::
 
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
 
+std::string to_string(SimStatus status) { return status == SimStatus::Ok ? "ok" : "diverged"; }
+
 bool muscle_active(const MuscleWave& wave, double t) {
   const double x = (t - wave.phase) / wave.period;
   return x - std::floor(x) < wave.duty;

@@ -1,6 +1,6 @@
 // A random gait on a bundle's density, simulated with softgait's libraries: prints the distance the
-// body travelled, the number `softgait-evolve eval BUNDLE --seed SEED --density DENSITY --steps STEPS`
-// prints for the same arguments.
+// body travelled to 17 digits, the same double `softgait-evolve eval BUNDLE --seed SEED --density
+// DENSITY --steps STEPS` prints for the same arguments.
 //   walk BUNDLE SEED DENSITY STEPS
 #include <cstdio>
 #include <cstdlib>

@@ -57,14 +57,6 @@ class Run:
     best_genome: Genome
 
 
-def _complete_lines(path):
-    """The file's lines, without a last line a running writer has not finished."""
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
-    lines = text.split("\n")
-    return lines[:-1]  # after the last newline: empty, or an unfinished line
-
-
 def read_run(path):
     """Read a run folder (softgait-evolve run -o PATH) into a Run of pandas DataFrames. The folder
     is checked by softgait's own reader first, so a damaged file raises softgait.Error naming it."""
@@ -72,11 +64,9 @@ def read_run(path):
 
     import pandas as pd
 
-    files = _softgait._run_files(str(path))
-    log = pd.read_csv(io.StringIO("\n".join(_complete_lines(files["log"])) + "\n"))
-    events = []
-    if os.path.exists(files["events"]):
-        events = [json.loads(line) for line in _complete_lines(files["events"]) if line.strip()]
+    files = _softgait._run_files(os.fspath(path))
+    log = pd.read_csv(io.StringIO("\n".join(files["log_lines"]) + "\n"))
+    events = [json.loads(line) for line in files["event_lines"] if line.strip()]
     with open(files["config"], encoding="utf-8") as f:
         config = json.load(f)
     best, best_genome = {}, None
@@ -89,4 +79,4 @@ def read_run(path):
                                      "rank_correlation", "simulations_from", "from_log"])
     for column in ("transfer_ratio", "best_before", "best_after", "rank_correlation"):
         switches[column] = [math.nan if v is None else v for v in switches[column]]
-    return Run(str(path), config, log, pd.DataFrame(events), switches, best, best_genome)
+    return Run(os.fspath(path), config, log, pd.DataFrame(events), switches, best, best_genome)

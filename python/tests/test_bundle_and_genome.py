@@ -1,5 +1,6 @@
 """Bundles as numpy arrays, genomes as dicts, files and flat vectors, and the errors of bad input."""
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -53,8 +54,9 @@ def test_a_genome_goes_through_dicts_files_and_pickles_unchanged(bundle, tmp_pat
     g = softgait.random_genome(bundle, 3)
     assert softgait.Genome.from_dict(g.to_dict()) == g
     path = tmp_path / "genome.json"
-    g.write(str(path))
-    assert softgait.Genome.read(str(path), bundle.muscles()) == g
+    g.write(path)  # str or os.PathLike, as everywhere
+    assert softgait.Genome.read(str(path), bundle.muscles()) == g == softgait.Genome.read(path, bundle)
+    assert softgait.Bundle(pathlib.Path(bundle.path)).hash == bundle.hash
     assert json.loads(path.read_text())["format"] == "softgait-genome"
     assert pickle.loads(pickle.dumps(g)) == g
     again = softgait.Genome(g.muscles, g.gait, g.properties)
@@ -116,10 +118,30 @@ def test_bad_input_raises_the_one_line_errors_of_the_command_line(bundle, bundle
         softgait.Genome.from_vector([0.5, 0.5, 0.5], bundle)
     with pytest.raises(softgait.Error, match="unknown property"):
         softgait.Genome(g.muscles, g.gait, {"stiffness": 1.0})
-    with pytest.raises(softgait.Error, match=r"steps: expected an integer in \[1, 100000000\], found 0"):
+    with pytest.raises(softgait.Error, match=r"^simulate\(\): steps: expected an integer in \[1, 100000000\], found 0"):
         softgait.simulate(bundle, g, steps=0)
     with pytest.raises(softgait.Error, match="config dict"):
         softgait.simulate(bundle, g, config={"no_such_key": 1})
+    with pytest.raises(softgait.Error, match="config dict: .*expected finite numbers"):
+        softgait.simulate(bundle, g, config={"substeps": float("nan")})
+    with pytest.raises(softgait.Error, match="config: expected a path, a dict of experiment keys or None, found int"):
+        softgait.simulate(bundle, g, config=5)
+    with pytest.raises(softgait.Error, match=r"properties\.damping: nan is out of bounds"):
+        softgait.Genome(g.muscles, g.gait, {"damping": float("nan")})
+    with pytest.raises(softgait.Error, match=r"properties\.damping: expected a number, found str"):
+        softgait.Genome(g.muscles, g.gait, {"damping": "low"})
+    with pytest.raises(softgait.Error, match=r"gait: an array of shape \(16, 2\), expected \(16, 3\)"):
+        softgait.Genome(g.muscles, g.gait[:, :2])
+    with pytest.raises(softgait.Error, match=r"gene vector: an array of shape \(2, 26\), expected a 1-D array"):
+        softgait.Genome.from_vector(np.zeros((2, 26)), bundle)
+    with pytest.raises(softgait.Error, match="muscles: expected a list of muscle names or a Bundle, found int"):
+        softgait.gene_layout(3)
+    with pytest.raises(softgait.Error, match="bundle: expected a path"):
+        softgait.Bundle(42)
+    d_nan = g.to_dict()
+    d_nan["gait"][0]["period"] = float("inf")
+    with pytest.raises(softgait.Error, match="genome dict: .*expected finite numbers"):
+        softgait.Genome.from_dict(d_nan)
     with pytest.raises(softgait.Error, match="scale"):
         g.to_vector("percent")
     with pytest.raises(softgait.Error, match="record_every"):

@@ -1,6 +1,7 @@
 """simulate() and evaluate() against the command line, the evolver, threads and the trajectory."""
 import json
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -87,14 +88,33 @@ def test_simulate_releases_the_interpreter_while_it_runs(bundle):
     result = {}
 
     def work():
-        result["r"] = softgait.simulate(bundle, g, "medlow", steps=STEPS)
+        result["r"] = softgait.simulate(bundle, g, "medlow", steps=3 * STEPS)
         done.set()
 
     worker = threading.Thread(target=work)
-    ticks = 0
     worker.start()
-    while not done.is_set():  # Python keeps running here only if the simulation let go of the GIL
-        ticks += 1
+    # This loop runs between its turns only while the simulation has let go of the interpreter: held,
+    # the longest pause would be the whole simulation.
+    longest, last = 0.0, time.perf_counter()
+    while not done.is_set():
+        now = time.perf_counter()
+        longest, last = max(longest, now - last), now
     worker.join()
-    assert result["r"].steps_done == STEPS
-    assert ticks > 1000
+    assert result["r"].steps_done == 3 * STEPS
+    assert longest < 0.5 * result["r"].seconds, (longest, result["r"].seconds)
+
+
+def test_the_trajectory_of_a_diverged_or_retried_run_is_the_run_that_counts(bundle):
+    g = softgait.random_genome(bundle, 4)
+    # A body that may not sink at all diverges (gives way, not retried) within the first steps.
+    sinks = softgait.simulate(bundle, g, steps=STEPS, config={"divergence": {"min_com_height_ratio": 0.9999}},
+                              record_every=7)
+    # A speed limit no node keeps is a numerical blow-up at step 1 of every attempt, retried up to 16.
+    blows = softgait.simulate(bundle, g, steps=STEPS, config={"divergence": {"max_speed": 1e-9}}, record_every=7)
+    for r in (sinks, blows):
+        t = r.trajectory
+        assert r.status == "diverged" and r.steps_done < STEPS
+        assert t.com.shape == (r.steps_done + 1, 3) and (t.com[-1] == r.com_end).all()
+        assert t.frame_steps[-1] == r.steps_done and (t.positions[-1] == r.final_positions).all()
+    assert sinks.steps_done > 1 and not sinks.retried
+    assert blows.steps_done == 1 and blows.retried and blows.substeps == 16

@@ -17,12 +17,27 @@ cmake -S "$consumer" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAK
   { cat "$tmp/configure.log"; fail "the consumer does not configure against the install"; }
 cmake --build "$tmp/consumer" > "$tmp/build.log" 2>&1 || { cat "$tmp/build.log"; fail "the consumer does not build"; }
 
-ours=$("$tmp/consumer/walk" "$bundle" 3 medlow 400)
+read -r status ours < <("$tmp/consumer/walk" "$bundle" 3 medlow 400)
 cli=$("$tmp/prefix/bin/softgait-evolve" eval "$bundle" --seed 3 --density medlow --steps 400 --json)
 distance=$(echo "$cli" | sed -E 's/.*"distance":([^,]+),.*/\1/')
-[ "$ours" = "ok $distance" ] || fail "the consumer printed '$ours', softgait-evolve eval says distance $distance"
+# Both decimals read back as the same double (awk converts them with strtod).
+[ "$status" = ok ] && awk -v a="$ours" -v b="$distance" 'BEGIN { exit !(a + 0 == b + 0) }' ||
+  fail "the consumer printed '$status $ours', softgait-evolve eval says distance $distance"
 ! "$tmp/consumer/walk" "$tmp/missing" 1 low 10 2> "$tmp/err" || fail "walk accepted a missing bundle"
 grep -q "^walk: .*missing" "$tmp/err" || fail "walk's error does not name the bundle: $(cat "$tmp/err")"
+
+# The author's library is a component of its own.
+mkdir -p "$tmp/author"
+cat > "$tmp/author/CMakeLists.txt" <<'CMAKE'
+cmake_minimum_required(VERSION 3.25)
+project(author_consumer LANGUAGES CXX)
+find_package(softgait REQUIRED COMPONENTS author)
+if(NOT TARGET softgait::author OR NOT TARGET softgait::bundle)
+  message(FATAL_ERROR "softgait::author or softgait::bundle missing")
+endif()
+CMAKE
+cmake -S "$tmp/author" -B "$tmp/author/build" -DCMAKE_PREFIX_PATH="$tmp/prefix" > "$tmp/author.log" 2>&1 ||
+  { cat "$tmp/author.log"; fail "find_package(softgait COMPONENTS author) fails"; }
 
 if [ -n "$python" ]; then
   site=$(find "$tmp/prefix" -type d -name dist-packages | head -1)

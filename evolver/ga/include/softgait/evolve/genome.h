@@ -40,6 +40,11 @@ Material crossover(Rng& rng, const Material& a, const Material& b);
 void check_bounds(const Gait& gait, const Material& properties, const std::vector<std::string>& muscles,
                   const std::string& file);
 
+/// Throw Error (`file: element: what, expected what`) unless `genome` has one wave per muscle name,
+/// every gene within its bounds and, when `expected` is non-empty, exactly those muscle names in
+/// that order: the checks a genome file gets (parse_genome), for genomes made in memory.
+void check_genome(const Genome& genome, const std::vector<std::string>& expected, const std::string& file);
+
 /// Genome file text. `extra` (a JSON object's text, may be empty) adds "fitness", "density", ...
 std::string format_genome(const Genome& genome, const std::string& extra_json = {});
 /// Parse a genome file; checks bounds, and, when `expected_muscles` is non-empty, that the muscle

@@ -30,9 +30,10 @@ std::string format_experiment(const ExperimentSettings& settings, const std::str
 struct Overrides {
   std::optional<long long> seed, generations, steps;
   std::optional<double> hours;
+  std::string source = "the command line";  ///< where they came from, as errors name it
 };
 /// `settings` with `overrides` applied, each checked as parse_experiment checks its key (the same
-/// bounds, so each setting is validated in one place); an error names "the command line" and the key.
+/// bounds, so each setting is validated in one place); an error names the overrides' source and the key.
 ExperimentSettings apply_overrides(const ExperimentSettings& settings, const Overrides& overrides);
 
 }  // namespace softgait::evolve

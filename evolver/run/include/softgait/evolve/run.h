@@ -57,8 +57,9 @@ RunSummary resume_run(const std::string& run_dir, int threads = 0, const Progres
 /// Settings from an experiment JSON or from a run's config.json.
 ExperimentSettings read_settings_file(const std::string& path);
 /// The settings of `path` (empty: the defaults) with `steps` applied (apply_overrides): what
-/// `eval`, `transfer` and `replay` simulate with.
-ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps);
+/// `eval`, `transfer` and `replay` simulate with; `source` names `steps` in its error.
+ExperimentSettings settings_with_steps(const std::string& path, std::optional<long long> steps,
+                                       const std::string& source = "the command line");
 
 /// `softgait-evolve eval`.
 struct EvalOptions {

@@ -64,6 +64,9 @@ std::vector<LogRow> read_run_log(const std::string& path);
 /// Parse events.jsonl, one JSON object per line; throws Error `events.jsonl:LINE: ...` for a line
 /// that is not one (except a cut-short last line).
 std::vector<RunEvent> read_run_events(const std::string& path);
+/// The lines of a file a running writer may be appending to (log.csv, events.jsonl): every line that
+/// ends with a newline, without it (and without a CR before it); a cut-short last line is left out.
+std::vector<std::string> complete_lines(const std::string& text);
 /// Read `dir`/log.csv (required) and `dir`/events.jsonl (optional) and find the switches.
 /// Throws Error naming the missing folder or file.
 RunData read_run(const std::string& dir);

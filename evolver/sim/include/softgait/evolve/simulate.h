@@ -159,6 +159,8 @@ struct SimSettings {
 };
 
 enum class SimStatus { Ok, Diverged };
+/// "ok" or "diverged", as eval, transfer tables and the Python module report it.
+std::string to_string(SimStatus status);
 
 /// Fitness of a diverged run: below any distance a run can travel.
 inline constexpr double kDivergedFitness = -1.0e9;
@@ -181,8 +183,9 @@ struct SimResult {
   std::vector<Vec3> final_positions;  ///< #V x 3 node positions at the end
 };
 
-/// Called after every step with the step count so far and the #V x 3 node positions. A retry with
-/// more substeps (SimSettings::max_substeps) starts again at step 1.
+/// Called after every step with the step count so far and the #V x 3 node positions, except the step
+/// a run diverged at (SimResult::final_positions holds that step's positions). A retry with more
+/// substeps (SimSettings::max_substeps) starts again at step 1.
 using StepCallback = std::function<void(long step, const std::vector<Vec3>& positions)>;
 
 /// Simulate `model` with `material` and one wave per muscle (waves.size() == model muscle count).
