@@ -28,7 +28,7 @@ from softgait._softgait import (  # noqa: F401  (the public API)
 from softgait import _softgait
 
 __all__ = [
-    "GAIT_BOUNDS", "Bundle", "Error", "Genome", "Result", "Run", "Trajectory", "commit", "evaluate",
+    "GAIT_BOUNDS", "Bundle", "Error", "Genome", "Problem", "Result", "Run", "Trajectory", "commit", "evaluate",
     "gene_bounds", "gene_layout", "material_properties", "random_genome", "read_run", "simulate",
     "usable_cpus",
 ]
@@ -40,6 +40,47 @@ def gene_bounds(muscles, scale="unit"):
 
     layout = gene_layout(muscles, scale)
     return np.array([g["lo"] for g in layout]), np.array([g["hi"] for g in layout])
+
+
+class Problem:
+    """A gait-and-material search on one density in the shape of a pygmo user-defined problem:
+    get_bounds(), fitness(x) and batch_fitness(xs) over the flat gene vector (Genome.to_vector).
+    Fitness is minimised, so it is minus the distance (a diverged simulation: +1e9)."""
+
+    def __init__(self, bundle, density=None, steps=None, config=None, scale="unit", threads=0):
+        self.bundle = bundle if isinstance(bundle, Bundle) else Bundle(bundle)
+        self.density = density or self.bundle.densities[0]
+        self.muscles = self.bundle.muscles(self.density)
+        self.steps, self.config, self.scale, self.threads = steps, config, scale, threads
+        self.dimension = len(gene_layout(self.muscles, scale))
+
+    def get_bounds(self):
+        lo, hi = gene_bounds(self.muscles, self.scale)
+        return list(lo), list(hi)
+
+    def get_nobj(self):
+        return 1
+
+    def get_name(self):
+        return f"softgait {self.density}"
+
+    def genome(self, x):
+        """The genome the vector x encodes."""
+        return Genome.from_vector(x, self.muscles, self.scale)
+
+    def fitness(self, x):
+        r = simulate(self.bundle, self.genome(x), self.density, steps=self.steps, config=self.config)
+        return [-r.fitness]
+
+    def batch_fitness(self, dvs):
+        """Fitness of len(dvs) / dimension vectors laid end to end (pygmo's batch evaluation), on
+        `threads` threads."""
+        import numpy as np
+
+        xs = np.asarray(dvs, dtype=float).reshape(-1, self.dimension)
+        results = evaluate(self.bundle, [self.genome(x) for x in xs], self.density, steps=self.steps,
+                           config=self.config, threads=self.threads)
+        return np.array([-r.fitness for r in results])
 
 
 @dataclass

@@ -118,3 +118,13 @@ def test_the_trajectory_of_a_diverged_or_retried_run_is_the_run_that_counts(bund
         assert t.frame_steps[-1] == r.steps_done and (t.positions[-1] == r.final_positions).all()
     assert sinks.steps_done > 1 and not sinks.retried
     assert blows.steps_done == 1 and blows.retried and blows.substeps == 16
+
+
+def test_problem_is_a_pygmo_style_search_whose_fitness_is_minus_the_distance(bundle):
+    p = softgait.Problem(bundle, "low", steps=STEPS, threads=2)
+    lo, hi = p.get_bounds()
+    assert len(lo) == len(hi) == p.dimension == 3 * 16 + 4 and p.get_nobj() == 1
+    xs = np.random.default_rng(2).uniform(lo, hi, (3, p.dimension))
+    one = [p.fitness(x)[0] for x in xs]
+    assert list(p.batch_fitness(xs.ravel())) == one
+    assert one[0] == -softgait.simulate(bundle, p.genome(xs[0]), "low", steps=STEPS).distance
