@@ -23,3 +23,15 @@ if(SOFTGAIT_BUILD_EVOLVER)
 endif()
 add_subdirectory(bad_inputs)
 add_subdirectory(install)
+
+# --version names the version, the commit and the build type (and the evolver its physics).
+if(SOFTGAIT_BUILD_EVOLVER)
+  add_test(NAME Cli.EvolveVersion COMMAND softgait-evolve --version)
+  set_tests_properties(Cli.EvolveVersion PROPERTIES PASS_REGULAR_EXPRESSION
+    "^softgait-evolve ${PROJECT_VERSION} \\(commit ${SOFTGAIT_COMMIT}, ${SOFTGAIT_BUILD_TYPE} build\\)\nBullet [0-9]+\\.[0-9]+, double precision\n$")
+endif()
+if(SOFTGAIT_BUILD_AUTHOR)
+  add_test(NAME Cli.AuthorVersion COMMAND softgait-author --version)
+  set_tests_properties(Cli.AuthorVersion PROPERTIES PASS_REGULAR_EXPRESSION
+    "^softgait-author ${PROJECT_VERSION} \\(commit ${SOFTGAIT_COMMIT}, ${SOFTGAIT_BUILD_TYPE} build\\)\n$")
+endif()

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/version.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/experiment_table.h"
 #include "softgait/evolve/fidelity.h"
@@ -56,6 +57,7 @@ void report_sigterm_under_mpi(const std::string& run_dir) {
 int main(int argc, char** argv) {
   namespace ev = softgait::evolve;
   CLI::App app{"softgait-evolve: co-evolve the gait and material properties of a soft robot"};
+  app.set_version_flag("--version", softgait::version_line("softgait-evolve") + "\n" + ev::physics_version());
   app.require_subcommand(1);
 
   ev::RunOptions run;
@@ -88,13 +90,13 @@ int main(int argc, char** argv) {
   CLI::App* eval_cmd = app.add_subcommand("eval", "evaluate one genome");
   eval_cmd->add_option("bundle", eval.bundle, "bundle folder")->required();
   auto* genome_opt = eval_cmd->add_option("--genome", eval.genome, "genome JSON (e.g. RUN/best.json)");
-  eval_cmd->add_option("--seed", eval_seed, "seed of a random genome (without --genome)")
+  eval_cmd->add_option("--seed", eval_seed, "seed of a random genome (without --genome)")->capture_default_str()
       ->check(CLI::Range(0LL, 1LL << 53))
       ->excludes(genome_opt);
   eval_cmd->add_option("--density", eval.density, "density name (default: the bundle's first)");
   eval_cmd->add_option("--config", eval.config, "simulation settings from an experiment JSON or RUN/config.json");
   auto* eval_steps_opt = eval_cmd->add_option("--steps", eval_steps, "simulation steps");
-  eval_cmd->add_option("--muscles", muscles, "on|off")->check(CLI::IsMember({"on", "off"}));
+  eval_cmd->add_option("--muscles", muscles, "on|off")->capture_default_str()->check(CLI::IsMember({"on", "off"}));
   eval_cmd->add_flag("--json", as_json, "print JSON");
 
   ev::TransferOptions transfer;
@@ -130,8 +132,8 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   fidelity_cmd->add_option("--reference", fidelity.reference, "density the volume and height are compared with (default: the last)");
   fidelity_cmd->add_option("--config", fidelity_config, "simulation settings from an experiment JSON or RUN/config.json");
-  fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off");
-  fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone");
+  fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off")->capture_default_str();
+  fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone")->capture_default_str();
   for (const ev::MaterialProperty& p : ev::kMaterialProperties) {  // --shear-modulus, ...: every simulation's material
     std::string flag = std::string("--") + p.name;
     std::replace(flag.begin(), flag.end(), '_', '-');
@@ -148,10 +150,10 @@ int main(int argc, char** argv) {
   replay_cmd->add_option("--config", replay.config, "settings: experiment JSON or RUN/config.json (default: the run's)");
   replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')");
   replay_cmd->add_option("-o,--out", replay.options.out_dir, "output folder (default with a run folder: RUN/replay)");
-  replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second")->check(CLI::Range(0.1, 60.0));
-  replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->check(CLI::Range(16, 4096));
-  replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->check(CLI::Range(16, 4096));
-  replay_cmd->add_option("--view", replay.options.view, "side, top, front or iso")
+  replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second")->capture_default_str()->check(CLI::Range(0.1, 60.0));
+  replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
+  replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
+  replay_cmd->add_option("--view", replay.options.view, "side, top, front or iso")->capture_default_str()
       ->check(CLI::IsMember({"side", "top", "front", "iso"}));
   bool no_mp4 = false;
   replay_cmd->add_flag("--no-mp4", no_mp4, "frames and filmstrip only");
@@ -163,8 +165,8 @@ int main(int argc, char** argv) {
   plot_cmd->add_option("-o,--out", plot.out_png, "PNG file")->required();
   plot_cmd->add_option("--label", plot.labels, "legend label per run (default: folder names)");
   plot_cmd->add_option("--title", plot.title, "figure title");
-  plot_cmd->add_option("--width", plot.width, "width in pixels")->check(CLI::Range(200, 8192));
-  plot_cmd->add_option("--height", plot.height, "height in pixels")->check(CLI::Range(150, 8192));
+  plot_cmd->add_option("--width", plot.width, "width in pixels")->capture_default_str()->check(CLI::Range(200, 8192));
+  plot_cmd->add_option("--height", plot.height, "height in pixels")->capture_default_str()->check(CLI::Range(150, 8192));
 
   std::string report_run, report_bundle, report_out;
   ev::ReportOptions report;
@@ -189,6 +191,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);

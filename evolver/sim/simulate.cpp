@@ -38,6 +38,12 @@ std::string to_string(GroundContact contact) { return contact == GroundContact::
 
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
 
+std::string physics_version() {
+  const int v = btGetVersion();
+  return "Bullet " + std::to_string(v / 100) + "." + std::to_string(v % 100) + ", " +
+         (sizeof(btScalar) == sizeof(double) ? "double" : "single") + " precision";
+}
+
 std::string to_string(SimStatus status) { return status == SimStatus::Ok ? "ok" : "diverged"; }
 
 bool muscle_active(const MuscleWave& wave, double t) {

@@ -8,6 +8,7 @@
 #include "softgait/author/previews.h"
 #include "softgait/author/spec.h"
 #include "softgait/error.h"
+#include "softgait/version.h"
 
 using namespace softgait;
 using namespace softgait::author;
@@ -48,6 +49,7 @@ std::vector<DensitySpec> parse_densities(const std::string& text) {
 int main(int argc, char** argv) {
   CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
                "muscles, previews)"};
+  app.set_version_flag("--version", softgait::version_line("softgait-author"));
   app.require_subcommand(1);
   std::string spec_path, out, model, densities, bundle, density, view = "iso", format, calibration, elasticity,
       mesh_symmetry = "auto";
@@ -110,9 +112,9 @@ int main(int argc, char** argv) {
   auto* preview = app.add_subcommand("preview", "Render a density (or, without --density, a contact sheet of all)");
   preview->add_option("bundle", bundle, "Bundle folder")->required();
   preview->add_option("--density", density, "Density to show (default: a contact sheet of every density)");
-  preview->add_option("--view", view, "side, top, front or iso")->check(CLI::IsMember({"side", "top", "front", "iso"}));
-  preview->add_option("--width", width, "Image width in pixels")->check(CLI::Range(16, 4096));
-  preview->add_option("--height", height, "Image height in pixels")->check(CLI::Range(16, 4096));
+  preview->add_option("--view", view, "side, top, front or iso")->capture_default_str()->check(CLI::IsMember({"side", "top", "front", "iso"}));
+  preview->add_option("--width", width, "Image width in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
+  preview->add_option("--height", height, "Image height in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
   preview->add_option("-o,--output", out, "PNG file to write")->required();
 
   auto* info = app.add_subcommand("info", "Densities of a bundle: counts, min dihedral angle, volume, shape against the model, muscle snap errors");
@@ -128,6 +130,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);

@@ -194,6 +194,9 @@ using StepCallback = std::function<void(long step, const std::vector<Vec3>& posi
 SimResult simulate(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
                    const SimSettings& settings = {}, const StepCallback& on_step = {});
 
+/// The physics engine simulate() runs on, e.g. "Bullet 3.24, double precision" (for --version).
+std::string physics_version();
+
 /// Throws the Error simulate() would throw for settings that `model` cannot run whatever the
 /// genome: so far `"linear_solver": "direct"` on a mesh too large to factor. Lets a run refuse
 /// them before its first evaluation.
