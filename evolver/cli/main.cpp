@@ -162,11 +162,11 @@ int main(int argc, char** argv) {
   ev::PlotOptions plot;
   CLI::App* plot_cmd = app.add_subcommand("plot", "plot best and mean fitness of one or more runs");
   plot_cmd->add_option("runs", plot_runs, "run folders")->required();
-  plot_cmd->add_option("-o,--out", plot.out_png, "PNG file")->required();
+  plot_cmd->add_option("-o,--out", plot.out, "figure file: .png, .svg or .pdf")->required();
   plot_cmd->add_option("--label", plot.labels, "legend label per run (default: folder names)");
   plot_cmd->add_option("--title", plot.title, "figure title");
-  plot_cmd->add_option("--width", plot.width, "width in pixels")->capture_default_str()->check(CLI::Range(200, 8192));
-  plot_cmd->add_option("--height", plot.height, "height in pixels")->capture_default_str()->check(CLI::Range(150, 8192));
+  plot_cmd->add_option("--width", plot.width, "width in pixels")->capture_default_str()->check(CLI::Range(200, 8000));
+  plot_cmd->add_option("--height", plot.height, "height in pixels")->capture_default_str()->check(CLI::Range(200, 8000));
 
   std::string report_run, report_bundle, report_out;
   ev::ReportOptions report;
@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
         if (!f.empty()) std::printf("wrote %s\n", f.c_str());
     } else if (plot_cmd->parsed()) {
       ev::plot_runs(plot_runs, plot);
-      std::printf("wrote %s\n", plot.out_png.c_str());
+      std::printf("wrote %s\n", plot.out.c_str());
     } else if (table_cmd->parsed()) {
       if (*table_steps_opt) table.steps = table_steps;
       if (print_plan) {

@@ -43,7 +43,7 @@ void write_outputs(const std::string& dir, const TableResult& t) {
   const TablePlan& plan = t.plan;
   // The plot first: it is the step that can fail (gnuplot), and then no table is written either.
   PlotOptions po;
-  po.out_png = join(dir, "fitness.png");
+  po.out = join(dir, "fitness.png");
   po.width = 1600;
   po.height = 1000;  // room for the legend of many runs
   po.work_dir = join(dir, "plot");  // plot.gp and the data, to restyle the figure with gnuplot

@@ -62,6 +62,14 @@ struct RunStyle {
   std::string name;
 };
 
+// Points on the curves: every one on short runs (a run of one generation is a point), about 25 a
+// curve on long ones.
+std::string points(const std::vector<RunData>& runs) {
+  size_t longest = 1;
+  for (const RunData& r : runs) longest = std::max(longest, r.log.size());
+  return " pt 7 ps 0.55 pi " + std::to_string(std::max<size_t>(1, longest / 25));
+}
+
 std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>& styles,
                   const std::vector<std::string>& data_files, bool hours, bool mean) {
   std::ostringstream s;
@@ -106,10 +114,10 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
     const std::string best_title = !st.in_legend ? "notitle"
                                    : mean        ? "title " + gq(prefix + "best")
                                                  : "title " + gq(st.name.empty() ? "best" : st.name);
-    s << (r ? ", \\\n     " : "") << gq(data_files[r]) << " using " << x_col << ":3 with lines lw 2.2 lc rgb '"
+    s << (r ? ", \\\n     " : "") << gq(data_files[r]) << " using " << x_col << ":3 with linespoints lw 2.2" << points(runs) << " lc rgb '"
       << st.colour << "' " << best_title;
     if (mean)
-      s << ", \\\n     " << gq(data_files[r]) << " using " << x_col << ":4 with lines lw 1.6 dt (6,4) lc rgb '"
+      s << ", \\\n     " << gq(data_files[r]) << " using " << x_col << ":4 with linespoints lw 1.6 dt (6,4)" << points(runs) << " lc rgb '"
         << st.colour << "' " << (st.in_legend ? "title " + gq(prefix + "mean") : "notitle");
   }
   if (any_mesh) s << ", \\\n     NaN with lines lw 1.5 dt (10,4,2,4) lc rgb '#444444' title 'mesh switch'";
@@ -122,7 +130,10 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
 
 void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   if (run_dirs.empty()) throw Error("plot: no run folders given");
-  if (o.out_png.empty()) throw Error("plot: no output file given");
+  if (o.out.empty()) throw Error("plot: no output file given");
+  const std::string format = fs::path(o.out).extension().string();
+  if (format != ".png" && format != ".svg" && format != ".pdf")
+    throw Error(o.out, 0, "unknown figure format \"" + format + "\", expected .png, .svg or .pdf");
   if (!o.by_generation && !o.by_hours) throw Error("plot: neither the generation nor the hours axis is selected");
   if (o.width < 200 || o.width > 8000 || o.height < 200 || o.height > 8000)
     throw Error("plot: figure size " + std::to_string(o.width) + " x " + std::to_string(o.height) +
@@ -191,15 +202,23 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     write_file_atomic(data_files.back(), d.str());
   }
 
-  const std::string out_abs = fs::absolute(o.out_png).string();
+  const std::string out_abs = fs::absolute(o.out).string();
   const std::string tmp_png = out_abs + ".tmp-" + std::to_string(::getpid());
   const int panels = (o.by_generation ? 1 : 0) + (o.by_hours ? 1 : 0);
   std::ostringstream s;
   s << "# softgait fitness plot: re-run with `gnuplot plot.gp`\n";
-  s << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
-    << "  set terminal pngcairo size " << o.width << "," << o.height
-    << " noenhanced font 'DejaVu Sans,11' linewidth 1.2 background '#ffffff'\n"
-    << "} else {\n  set terminal png size " << o.width << "," << o.height << " noenhanced\n}\n";
+  if (format == ".svg") {
+    s << "set terminal svg size " << o.width << "," << o.height
+      << " dynamic noenhanced font 'DejaVu Sans,11' linewidth 1.2 background '#ffffff'\n";
+  } else if (format == ".pdf") {  // sized as the PNG would be at 100 pixels an inch
+    s << "set terminal pdfcairo size " << o.width / 100.0 << "in," << o.height / 100.0
+      << "in noenhanced font 'DejaVu Sans,8' linewidth 1.2\n";
+  } else {
+    s << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
+      << "  set terminal pngcairo size " << o.width << "," << o.height
+      << " noenhanced font 'DejaVu Sans,11' linewidth 1.2 background '#ffffff'\n"
+      << "} else {\n  set terminal png size " << o.width << "," << o.height << " noenhanced\n}\n";
+  }
   s << "set output " << gq(tmp_png) << "\n";
   s << "set datafile separator '\\t'\nset datafile missing '?'\n";
   s << "set border 3 lw 1.2\nset xtics nomirror out\nset ytics nomirror out\n";
@@ -222,19 +241,19 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   try {
     r = detail::run_process({"gnuplot", script});
   } catch (const Error& e) {
-    throw Error(o.out_png, 0, std::string("cannot plot: ") + e.what() + " (install gnuplot-nox)");
+    throw Error(o.out, 0, std::string("cannot plot: ") + e.what() + " (install gnuplot-nox)");
   }
   std::error_code ec;
   if (!r.ok() || !fs::exists(tmp_png, ec) || fs::file_size(tmp_png, ec) == 0) {
     fs::remove(tmp_png, ec);
     const std::string how = r.signal ? "killed by signal " + std::to_string(r.signal) : "exit " + std::to_string(r.exit_code);
-    throw Error(o.out_png, 0, "gnuplot failed (" + how + "): " + detail::last_line(r.err));
+    throw Error(o.out, 0, "gnuplot failed (" + how + "): " + detail::last_line(r.err));
   }
   fs::rename(tmp_png, out_abs, ec);
   if (ec) {
     std::error_code ignore;
     fs::remove(tmp_png, ignore);
-    throw Error(o.out_png, 0, "cannot rename the plot into place: " + ec.message());
+    throw Error(o.out, 0, "cannot rename the plot into place: " + ec.message());
   }
 }
 

@@ -205,12 +205,12 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
     h << "<p class=\"note\">log.csv has no generations yet.</p>\n";
   } else {
     PlotOptions po;
-    po.out_png = tmp.path() + "/fitness.png";
+    po.out = tmp.path() + "/fitness.png";
     po.by_hours = run.log.front().wall_seconds >= 0;
     po.width = 1400;
     po.height = 500;
     plot_runs({run_dir}, po);
-    h << png_img(read_file(po.out_png), "best and mean fitness against generations and hours", "plot") << "\n";
+    h << png_img(read_file(po.out), "best and mean fitness against generations and hours", "plot") << "\n";
   }
 
   // Best gait.

@@ -117,7 +117,7 @@ TEST_F(PlotTest, MalformedLogsNameFileAndLine) {
   fs::create_directories(path("empty"));
   EXPECT_NE(error_of([&] { read_run(path("empty")); }).find("empty/log.csv: not found"), std::string::npos);
   PlotOptions o;
-  o.out_png = path("x.png");
+  o.out = path("x.png");
   EXPECT_NE(error_of([&] { plot_runs({path("empty")}, o); }).find("log.csv"), std::string::npos);
 }
 
@@ -125,13 +125,13 @@ TEST_F(PlotTest, FigureShowsRunsAndMarksSwitches) {
   write_fixture_run(path("coev"), 30, 10, 15, true);
   write_fixture_run(path("baseline"), 30, 1000, -1, true, 0.7);
   PlotOptions o;
-  o.out_png = path("fitness.png");
+  o.out = path("fitness.png");
   o.width = 1200;
   o.height = 450;
   o.title = "co-evolution vs baseline";
   o.work_dir = path("work");
   plot_runs({path("coev"), path("baseline")}, o);
-  const Png p = read_png(o.out_png);
+  const Png p = read_png(o.out);
   EXPECT_EQ(p.width, 1200);
   EXPECT_EQ(p.height, 450);
   EXPECT_GT(non_white_fraction(p), 0.01);
@@ -153,10 +153,10 @@ TEST_F(PlotTest, FigureShowsRunsAndMarksSwitches) {
   // Without the switches the picture differs (the markers are really drawn).
   write_fixture_run(path("flat"), 30, 1000, -1, false);
   PlotOptions o2 = o;
-  o2.out_png = path("flat.png");
+  o2.out = path("flat.png");
   o2.work_dir.clear();
   plot_runs({path("flat"), path("baseline")}, o2);
-  const Png q = read_png(o2.out_png);
+  const Png q = read_png(o2.out);
   ASSERT_EQ(q.rgb.size(), p.rgb.size());
   long differing = 0;
   for (size_t i = 0; i < p.rgb.size(); ++i) differing += p.rgb[i] != q.rgb[i];
@@ -172,14 +172,14 @@ TEST_F(PlotTest, GroupsShareColourLegendAndMarkers) {
   write_fixture_run(path("a2"), 30, 10, 15, true, 0.8);
   write_fixture_run(path("b1"), 30, 1000, -1, true, 0.7);
   PlotOptions o;
-  o.out_png = path("groups.png");
+  o.out = path("groups.png");
   o.by_hours = false;
   o.work_dir = path("work");
   o.labels = {"A s1", "A s2", "B s1"};
   o.groups = {"A", "A", "B"};
   o.mean = false;
   plot_runs({path("a1"), path("a2"), path("b1")}, o);
-  const Png p = read_png(o.out_png);
+  const Png p = read_png(o.out);
   EXPECT_GT(count_rgb(p, 0x0072B2), 300);  // group A's colour
   EXPECT_GT(count_rgb(p, 0xD55E00), 300);  // group B's colour
   EXPECT_LT(count_rgb(p, 0x009E73), 10);   // no third colour for A's second seed
@@ -202,20 +202,45 @@ TEST_F(PlotTest, GroupsShareColourLegendAndMarkers) {
 TEST_F(PlotTest, SinglePanelAndMissingGnuplot) {
   write_fixture_run(path("a"), 12, 5, 8, true);
   PlotOptions o;
-  o.out_png = path("gen.png");
+  o.out = path("gen.png");
   o.by_hours = false;
   o.width = 640;
   o.height = 400;
   plot_runs({path("a")}, o);
-  const Png p = read_png(o.out_png);
+  const Png p = read_png(o.out);
   EXPECT_EQ(p.width, 640);
   EXPECT_EQ(p.height, 400);
 
   const std::string saved = std::getenv("PATH") ? std::getenv("PATH") : "";
   setenv("PATH", m_dir.c_str(), 1);
-  o.out_png = path("none.png");
+  o.out = path("none.png");
   const std::string what = error_of([&] { plot_runs({path("a")}, o); });
   setenv("PATH", saved.c_str(), 1);
   EXPECT_NE(what.find("gnuplot not found"), std::string::npos) << what;
-  EXPECT_FALSE(fs::exists(o.out_png));
+  EXPECT_FALSE(fs::exists(o.out));
+}
+
+// The extension chooses the format; a run of one generation is still drawn (as a point).
+TEST_F(PlotTest, FormatFollowsTheExtensionAndOneGenerationShows) {
+  write_fixture_run(path("one"), 1, 1000, -1, false);
+  PlotOptions o;
+  o.by_hours = false;
+  o.out = path("one.svg");
+  plot_runs({path("one")}, o);
+  EXPECT_NE(read_file(o.out).find("<svg"), std::string::npos);
+  o.out = path("one.pdf");
+  plot_runs({path("one")}, o);
+  EXPECT_EQ(read_file(o.out).rfind("%PDF", 0), 0u);
+  o.out = path("one.png");
+  plot_runs({path("one")}, o);
+  // The run's colour in the right two thirds, away from the legend: its one best and mean points.
+  Png p = read_png(o.out);
+  for (int y = 0; y < p.height; ++y)
+    for (int x = 0; x < p.width / 3; ++x)
+      for (int c = 0; c < 3; ++c) p.rgb[3 * (size_t(y) * p.width + x) + c] = 255;
+  EXPECT_GT(count_rgb(p, 0x0072B2), 20);
+  o.out = path("one.jpg");
+  EXPECT_EQ(error_of([&] { plot_runs({path("one")}, o); }),
+            o.out + ": unknown figure format \".jpg\", expected .png, .svg or .pdf");
+  EXPECT_FALSE(fs::exists(o.out));
 }

@@ -9,7 +9,8 @@ namespace softgait::evolve {
 
 /// A fitness figure of one or more runs.
 struct PlotOptions {
-  std::string out_png;         ///< written atomically
+  /// The figure file, written atomically; its extension chooses the format: .png, .svg or .pdf.
+  std::string out;
   bool by_generation = true;   ///< a panel of fitness against generation
   bool by_hours = true;        ///< a panel of fitness against wall-clock hours (side by side)
   int width = 1400, height = 520;  ///< pixels of the whole figure, each in [200, 8000]
@@ -24,11 +25,12 @@ struct PlotOptions {
   std::string work_dir;
 };
 
-/// Plot best (solid) and mean (dashed) fitness of each run, overlaid in distinct colours with a
+/// Plot best (solid) and mean (dashed) fitness of each run, lines through points (so a run of one
+/// generation shows), overlaid in distinct colours with a
 /// legend, marking mesh switches (dash-dot lines in the run's colour, labelled with the new
 /// density) and phase switches (grey dotted lines, labelled with the phase). Throws Error when a
-/// run cannot be read, a run has no wall-clock column for the hours panel, or gnuplot is missing
-/// or fails.
+/// run cannot be read, a run has no wall-clock column for the hours panel, the output's extension is
+/// not .png, .svg or .pdf, or gnuplot is missing or fails.
 void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& options);
 
 }  // namespace softgait::evolve
