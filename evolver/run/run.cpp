@@ -153,6 +153,9 @@ RunSummary start_run(const RunOptions& options) {
   const Problem problem(bundle, density_names(settings), settings.sim);
   // Settings no genome can run on a scheduled mesh fail here, not at that mesh's first evaluation.
   for (const std::string& density : density_names(settings)) {
+    if (problem.muscle_names(density).empty())
+      throw Error(options.bundle, 0, "density \"" + density + "\" has no muscles, so there is no gait to evolve "
+                                     "(place them with `softgait-author muscles BUNDLE SPEC`)");
     try {
       check_solver_settings(problem.model(density), settings.sim);
     } catch (const Error& e) {

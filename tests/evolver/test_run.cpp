@@ -185,6 +185,25 @@ TEST(Run, ExistingFolderIsAnError) {
   EXPECT_EQ(start_run(o).next_generation, 1);  // an empty folder is fine
 }
 
+// A bundle without muscles (softgait-author tetra) has no gait to evolve: refused before the folder exists.
+TEST(Run, ABundleWithoutMusclesIsRefused) {
+  TempDir t;
+  Manifest m;
+  m.model_name = "voxel.obj";
+  m.source_hash = content_hash("voxel quadruped");
+  Density d;
+  d.name = "low";
+  d.tet = voxel_quadruped(1).mesh;
+  d.surface = boundary_surface(d.tet);
+  write_bundle(t / "bare.bundle", m, {d});
+  const std::string config = write_config(t, R"({"population": 4, "generations": 2, "steps": 20,
+                                                "schedule": [{"density": "low", "start_generation": 0}]})");
+  EXPECT_EQ(error_of([&] { start_run(options(t / "bare.bundle", config, t / "run")); }),
+            t / "bare.bundle" + ": density \"low\" has no muscles, so there is no gait to evolve (place them with "
+                                "`softgait-author muscles BUNDLE SPEC`)");
+  EXPECT_FALSE(fs::exists(t / "run"));
+}
+
 TEST(Run, ConfigErrorsNameTheFileAndTheKey) {
   TempDir t;
   auto err = [&](const std::string& body) {
