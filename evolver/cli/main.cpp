@@ -81,6 +81,10 @@ int main(int argc, char** argv) {
   CLI::App* resume_cmd = app.add_subcommand("resume", "continue an interrupted run");
   resume_cmd->add_option("run", resume_dir, "run folder")->required();
   resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  ev::ResumeChanges resume_changes;
+  resume_cmd->add_option("--bundle", resume_changes.bundle, "the run's bundle in a new place (checked against its hash)");
+  resume_cmd->add_option("--generations", resume_changes.generations, "a larger generation budget (recorded in events.jsonl)");
+  resume_cmd->add_option("--hours", resume_changes.hours, "a new wall-time budget in hours (0: none; recorded in events.jsonl)");
 
   ev::EvalOptions eval;
   long long eval_seed = 1;
@@ -227,9 +231,9 @@ int main(int argc, char** argv) {
     } else if (resume_cmd->parsed()) {
       if (ev::is_mpi_worker()) return ev::serve_mpi_worker() ? 0 : 1;
       report_sigterm_under_mpi(resume_dir);
-      const ev::RunSummary s = ev::resume_run(resume_dir, resume_threads, print_progress, -1, [](const std::string& w) {
-        std::fprintf(stderr, "softgait-evolve: warning: %s\n", w.c_str());
-      });
+      const ev::RunSummary s = ev::resume_run(
+          resume_dir, resume_threads, print_progress, -1,
+          [](const std::string& w) { std::fprintf(stderr, "softgait-evolve: warning: %s\n", w.c_str()); }, resume_changes);
       std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", resume_dir.c_str(),
                    s.next_generation, s.best.fitness, s.best.density.c_str());
     } else if (eval_cmd->parsed()) {

@@ -35,6 +35,20 @@ std::string g17(double v) {
 // ---- run folder ---------------------------------------------------------------------------------
 
 // What the run writes into its folder after every generation.
+std::string absolute_path(const std::string& path) { return fs::absolute(path).lexically_normal().string(); }
+
+// config.json: the experiment and what made the run.
+std::string config_text(const ExperimentSettings& settings, const std::string& bundle, const std::string& hash,
+                        const std::string& version, const std::string& commit) {
+  Json extra = Json::object();
+  extra["bundle"] = bundle;
+  extra["bundle_hash"] = hash;
+  extra["version"] = version;
+  extra["commit"] = commit;
+  extra["coulomb_contact_revision"] = kCoulombContactRevision;
+  return format_experiment(settings, extra.dump());
+}
+
 struct RunFiles {
   RunFolder folder;
   std::vector<std::string> log;     // rows without the header
@@ -166,29 +180,32 @@ RunSummary start_run(const RunOptions& options) {
   EvolutionState state = Evolution(settings.evolution, problem, *evaluator).initial_state();
   fs::create_directories(options.out, ec);
   if (ec) throw Error(options.out, 0, "cannot create the run folder: " + ec.message());
-  Json extra = Json::object();
-  extra["bundle"] = fs::absolute(options.bundle).lexically_normal().string();
-  extra["bundle_hash"] = hash;
-  extra["version"] = kVersion;
-  extra["commit"] = build_commit();
-  extra["coulomb_contact_revision"] = kCoulombContactRevision;
   RunFiles files{RunFolder(options.out), {}, {}};
-  write_file_atomic(files.folder.config_file(), format_experiment(settings, extra.dump()));
+  write_file_atomic(files.folder.config_file(),
+                    config_text(settings, absolute_path(options.bundle), hash, kVersion, build_commit()));
   files.write_logs();
   return evolve_loop(files, settings, problem, hash, state, *evaluator, options.progress, options.stop_after);
 }
 
 RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCallback& progress, long long stop_after,
-                      const WarningCallback& warn) {
+                      const WarningCallback& warn, const ResumeChanges& changes) {
   // First, so that under MPI the workers are released (by its destructor) whatever fails below.
   std::unique_ptr<Evaluator> evaluator = make_evaluator(threads);
   const RunFolder folder(run_dir);
-  const RunConfig rc = folder.config();
-  const Bundle bundle = read_bundle(rc.bundle);
+  RunConfig rc = folder.config();
+  std::error_code ec;
+  if (changes.bundle.empty() && !fs::exists(fs::path(rc.bundle) / "bundle.json", ec))
+    throw Error(folder.config_file(), 0, "bundle: the run's bundle " + rc.bundle +
+                                             " is missing (moved?): give its place with `softgait-evolve resume " +
+                                             run_dir + " --bundle PATH`");
+  const std::string bundle_dir = changes.bundle.empty() ? rc.bundle : absolute_path(changes.bundle);
+  const Bundle bundle = read_bundle(bundle_dir);
   const std::string hash = bundle_hash(bundle.manifest);
   if (hash != rc.bundle_hash)
-    throw Error(folder.config_file(), 0,
-                "bundle_hash: the bundle " + rc.bundle + " now hashes to " + hash + ", expected " + rc.bundle_hash);
+    throw Error(changes.bundle.empty() ? folder.config_file() : changes.bundle, 0,
+                (changes.bundle.empty() ? "bundle_hash: the bundle " + rc.bundle + " now hashes to "
+                                        : "this bundle hashes to ") +
+                    hash + ", expected " + rc.bundle_hash + " (the bundle the run was made with)");
   // checkpoint.json, else checkpoint.prev.json (warned); neither file: the run stopped during
   // generation 0, whose initial state is a function of the config (set below, once the problem exists).
   const LoadedCheckpoint loaded = load_checkpoint(run_dir, hash);
@@ -217,10 +234,38 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
       ++n;
       if (line.empty()) continue;
       const Json e = json::parse(line, folder.events_file() + ":" + std::to_string(n));
+      // A resume's changes stay in config.json, so their events stay too.
+      const bool resume = e.contains("event") && e["event"] == "resume";
       if (e.contains("generation") && e["generation"].is_number_integer() &&
-          e["generation"].get<long long>() < state.generation)
+          (e["generation"].get<long long>() < state.generation ||
+           (resume && e["generation"].get<long long>() <= state.generation)))
         files.events.push_back(line);
     }
+  }
+  // The changes: checked, written to config.json and recorded as an event of the generation the run
+  // continues from.
+  Json changed = Json::object();
+  if (bundle_dir != rc.bundle) changed["bundle"] = {{"from", rc.bundle}, {"to", bundle_dir}};
+  if (changes.generations || changes.hours) {
+    Overrides o;
+    o.generations = changes.generations;
+    o.hours = changes.hours;
+    o.source = "resume";
+    const ExperimentSettings extended = apply_overrides(rc.settings, o);
+    if (changes.generations && *changes.generations <= state.generation)
+      throw Error("resume: --generations " + std::to_string(*changes.generations) + ": the run has done " +
+                  std::to_string(state.generation) + " generations, expected a larger budget");
+    if (changes.generations)
+      changed["generations"] = {{"from", rc.settings.evolution.generations}, {"to", extended.evolution.generations}};
+    if (changes.hours) changed["hours"] = {{"from", rc.settings.evolution.hours}, {"to", extended.evolution.hours}};
+    rc.settings = extended;
+  }
+  if (!changed.empty()) {
+    write_file_atomic(folder.config_file(), config_text(rc.settings, bundle_dir, hash, rc.version, rc.commit));
+    Json event = {{"generation", state.generation}, {"event", "resume"}};
+    for (const auto& [key, value] : changed.items()) event[key] = value;
+    files.events.push_back(event.dump());
+    rc.bundle = bundle_dir;
   }
   files.write_logs();
   const Problem problem(bundle, density_names(rc.settings), rc.settings.sim);

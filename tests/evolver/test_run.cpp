@@ -134,6 +134,55 @@ TEST(Run, ResumeGivesTheUninterruptedRun) {
   EXPECT_EQ(resume_run(t / "part", 1).generations_run, 0);
 }
 
+// resume --generations extends a finished run to the run it would have been with that budget;
+// resume --bundle finds a moved bundle (the same by its hash). Both are recorded.
+TEST(Run, ResumeExtendsTheBudgetAndFollowsAMovedBundle) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kSmallRunConfig);
+  start_run(options(bundle, config, t / "whole"));  // 6 generations
+  RunOptions short_run = options(bundle, config, t / "short");
+  short_run.overrides.generations = 4;
+  EXPECT_TRUE(start_run(short_run).finished);
+  EXPECT_EQ(error_of([&] { resume_run(t / "short", 1, {}, -1, {}, {"", 3LL, std::nullopt}); }),
+            "resume: --generations 3: the run has done 4 generations, expected a larger budget");
+  EXPECT_EQ(error_of([&] { resume_run(t / "short", 1, {}, -1, {}, {"", -1LL, std::nullopt}); }),
+            "resume: generations: expected an integer in [0, 100000000], found -1");
+
+  // Move the bundle: resume says where it was and how to go on.
+  fs::rename(bundle, t / "moved.bundle");
+  const std::string e = error_of([&] { resume_run(t / "short", 1); });
+  EXPECT_NE(e.find("config.json: bundle: the run's bundle " + bundle + " is missing (moved?): give its place with "
+                   "`softgait-evolve resume " + t / "short" + " --bundle PATH`"),
+            std::string::npos)
+      << e;
+  // Another bundle is refused by its hash.
+  std::string other = t / "other.bundle";
+  {
+    Bundle b = read_bundle(t / "moved.bundle");
+    b.manifest.source_hash = content_hash("another model");
+    write_bundle(other, b.manifest, b.densities);
+  }
+  EXPECT_NE(error_of([&] { resume_run(t / "short", 1, {}, -1, {}, {other, 6LL, std::nullopt}); })
+                .find(other + ": this bundle hashes to "),
+            std::string::npos);
+
+  const RunSummary s = resume_run(t / "short", 1, {}, -1, {}, {t / "moved.bundle", 6LL, std::nullopt});
+  EXPECT_EQ(s.next_generation, 6);
+  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(t / "short"));
+  EXPECT_EQ(text(t / "whole/best.json"), text(t / "short/best.json"));
+  const RunConfig rc = read_run_config(t / "short/config.json");
+  EXPECT_EQ(rc.bundle, t / "moved.bundle");
+  EXPECT_EQ(rc.settings.evolution.generations, 6);
+  const std::string events = text(t / "short/events.jsonl");
+  const std::string resumed = "{\"generation\":4,\"event\":\"resume\",\"bundle\":{\"from\":\"" + bundle +
+                              "\",\"to\":\"" + t / "moved.bundle" + "\"},\"generations\":{\"from\":4,\"to\":6}}\n";
+  const size_t at = events.find(resumed);
+  ASSERT_NE(at, std::string::npos) << events;
+  // The run's other events are the uninterrupted run's.
+  EXPECT_EQ(text(t / "whole/events.jsonl"), std::string(events).erase(at, resumed.size()));
+  EXPECT_EQ(resume_run(t / "short", 1).generations_run, 0);  // the new place is the recorded one now
+}
+
 TEST(Run, SigkilledProcessResumesToTheUninterruptedRun) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);

@@ -48,11 +48,21 @@ struct RunSummary {
 
 /// Create the run folder and evolve until the budget is spent (or stop_after generations).
 RunSummary start_run(const RunOptions& options);
+/// What `resume` may change in a run: where its bundle is now, and its budget. Each change is written
+/// to config.json and recorded in events.jsonl as a "resume" event.
+struct ResumeChanges {
+  /// The run's bundle in a new place (it must hash as the one the run was made with); empty: the
+  /// path config.json records.
+  std::string bundle;
+  std::optional<long long> generations;  ///< a new generation budget, above the generations done
+  std::optional<double> hours;           ///< a new wall-time budget (0: none)
+};
+
 /// Continue `run_dir` from its checkpoint: checkpoint.prev.json (and a `warn`ing) if the newest is
 /// missing or damaged, generation 0 if neither exists; Error naming both files if neither is
 /// readable. log.csv and events.jsonl are cut back to the checkpoint's generation first.
 RunSummary resume_run(const std::string& run_dir, int threads = 0, const ProgressCallback& progress = {},
-                      long long stop_after = -1, const WarningCallback& warn = {});
+                      long long stop_after = -1, const WarningCallback& warn = {}, const ResumeChanges& changes = {});
 
 /// Settings from an experiment JSON or from a run's config.json.
 ExperimentSettings read_settings_file(const std::string& path);
