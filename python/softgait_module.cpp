@@ -147,7 +147,6 @@ struct PyResult {
   SimResult sim;
   double seconds = 0;
   std::optional<Trajectory> trajectory;
-  int vertices = 0, muscles = 0;
 };
 
 PyResult run_one(const PyBundle& b, const std::string& density, const Genome& genome, const SimSettings& s,
@@ -157,8 +156,6 @@ PyResult run_one(const PyBundle& b, const std::string& density, const Genome& ge
   r.density = density;
   r.steps = s.steps;
   r.configured_substeps = s.substeps;
-  r.vertices = model->vertex_count();
-  r.muscles = static_cast<int>(genome.gait.size());
   const auto t0 = std::chrono::steady_clock::now();
   if (record_every) {
     r.trajectory.emplace();
