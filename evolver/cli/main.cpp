@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
   ev::ReplayRequest replay;
   CLI::App* replay_cmd = app.add_subcommand("replay", "simulate a genome again and render frames, an MP4 and a filmstrip");
   replay_cmd->add_option("source", replay.source, "run folder (its best genome) or genome JSON")->required();
-  replay_cmd->add_option("bundle", replay.bundle, "bundle folder (default with a run folder: the run's bundle)");
+  replay_cmd->add_option("bundle", replay.bundle, "bundle folder (default with a run folder or a genome of one: the run's bundle)");
   replay_cmd->add_option("--density", replay.density, "density (default: the genome's, else the bundle's first)");
   replay_cmd->add_option("--config", replay.config, "settings: experiment JSON or RUN/config.json (default: the run's)");
   replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')");

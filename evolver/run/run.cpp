@@ -38,10 +38,11 @@ std::string g17(double v) {
 std::string absolute_path(const std::string& path) { return fs::absolute(path).lexically_normal().string(); }
 
 // config.json: the experiment and what made the run.
-std::string config_text(const ExperimentSettings& settings, const std::string& bundle, const std::string& hash,
-                        const std::string& version, const std::string& commit) {
+std::string config_text(const ExperimentSettings& settings, const std::string& run_dir, const std::string& bundle,
+                        const std::string& hash, const std::string& version, const std::string& commit) {
   Json extra = Json::object();
   extra["bundle"] = bundle;
+  extra["bundle_relative"] = bundle_relative_to(run_dir, bundle);
   extra["bundle_hash"] = hash;
   extra["version"] = version;
   extra["commit"] = commit;
@@ -182,7 +183,7 @@ RunSummary start_run(const RunOptions& options) {
   if (ec) throw Error(options.out, 0, "cannot create the run folder: " + ec.message());
   RunFiles files{RunFolder(options.out), {}, {}};
   write_file_atomic(files.folder.config_file(),
-                    config_text(settings, absolute_path(options.bundle), hash, kVersion, build_commit()));
+                    config_text(settings, options.out, absolute_path(options.bundle), hash, kVersion, build_commit()));
   files.write_logs();
   return evolve_loop(files, settings, problem, hash, state, *evaluator, options.progress, options.stop_after);
 }
@@ -245,7 +246,7 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   // The changes: checked, written to config.json and recorded as an event of the generation the run
   // continues from.
   Json changed = Json::object();
-  if (bundle_dir != rc.bundle) changed["bundle"] = {{"from", rc.bundle}, {"to", bundle_dir}};
+  if (bundle_dir != rc.recorded_bundle) changed["bundle"] = {{"from", rc.recorded_bundle}, {"to", bundle_dir}};
   if (changes.generations || changes.hours) {
     Overrides o;
     o.generations = changes.generations;
@@ -261,7 +262,7 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
     rc.settings = extended;
   }
   if (!changed.empty()) {
-    write_file_atomic(folder.config_file(), config_text(rc.settings, bundle_dir, hash, rc.version, rc.commit));
+    write_file_atomic(folder.config_file(), config_text(rc.settings, run_dir, bundle_dir, hash, rc.version, rc.commit));
     Json event = {{"generation", state.generation}, {"event", "resume"}};
     for (const auto& [key, value] : changed.items()) event[key] = value;
     files.events.push_back(event.dump());
@@ -295,11 +296,29 @@ ExperimentSettings read_settings_file(const std::string& path) {
 
 EvalReport evaluate_genome(const EvalOptions& options) {
   const Bundle bundle = read_bundle(options.bundle);
-  const std::string density = options.density.empty() ? bundle.manifest.densities.front().name : options.density;
-  SimSettings sim = settings_with_steps(options.config, options.steps).sim;
+  EvalReport report;
+  // A genome a run wrote brings its density and the run's settings; flags override them.
+  const GenomeContext context = options.genome.empty() ? GenomeContext{} : genome_context(options.genome);
+  std::string density = options.density, config = options.config;
+  report.density_from = report.config_from = "the command line";
+  if (density.empty() && !context.density.empty()) {
+    density = context.density;
+    report.density_from = options.genome;
+  }
+  if (density.empty()) {
+    density = bundle.manifest.densities.front().name;
+    report.density_from = "the bundle's first";
+  }
+  if (config.empty() && !context.config.empty()) {
+    config = context.config;
+    report.config_from = context.config;
+  }
+  if (config.empty()) report.config_from = "the defaults";
+  report.recorded_fitness = context.fitness;
+  bundle.density(density);  // the error names the bundle and its densities
+  SimSettings sim = settings_with_steps(config, options.steps).sim;
   if (!options.muscles) sim.muscles.strength = sim.muscles.force = 0;
   const Problem problem(bundle, {density}, sim);
-  EvalReport report;
   report.density = density;
   report.steps = sim.steps;
   const std::vector<std::string> muscles = problem.muscle_names(density);
@@ -335,6 +354,9 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
     o["seconds"] = r.seconds;
     o["substeps"] = r.substeps;
     o["discarded_steps"] = r.discarded_steps;
+    o["density_from"] = r.density_from;
+    o["settings_from"] = r.config_from;
+    if (r.recorded_fitness) o["recorded_fitness"] = *r.recorded_fitness;
     return o.dump() + "\n";
   }
   char b[256];
@@ -345,6 +367,11 @@ std::string format_eval_report(const EvalReport& r, bool as_json) {
   if (r.retried)
     out += ", retried at " + std::to_string(r.substeps) + " substeps (" + std::to_string(r.discarded_steps) +
            " steps of blown-up attempts discarded)";
+  out += "\n  density from " + r.density_from + ", settings from " + r.config_from;
+  if (r.recorded_fitness) {
+    std::snprintf(b, sizeof b, "; recorded fitness %.6g", *r.recorded_fitness);
+    out += b;
+  }
   return out + "\n";
 }
 

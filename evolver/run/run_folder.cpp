@@ -388,9 +388,16 @@ RunConfig read_run_config(const std::string& path) {
   Json experiment = root;
   RunConfig rc;
   json::Object o(root, path, "");
-  rc.bundle = o.string("bundle");
+  rc.recorded_bundle = rc.bundle = o.string("bundle");
   rc.bundle_hash = o.string("bundle_hash");
   rc.version = o.string("version");
+  std::error_code ec;
+  if (root.contains("bundle_relative")) {
+    const fs::path relative = fs::path(path).parent_path() / o.string("bundle_relative");
+    if (!fs::exists(fs::path(rc.bundle) / "bundle.json", ec) && fs::exists(relative / "bundle.json", ec))
+      rc.bundle = fs::absolute(relative).lexically_normal().string();
+  }
+  experiment.erase("bundle_relative");
   experiment.erase("bundle");
   experiment.erase("bundle_hash");
   experiment.erase("version");
@@ -420,6 +427,25 @@ RunConfig read_run_config(const std::string& path) {
                     ", whose Coulomb contact may move differently: the run cannot continue or replay as it ran "
                     "(expected a run made since; start it again with this version)");
   return rc;
+}
+
+std::string bundle_relative_to(const std::string& run_dir, const std::string& bundle_dir) {
+  const fs::path run = fs::absolute(run_dir).lexically_normal(), bundle = fs::absolute(bundle_dir).lexically_normal();
+  return bundle.lexically_relative(run).generic_string();
+}
+
+GenomeContext genome_context(const std::string& genome_file) {
+  GenomeContext c;
+  const Json g = json::read(genome_file);
+  if (g.is_object() && g.contains("density") && g["density"].is_string()) c.density = g["density"].get<std::string>();
+  if (g.is_object() && g.contains("fitness") && g["fitness"].is_number()) c.fitness = g["fitness"].get<double>();
+  const RunFolder run(fs::path(genome_file).parent_path().string());
+  std::error_code ec;
+  if (fs::exists(run.config_file(), ec)) {
+    const Json config = json::read(run.config_file());
+    if (config.is_object() && config.contains("bundle_hash")) c.config = run.config_file();
+  }
+  return c;
 }
 
 }  // namespace softgait::evolve

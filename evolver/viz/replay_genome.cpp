@@ -6,7 +6,7 @@
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/replay.h"
 #include "softgait/evolve/run.h"
-#include "softgait/json_reader.h"
+#include "softgait/evolve/run_folder.h"
 
 namespace softgait::evolve {
 
@@ -18,20 +18,18 @@ ReplayResult replay_genome(const ReplayRequest& request) {
   const std::string genome_path = is_run ? run.best_file() : request.source;
   ReplayOptions options = request.options;
   std::string bundle_dir = request.bundle, config = request.config;
+  const GenomeContext context = genome_context(genome_path);
+  if (config.empty()) config = context.config;  // RUN/best.json: the run's settings
   if (is_run) {
-    if (config.empty()) config = run.config_file();
     if (bundle_dir.empty()) bundle_dir = run.config().bundle;
     if (options.out_dir.empty()) options.out_dir = run.replay_dir();
   }
+  if (bundle_dir.empty() && !context.config.empty()) bundle_dir = read_run_config(context.config).bundle;
   if (bundle_dir.empty()) throw Error("replay: a bundle folder is required with a genome file");
   if (options.out_dir.empty()) throw Error("replay: -o: an output folder is required");
   const SimSettings sim = settings_with_steps(config, request.steps).sim;
 
-  std::string density = request.density;
-  if (density.empty()) {
-    const json::Json g = json::read(genome_path);
-    if (g.is_object() && g.contains("density") && g["density"].is_string()) density = g["density"].get<std::string>();
-  }
+  std::string density = request.density.empty() ? context.density : request.density;
   const Bundle bundle = read_bundle(bundle_dir);
   if (density.empty()) density = bundle.manifest.densities.front().name;
   const Density& d = bundle.density(density);

@@ -96,7 +96,7 @@ def test_vectors_encode_every_gene_within_the_one_table_of_bounds(bundle):
 def test_bad_input_raises_the_one_line_errors_of_the_command_line(bundle, bundle_path, tmp_path):
     with pytest.raises(softgait.Error, match="bundle.json"):
         softgait.Bundle(str(tmp_path / "missing.bundle"))
-    with pytest.raises(softgait.Error, match=r'no density "huge" \(it has: low, medlow'):
+    with pytest.raises(softgait.Error, match=r'no density "huge", expected one of: low, medlow'):
         bundle.mesh("huge")
     g = softgait.random_genome(bundle, 2)
     with pytest.raises(softgait.Error, match='no density "huge"'):

@@ -43,7 +43,9 @@ const Density& Bundle::density(const std::string& name) const {
     if (d.name == name) return d;
     names += (names.empty() ? "" : ", ") + d.name;
   }
-  throw Error("bundle has no density \"" + name + "\" (it has: " + names + ")");
+  const std::string where = manifest_path.empty() ? std::string("bundle")
+                                                  : "bundle " + fs::path(manifest_path).parent_path().string();
+  throw Error(where + " has no density \"" + name + "\", expected one of: " + names);
 }
 
 Manifest parse_manifest(const std::string& text, const std::string& file) {

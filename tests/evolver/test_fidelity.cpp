@@ -56,7 +56,7 @@ TEST(Fidelity, BadInputIsOneLineNamingTheBundle) {
   FidelityOptions o = small(write_voxel_bundle(t));
   o.densities = {"low", "huge"};
   EXPECT_EQ(error_of([&] { measure_fidelity(o); }),
-            o.bundle + ": bundle has no density \"huge\" (it has: low, medlow)");
+            o.bundle + ": bundle " + o.bundle + " has no density \"huge\", expected one of: low, medlow");
   o.densities = {"low"};
   o.reference = "medlow";
   EXPECT_EQ(error_of([&] { measure_fidelity(o); }),

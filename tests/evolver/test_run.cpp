@@ -183,6 +183,26 @@ TEST(Run, ResumeExtendsTheBudgetAndFollowsAMovedBundle) {
   EXPECT_EQ(resume_run(t / "short", 1).generations_run, 0);  // the new place is the recorded one now
 }
 
+TEST(Run, ARunMovedWithItsBundleFindsItByTheRelativePath) {
+  TempDir t;
+  fs::create_directories(t / "project/runs");
+  const std::string bundle = write_voxel_bundle(t / "project/voxel.bundle"), config = write_config(t, kSmallRunConfig);
+  RunOptions o = options(bundle, config, t / "project/runs/a");
+  o.overrides.generations = 2;
+  start_run(o);
+  EXPECT_EQ(json::read(t / "project/runs/a/config.json")["bundle_relative"].get<std::string>(),
+            "../../" + fs::path(bundle).filename().string());
+  fs::rename(t / "project", t / "moved");
+  const std::string moved_bundle = t / ("moved/" + fs::path(bundle).filename().string());
+  EXPECT_EQ(read_run_config(t / "moved/runs/a/config.json").bundle, moved_bundle);
+  const RunSummary s = resume_run(t / "moved/runs/a", 1, {}, -1, {}, {"", 3LL, std::nullopt});
+  EXPECT_EQ(s.next_generation, 3);
+  const RunConfig rc = read_run_config(t / "moved/runs/a/config.json");
+  EXPECT_EQ(rc.recorded_bundle, moved_bundle);
+  EXPECT_NE(text(t / "moved/runs/a/events.jsonl").find("\"bundle\":{\"from\":\"" + bundle + "\",\"to\":\"" + moved_bundle),
+            std::string::npos);
+}
+
 TEST(Run, SigkilledProcessResumesToTheUninterruptedRun) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);
@@ -371,18 +391,32 @@ TEST(Run, EvalOfBestReproducesItsFitnessAndGenomeErrorsNameTheElement) {
   TempDir t;
   const std::string bundle = write_voxel_bundle(t);
   const std::string config = write_config(t, R"({"population": 4, "generations": 3, "steps": 30,
-    "schedule": [{"density": "low", "start_generation": 0}]})");
+    "schedule": [{"density": "medlow", "start_generation": 0}]})");
   start_run(options(bundle, config, t / "r"));
   const json::Json best = json::read(t / "r/best.json");
+  // RUN/best.json alone brings its density (not the bundle's first) and the run's settings.
   EvalOptions e;
   e.bundle = bundle;
   e.genome = t / "r/best.json";
-  e.config = t / "r/config.json";
   const EvalReport report = evaluate_genome(e);
   EXPECT_EQ(report.fitness, best["fitness"].get<double>());
-  EXPECT_EQ(report.density, "low");
+  EXPECT_EQ(report.density, "medlow");
   EXPECT_EQ(report.steps, 30);
-  e.config.clear();
+  EXPECT_EQ(report.density_from, t / "r/best.json");
+  EXPECT_EQ(report.config_from, t / "r/config.json");
+  EXPECT_EQ(report.recorded_fitness, best["fitness"].get<double>());
+  EXPECT_NE(format_eval_report(report, false).find("density from " + t / "r/best.json" + ", settings from " +
+                                                   t / "r/config.json"), std::string::npos);
+  // Flags override both; a density the bundle lacks is named with the ones it has.
+  e.density = "low";
+  e.steps = 20;
+  const EvalReport overridden = evaluate_genome(e);
+  EXPECT_EQ(overridden.density, "low");
+  EXPECT_EQ(overridden.steps, 20);
+  EXPECT_EQ(overridden.density_from, "the command line");
+  e.density = "max";
+  EXPECT_EQ(error_of([&] { evaluate_genome(e); }), "bundle " + bundle + " has no density \"max\", expected one of: low, medlow");
+  e.density = "low";
   e.steps = 30;
   // A genome with a muscle removed, or a renamed muscle, or a value out of bounds.
   json::Json g = best;

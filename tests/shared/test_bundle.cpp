@@ -76,7 +76,7 @@ TEST(Bundle, RoundTrip) {
     EXPECT_EQ(b.manifest.densities[i].vertex_count, static_cast<long long>(dens[i].tet.vertices.size()));
   }
   EXPECT_EQ(&b.density("med"), &b.densities[1]);
-  EXPECT_NE(error_of([&] { b.density("max"); }).find("has no density \"max\" (it has: low, med)"), std::string::npos);
+  EXPECT_NE(error_of([&] { b.density("max"); }).find("has no density \"max\", expected one of: low, med"), std::string::npos);
   EXPECT_EQ(format_manifest(parse_manifest(read_file(dir + "/bundle.json"), "x")), read_file(dir + "/bundle.json"));
 }
 

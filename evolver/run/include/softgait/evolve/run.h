@@ -76,8 +76,10 @@ struct EvalOptions {
   std::string bundle;
   std::string genome;   ///< genome file (empty: a random genome from `seed`)
   std::uint64_t seed = 1;
-  std::string density;  ///< empty: the bundle's first density
-  /// Experiment JSON or a run's config.json whose simulation settings to use (empty: defaults).
+  /// Empty: the genome file's density (a run's best.json names it), else the bundle's first.
+  std::string density;
+  /// Experiment JSON or a run's config.json whose simulation settings to use (empty: the config.json
+  /// of the run folder holding the genome file, else the defaults).
   std::string config;
   std::optional<long long> steps;  ///< overrides the config's (apply_overrides)
   bool muscles = true;  ///< false: muscle strength 0 (the body only settles)
@@ -94,6 +96,8 @@ struct EvalReport {
   int substeps = 0;    ///< substeps of the run reported (more than configured after a retry)
   bool retried = false;
   long discarded_steps = 0;  ///< steps of the attempts that blew up before the retry
+  std::string density_from, config_from;  ///< where the density and the settings came from, in words
+  std::optional<double> recorded_fitness;  ///< the genome file's recorded fitness, when it has one
 };
 
 EvalReport evaluate_genome(const EvalOptions& options);

@@ -2,6 +2,7 @@
 /// A run folder (docs/evolution.md, Run folders): RunFolder names its files, and the readers here
 /// read them; the run (run.h) writes them through it. Plots, reports, replays and experiment
 /// tables read a run through it.
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -74,11 +75,28 @@ RunData read_run(const std::string& dir);
 /// A run folder's config.json: the resolved experiment and the fields a run adds to it.
 struct RunConfig {
   ExperimentSettings settings;
-  std::string bundle, bundle_hash, version;
+  /// Where the run's bundle is now: the recorded absolute path when it holds a bundle, else the
+  /// recorded path relative to the run folder when that does (run and bundle moved together), else
+  /// the recorded absolute path.
+  std::string bundle;
+  std::string recorded_bundle;  ///< the absolute path config.json records
+  std::string bundle_hash, version;
   std::string commit;  ///< the commit that made the run (softgait/version.h); empty before it was recorded
 };
 /// Read a run's config.json; errors name the file and key.
 RunConfig read_run_config(const std::string& path);
+/// The "bundle_relative" config.json records: the path from the run folder `run_dir` to the bundle.
+std::string bundle_relative_to(const std::string& run_dir, const std::string& bundle_dir);
+
+/// The density and settings a genome file brings: a genome a run wrote (RUN/best.json) names its
+/// density, and its folder's config.json holds the settings it was evaluated under.
+struct GenomeContext {
+  std::string density;  ///< the genome's "density", else empty
+  std::string config;   ///< the run's config.json beside the genome, else empty
+  std::optional<double> fitness;  ///< the genome's recorded "fitness", when it has one
+};
+/// Throws Error naming the genome file when it is not JSON.
+GenomeContext genome_context(const std::string& genome_file);
 
 /// The files of the run folder `dir`, the one place they are named (its checkpoints, checkpoint.json
 /// and checkpoint.prev.json, are the run layer's internal checkpoint.h).
