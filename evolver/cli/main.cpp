@@ -25,31 +25,54 @@
 namespace {
 
 void print_progress(const softgait::evolve::Progress& p) {
-  const auto& r = p.record;
-  const long left = static_cast<long>(p.seconds_left);
-  std::fprintf(stderr, "gen %lld/%lld  phase %s  density %s  best %.4g  mean %.4g  %.2f eval/s  %ldh%02ldm%02lds left\n",
-               r.generation + 1, p.generations, to_string(r.phase).c_str(), r.density.c_str(), r.best, r.mean,
-               p.evaluations_per_second, left / 3600, left / 60 % 60, left % 60);
+  std::fprintf(stderr, "%s\n", softgait::evolve::format_progress(p).c_str());
 }
 
-// Under mpirun a rank that dies makes mpirun stop the others with SIGTERM: rank 0 then says so in
-// one line. Every file of the run folder is written by rename, so the last checkpoint is intact.
+// SIGTERM (what a scheduler sends at the end of a job) and SIGINT (Ctrl-C) ask the run to stop at the
+// next evaluation boundary (request_stop): it returns with the folder of its last finished generation
+// and the program exits 128 + the signal. A second signal ends the process at once; every file of the
+// run folder is written by rename, so the last checkpoint is intact either way. Under mpirun rank 0
+// exits at once on SIGTERM (mpirun sends it when a rank has died, and rank 0 may be waiting on it).
 char g_stop_message[4096];
 size_t g_stop_length = 0;
 
-void on_sigterm(int) {
+void on_second_signal_or_mpi(int signal) {
   if (::write(STDERR_FILENO, g_stop_message, g_stop_length) < 0) {}
-  ::_exit(128 + SIGTERM);
+  ::_exit(128 + signal);
 }
 
-void report_sigterm_under_mpi(const std::string& run_dir) {
-  if (softgait::evolve::is_mpi_worker() || softgait::evolve::mpi_launch_size() <= 1) return;
+void on_stop_signal(int signal) {
+  if (softgait::evolve::stop_requested() != 0) on_second_signal_or_mpi(signal);
+  softgait::evolve::request_stop(signal);
+}
+
+void handle_stop_signals(const std::string& folder, const std::string& continue_with) {
+  if (softgait::evolve::is_mpi_worker()) return;
+  const bool mpi = softgait::evolve::mpi_launch_size() > 1;
   const int n = std::snprintf(g_stop_message, sizeof g_stop_message,
-                              "softgait-evolve: %s: stopped by SIGTERM (a rank failed or the job was cancelled); "
-                              "its last checkpoint is intact: continue with `softgait-evolve resume %s`\n",
-                              run_dir.c_str(), run_dir.c_str());
+                              "softgait-evolve: %s: stopped %s; its last checkpoint is intact: continue with `%s`\n",
+                              folder.c_str(),
+                              mpi ? "by SIGTERM (a rank failed or the job was cancelled)"
+                                  : "at once by a second signal",
+                              continue_with.c_str());
   g_stop_length = n > 0 ? std::min(static_cast<size_t>(n), sizeof g_stop_message - 1) : 0;
-  ::signal(SIGTERM, on_sigterm);
+  struct sigaction action {};
+  action.sa_handler = mpi ? on_second_signal_or_mpi : on_stop_signal;
+  sigemptyset(&action.sa_mask);
+  ::sigaction(SIGTERM, &action, nullptr);
+  if (!mpi) ::sigaction(SIGINT, &action, nullptr);
+}
+
+const char* signal_name(int signal) { return signal == SIGINT ? "SIGINT" : signal == SIGTERM ? "SIGTERM" : "a signal"; }
+
+// The line a run stopped by a signal ends with; returns the exit status, 128 + the signal.
+int report_stop(const std::string& folder, int signal, long long next_generation, const std::string& continue_with) {
+  const std::string done = next_generation > 0 ? "after generation " + std::to_string(next_generation - 1) +
+                                                     " (the last in log.csv and the checkpoint)"
+                                               : "before generation 0 finished";
+  std::fprintf(stderr, "softgait-evolve: %s: stopped by %s %s; continue with `%s`\n", folder.c_str(),
+               signal_name(signal), done.c_str(), continue_with.c_str());
+  return 128 + signal;
 }
 
 }  // namespace
@@ -224,16 +247,20 @@ int main(int argc, char** argv) {
       // Under mpirun, ranks 1..N-1 evaluate for rank 0 (docs/evolution.md, "Parallel evaluation").
       if (ev::is_mpi_worker()) return ev::serve_mpi_worker() ? 0 : 1;
       run.progress = print_progress;
-      report_sigterm_under_mpi(run.out);
+      const std::string continue_with = "softgait-evolve resume " + run.out;
+      handle_stop_signals(run.out, continue_with);
       const ev::RunSummary s = ev::start_run(run);
+      if (s.stopped_by) return report_stop(run.out, s.stopped_by, s.next_generation, continue_with);
       std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", run.out.c_str(),
                    s.next_generation, s.best.fitness, s.best.density.c_str());
     } else if (resume_cmd->parsed()) {
       if (ev::is_mpi_worker()) return ev::serve_mpi_worker() ? 0 : 1;
-      report_sigterm_under_mpi(resume_dir);
+      const std::string continue_with = "softgait-evolve resume " + resume_dir;
+      handle_stop_signals(resume_dir, continue_with);
       const ev::RunSummary s = ev::resume_run(
           resume_dir, resume_threads, print_progress, -1,
           [](const std::string& w) { std::fprintf(stderr, "softgait-evolve: warning: %s\n", w.c_str()); }, resume_changes);
+      if (s.stopped_by) return report_stop(resume_dir, s.stopped_by, s.next_generation, continue_with);
       std::fprintf(stderr, "softgait-evolve: %s: %lld generations, best %.6g on %s\n", resume_dir.c_str(),
                    s.next_generation, s.best.fitness, s.best.density.c_str());
     } else if (eval_cmd->parsed()) {
@@ -271,7 +298,15 @@ int main(int argc, char** argv) {
       }
       if (table.out.empty()) throw softgait::Error("-o: a table folder is required");
       table.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
-      ev::run_table(table);
+      const std::string continue_with = "softgait-evolve experiment " + table.spec + " -o " + table.out +
+                                        (table.bundle.empty() ? "" : " --bundle " + table.bundle);
+      handle_stop_signals(table.out, continue_with);
+      const ev::TableResult r = ev::run_table(table);
+      if (r.stopped_by) {
+        std::fprintf(stderr, "softgait-evolve: %s: stopped by %s; every finished generation is kept: continue with `%s`\n",
+                     table.out.c_str(), signal_name(r.stopped_by), continue_with.c_str());
+        return 128 + r.stopped_by;
+      }
       for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
         std::printf("wrote %s/%s\n", table.out.c_str(), f);
     } else if (report_cmd->parsed()) {

@@ -105,15 +105,57 @@ void check_schedule_densities(const ExperimentSettings& s, const Bundle& bundle,
   }
 }
 
+// A stop request (request_stop) met at an evaluation boundary.
+struct RunStopped {};
+
+// The run's evaluator, which stops at the evaluation boundary a stop request falls on: a
+// ThreadEvaluator skips the candidates it has not begun, a serial one is fed one candidate at a time.
+class StoppingEvaluator : public Evaluator {
+ public:
+  explicit StoppingEvaluator(Evaluator& inner) : m_inner(inner) {}
+  std::vector<Evaluation> evaluate(const Problem& problem, const std::string& density,
+                                   const std::vector<Candidate>& batch) override {
+    std::vector<Evaluation> out;
+    if (m_inner.workers() > 1) {
+      out = m_inner.evaluate(problem, density, batch);
+    } else {
+      for (const Candidate& c : batch) {
+        if (stop_requested()) throw RunStopped{};
+        out.push_back(m_inner.evaluate(problem, density, {c}).front());
+      }
+    }
+    if (stop_requested()) throw RunStopped{};
+    return out;
+  }
+  int workers() const override { return m_inner.workers(); }
+
+ private:
+  Evaluator& m_inner;
+};
+
 RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, const Problem& problem,
                        const std::string& hash, EvolutionState& state, Evaluator& evaluator,
                        const ProgressCallback& progress, long long stop_after) {
-  const Evolution evolution(settings.evolution, problem, evaluator);
+  StoppingEvaluator stopping(evaluator);
+  const Evolution evolution(settings.evolution, problem, stopping);
   const std::vector<std::string> muscles = problem.muscle_names(settings.evolution.schedule.front().density);
   RunSummary summary;
   while (!evolution.done(state) && (stop_after < 0 || summary.generations_run < stop_after)) {
     const auto t0 = std::chrono::steady_clock::now();
-    const GenerationRecord rec = evolution.step(state);
+    GenerationRecord rec;
+    const BestGenome best_before = state.best;
+    const long long generation_before = state.generation;
+    try {
+      if (stop_requested()) throw RunStopped{};
+      rec = evolution.step(state);
+    } catch (const RunStopped&) {
+      // The generation is abandoned: the folder holds the last finished one, as a kill would leave it.
+      summary.stopped_by = stop_requested();
+      clear_stop();
+      summary.next_generation = generation_before;
+      summary.best = best_before;
+      return summary;
+    }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.elapsed_seconds += seconds;
     files.log.push_back(log_row(rec, state.elapsed_seconds));
@@ -127,6 +169,7 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
       Progress p;
       p.record = rec;
       p.generations = settings.evolution.generations;
+      p.hours = settings.evolution.hours;
       p.evaluations_per_second = seconds > 0 ? static_cast<double>(rec.evaluations) / seconds : 0;
       const double per_gen = state.elapsed_seconds / static_cast<double>(state.generation);
       p.seconds_left = per_gen * static_cast<double>(settings.evolution.generations - state.generation);
@@ -143,6 +186,17 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
 }
 
 }  // namespace
+
+std::string format_progress(const Progress& p) {
+  const GenerationRecord& r = p.record;
+  const long left = static_cast<long>(std::max(0.0, p.seconds_left));
+  const std::string done = std::to_string(r.generation + 1) + (p.hours > 0 ? "" : "/" + std::to_string(p.generations));
+  char b[320];
+  std::snprintf(b, sizeof b, "gen %lld (%s done)  phase %s  density %s  best %.4g  mean %.4g  %.2f eval/s  %ldh%02ldm%02lds left",
+                r.generation, done.c_str(), to_string(r.phase).c_str(), r.density.c_str(), r.best, r.mean,
+                p.evaluations_per_second, left / 3600, left / 60 % 60, left % 60);
+  return b;
+}
 
 ExperimentSettings resolve_settings(const RunOptions& options) {
   return apply_overrides(options.config.empty() ? ExperimentSettings{} : read_experiment(options.config),

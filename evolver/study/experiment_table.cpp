@@ -121,13 +121,6 @@ Stat stat_of(const std::vector<double>& values) {
   return s;
 }
 
-std::string duration(double seconds) {
-  const long s = static_cast<long>(std::max(0.0, seconds));
-  char b[32];
-  std::snprintf(b, sizeof b, "%ldh%02ldm%02lds", s / 3600, s / 60 % 60, s % 60);
-  return b;
-}
-
 using Say = std::function<void(const std::string&)>;
 
 // A new or empty folder, or one this table made (its table.json equals the plan, the spec path
@@ -169,7 +162,7 @@ void open_table_folder(const std::string& dir, const std::string& plan_text, con
 // Start every run of the plan that has no folder and continue every other one (skipped when it
 // finished before); one result each, in plan order. True when every run has finished.
 bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vector<TableRunResult>& results,
-                   const Say& say) {
+                   const Say& say, int& stopped_by) {
   const std::string& dir = options.out;
   const size_t total = plan.runs.size();
   std::error_code ec;
@@ -183,15 +176,7 @@ bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vect
     const std::string experiment_text = format_experiment(run.settings);
     if (!fs::exists(experiment, ec) || read_file(experiment) != experiment_text) write_file_atomic(experiment, experiment_text);
     const bool by_hours = run.settings.evolution.hours > 0;
-    ProgressCallback progress = [&](const Progress& p) {
-      const GenerationRecord& r = p.record;
-      char b[256];
-      std::snprintf(b, sizeof b, "  gen %lld%s  phase %s  density %s  best %.4g  mean %.4g  %.2f eval/s  %s left",
-                    r.generation + 1, by_hours ? "" : ("/" + std::to_string(p.generations)).c_str(),
-                    to_string(r.phase).c_str(), r.density.c_str(), r.best, r.mean, p.evaluations_per_second,
-                    duration(p.seconds_left).c_str());
-      say("[" + label + "]" + b);
-    };
+    ProgressCallback progress = [&](const Progress& p) { say("[" + label + "]  " + format_progress(p)); };
 
     // A folder without config.json holds at most a killed writer's temporaries: start again.
     if (fs::exists(run_dir, ec) && !fs::exists(RunFolder(run_dir).config_file(), ec)) {
@@ -239,6 +224,10 @@ bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vect
         std::to_string(summary.generations_run) + " now), best " + fmt("%.4g", summary.best.fitness) + " on " +
         summary.best.density);
     results.push_back(r);
+    if (summary.stopped_by) {  // a stop request stops the table, not only this run
+      stopped_by = summary.stopped_by;
+      return false;
+    }
   }
   return all_finished;
 }
@@ -372,7 +361,7 @@ TableResult run_table(const TableOptions& options) {
   };
   open_table_folder(options.out, format_table_plan(result.plan), options.spec);
   // stop_after: nothing is summarised until every run is finished
-  if (!run_every_run(options, result.plan, result.runs, say)) return result;
+  if (!run_every_run(options, result.plan, result.runs, say, result.stopped_by)) return result;
   read_back(result.plan, options.out, reevaluate_bests(options, result.plan, say), result.runs);
   result.rows = summarise(result.plan, result.runs);
   write_outputs(options.out, result);

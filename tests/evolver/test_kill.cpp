@@ -155,3 +155,79 @@ TEST(Kill, TenRandomSigkillsAndResumesGiveTheUninterruptedRun) {
     EXPECT_TRUE(f.find(".tmp-") == std::string::npos && f.find(".new") == std::string::npos) << "left behind: " << f;
   }
 }
+
+namespace {
+
+long log_rows(const std::string& run) {
+  if (!exists(run + "/log.csv")) return 0;
+  const std::string csv = read_file(run + "/log.csv");
+  return std::max(0L, static_cast<long>(std::count(csv.begin(), csv.end(), '\n')) - 1);
+}
+
+}  // namespace
+
+// SIGTERM (a scheduler's end of job) and SIGINT (Ctrl-C) stop a run at an evaluation boundary: one
+// line says how to resume, the exit status is 128 + the signal, log.csv ends at the checkpoint's
+// generation; a second signal stops at once. Resumed, the run is the uninterrupted one.
+TEST(Kill, SigtermAndSigintStopAtAnEvaluationBoundaryAndTheRunResumes) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t / "voxel.bundle");
+  const std::string config = write_text(t / "exp.json", R"({
+  "mode": "coevolution", "population": 4, "generations": 10, "generations_per_phase": 3,
+  "cull_fraction": 0.5, "steps": 400, "schedule": [ {"density": "low", "start_generation": 0} ] })");
+  const std::string hash = bundle_hash(read_bundle(bundle).manifest);
+  ASSERT_TRUE(start_run(options(bundle, config, t / "whole")).finished);
+  const std::string run = t / "stopped";
+  struct Stop {
+    std::vector<int> signals;
+    const char* expected;
+  };
+  // A second signal stops at once, in the middle of an evaluation of about a second (20000 steps).
+  {
+    const std::string slow = write_text(t / "slow.json", R"({"population": 4, "generations": 2, "steps": 20000,
+      "schedule": [ {"density": "low", "start_generation": 0} ] })");
+    const std::string err = t / "twice.err";
+    const pid_t pid = spawn({"run", bundle, "--config", slow, "-o", t / "twice", "--threads", "1"}, err);
+    int status = 0;
+    ASSERT_TRUE(spin_until(pid, &status, [&] { return exists(t / "twice/log.csv"); })) << read_file(err);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    ::kill(pid, SIGINT);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // two pending signals would be one
+    ::kill(pid, SIGINT);
+    ::waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status);
+    EXPECT_EQ(WEXITSTATUS(status), 128 + SIGINT);
+    EXPECT_NE(read_file(err).find("stopped at once by a second signal; its last checkpoint is intact: continue with "
+                                  "`softgait-evolve resume " + t / "twice" + "`"),
+              std::string::npos)
+        << read_file(err);
+  }
+  const std::vector<Stop> stops = {{{SIGTERM}, "stopped by SIGTERM after generation "},
+                                   {{SIGINT}, "stopped by SIGINT after generation "}};
+  for (size_t k = 0; k < stops.size(); ++k) {
+    const std::string err = t / ("child" + std::to_string(k) + ".err");
+    const long rows = log_rows(run);
+    const pid_t pid = k == 0 ? spawn({"run", bundle, "--config", config, "-o", run, "--threads", "2"}, err)
+                             : spawn({"resume", run, "--threads", "1"}, err);
+    ASSERT_GT(pid, 0);
+    int status = 0;
+    ASSERT_TRUE(spin_until(pid, &status, [&] { return log_rows(run) > rows; })) << read_file(err);
+    for (int s : stops[k].signals) ::kill(pid, s);
+    ::waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFEXITED(status)) << "stop " << k << ": killed by signal " << WTERMSIG(status);
+    EXPECT_EQ(WEXITSTATUS(status), 128 + stops[k].signals.front()) << read_file(err);
+    const std::string said = read_file(err);
+    EXPECT_NE(said.find(stops[k].expected), std::string::npos) << said;
+    EXPECT_NE(said.find("continue with `softgait-evolve resume " + run + "`"), std::string::npos) << said;
+    const LoadedCheckpoint loaded = load_checkpoint(run, hash);
+    ASSERT_TRUE(loaded.found && loaded.warning.empty()) << loaded.warning;
+    EXPECT_EQ(log_rows(run), loaded.state.generation);  // stopped at a boundary: logs end at the checkpoint
+    EXPECT_NE(said.find("after generation " + std::to_string(loaded.state.generation - 1) + " "), std::string::npos)
+        << said;
+  }
+  const auto [code, out] = run_cli({"resume", run, "--threads", "2"});
+  ASSERT_EQ(code, 0) << out;
+  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
+  EXPECT_EQ(read_file(t / "whole/events.jsonl"), read_file(run + "/events.jsonl"));
+  EXPECT_EQ(read_file(t / "whole/best.json"), read_file(run + "/best.json"));
+}

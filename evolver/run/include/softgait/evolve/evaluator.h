@@ -28,6 +28,15 @@ class ThreadEvaluator : public Evaluator {
 /// process, so make one such evaluator per process).
 std::unique_ptr<Evaluator> make_evaluator(int threads);
 
+/// Ask for a stop from outside, e.g. from a signal handler (async-signal-safe: it only stores
+/// `signal`, which must not be 0). A ThreadEvaluator skips the candidates it has not begun, and a run
+/// (run.h) returns at that evaluation boundary, its folder as the last finished generation left it.
+void request_stop(int signal) noexcept;
+/// The signal of the pending stop request; 0 when there is none.
+int stop_requested() noexcept;
+/// Forget the stop request (a run does once it has stopped for it).
+void clear_stop() noexcept;
+
 /// Ranks of the MPI launch this process belongs to (mpirun -np N), from the launcher's
 /// environment (OMPI_COMM_WORLD_SIZE, PMI_SIZE); 1 without mpirun.
 int mpi_launch_size();

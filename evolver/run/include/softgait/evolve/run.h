@@ -17,10 +17,15 @@ namespace softgait::evolve {
 struct Progress {
   GenerationRecord record;
   long long generations = 0;     ///< generation budget
+  double hours = 0;              ///< wall-time budget (0: none)
   double evaluations_per_second = 0;  ///< of this generation
   double seconds_left = 0;       ///< estimate from the mean generation time and the budgets
 };
 using ProgressCallback = std::function<void(const Progress&)>;
+/// The progress line: `gen 11 (12/60 done)  phase gait  density low  best 1.63  mean 0.82  3.1
+/// eval/s  0h21m10s left`, the generation numbered from 0 as in log.csv; `(12 done)` under a
+/// wall-time budget.
+std::string format_progress(const Progress& p);
 /// Receives one-line warnings (e.g. resume fell back to checkpoint.prev.json); the CLI prints them.
 using WarningCallback = std::function<void(const std::string&)>;
 
@@ -44,6 +49,9 @@ struct RunSummary {
   long long next_generation = 0;
   bool finished = false;           ///< the budget is spent
   BestGenome best;
+  /// The signal of the stop request (request_stop, evaluator.h) the run stopped for, 0 when none. A
+  /// stopped run's folder is that of its last finished generation (next_generation): resume continues it.
+  int stopped_by = 0;
 };
 
 /// Create the run folder and evolve until the budget is spent (or stop_after generations).

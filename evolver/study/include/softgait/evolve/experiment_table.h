@@ -84,6 +84,7 @@ struct TableRow {
 
 struct TableResult {
   bool complete = false;  ///< every run finished and the outputs were written
+  int stopped_by = 0;     ///< the signal of the stop request (request_stop) a run stopped for, 0 when none
   TablePlan plan;
   std::vector<TableRunResult> runs;
   std::vector<TableRow> rows;
