@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -331,6 +332,8 @@ PYBIND11_MODULE(_softgait, m) {
         return d;
       })
       .def("to_dict", &genome_dict, "The genome file's JSON object.")
+      .def_property_readonly("hash", [](const Genome& g) { return genome_hash(g.gait, g.properties); },
+                             "Identity of the genes (32 hex digits): the genome column of individuals.csv.")
       .def_static("from_dict", &genome_from_dict, py::arg("data"), py::arg("muscles") = py::none(),
                   "A genome from a genome file's JSON object (checked as the file is).")
       .def_static("read", [](const py::object& path, const py::object& muscles) {
@@ -501,6 +504,11 @@ PYBIND11_MODULE(_softgait, m) {
     // The files' complete lines, for pandas (a running writer may have added some since the check).
     d["log_lines"] = complete_lines(read_file(folder.log_file()));
     d["event_lines"] = data.events.empty() ? std::vector<std::string>{} : complete_lines(read_file(folder.events_file()));
+    std::error_code ec;
+    const bool has_individuals = std::filesystem::exists(folder.individuals_file(), ec);
+    d["individuals_lines"] = has_individuals ? complete_lines(read_file(folder.individuals_file())) : std::vector<std::string>{};
+    d["genome_lines"] = has_individuals && std::filesystem::exists(folder.genomes_file(), ec)
+                            ? complete_lines(read_file(folder.genomes_file())) : std::vector<std::string>{};
     py::list switches;
     for (const SwitchEvent& s : data.mesh_switches) {
       py::dict e;

@@ -161,6 +161,31 @@ void hand_over_best(const Population& pop, const std::string& density, long long
   }
 }
 
+// The members of `pop` as evaluated on `density` with `partner`: the simulation of `runs` when they
+// ran in it, else the cached result.
+void record_individuals(const Population& pop, const Candidate& partner, const std::string& density, const Runs& runs,
+                        const FitnessCache& cache, std::vector<IndividualRecord>& out) {
+  for (const Individual& ind : pop.members) {
+    IndividualRecord r;
+    r.id = ind.id;
+    r.parent_a = ind.parent_a;
+    r.parent_b = ind.parent_b;
+    r.density = density;
+    r.genome = candidate_of(ind, pop.genes, partner);
+    const auto run = std::find_if(runs.begin(), runs.end(), [&](const auto& p) { return p.first == ind.id; });
+    r.simulated = run != runs.end();
+    if (r.simulated) {
+      r.evaluation = run->second;
+    } else {
+      r.evaluation = cache.at(genome_key(r.genome.gait, r.genome.properties, density));
+      r.evaluation.substeps = 0;
+      r.evaluation.discarded_steps = 0;
+      r.evaluation.seconds = 0;
+    }
+    out.push_back(std::move(r));
+  }
+}
+
 }  // namespace
 
 Population& Evolution::active(EvolutionState& state, Phase phase) const {
@@ -194,6 +219,7 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
     Population before = pop;
     const long on_old_mesh = evaluate(before, state.partner, state.density, m_problem, m_evaluator, state.cache, &old_mesh_runs);
     rec.evaluations += on_old_mesh;
+    record_individuals(before, state.partner, state.density, old_mesh_runs, state.cache, rec.individuals);
     rec.evaluations += evaluate(pop, state.partner, rec.density, m_problem, m_evaluator, state.cache, &new_mesh_runs);
     std::vector<double> fa, fb;
     for (size_t i = 0; i < pop.members.size(); ++i) {
@@ -221,6 +247,9 @@ GenerationRecord Evolution::step(EvolutionState& state) const {
   for (const auto& [id, e] : runs)
     if (e.diverged) diverged.emplace_back(id, e.reason);
   sort_population(pop);
+  Runs simulated = new_mesh_runs;
+  simulated.insert(simulated.end(), runs.begin(), runs.end());
+  record_individuals(pop, state.partner, rec.density, simulated, state.cache, rec.individuals);
   rec.best = pop.members.front().fitness;
   double sum = 0;
   int ok = 0;

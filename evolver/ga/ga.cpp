@@ -96,7 +96,11 @@ void breed(Population& population, const GaSettings& settings, std::uint64_t see
     if (population.genes != GeneSet::Gait) properties = crossover(rng, pa.properties, pb.properties);
     mutate(rng, population.genes != GeneSet::Properties ? &gait : nullptr,
            population.genes != GeneSet::Gait ? &properties : nullptr, settings.mutation_scale);
-    add_member(population, gait, properties).evaluated = false;
+    const long long parent_a = pa.id, parent_b = pb.id;  // add_member may move the members
+    Individual& child = add_member(population, gait, properties);
+    child.evaluated = false;
+    child.parent_a = parent_a;
+    child.parent_b = parent_b;
   }
 }
 

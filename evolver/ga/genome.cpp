@@ -168,6 +168,7 @@ Genome parse_genome(const std::string& text, const std::string& file, const std:
   if (top.has("density")) top.string("density");
   if (top.has("generation")) top.integer("generation", 0, 1LL << 60);
   if (top.has("status")) top.string("status");
+  const std::string hash = top.has("genome") ? top.string("genome") : std::string();  // a genomes.jsonl line's
   Genome g;
   const json::Json& gait = top.at("gait");
   if (!gait.is_array()) top.fail("gait", "expected an array of muscle waves");
@@ -186,6 +187,9 @@ Genome parse_genome(const std::string& text, const std::string& file, const std:
   for (const MaterialProperty& m : kMaterialProperties) g.properties.*m.member = p.number(m.name);
   p.finish();
   top.finish();
+  if (!hash.empty() && hash != genome_hash(g.gait, g.properties))
+    top.fail("genome", "is " + hash + ", but the genes hash to " + genome_hash(g.gait, g.properties) +
+                           ", expected the hash of these genes");
   check_genome(g, expected, file);
   return g;
 }
@@ -212,6 +216,8 @@ std::string genome_key(const Gait& gait, const Material& properties, const std::
   std::string reversed(bytes.rbegin(), bytes.rend());
   return density + ":" + content_hash(bytes) + content_hash(reversed);
 }
+
+std::string genome_hash(const Gait& gait, const Material& properties) { return genome_key(gait, properties, "").substr(1); }
 
 std::vector<GeneInfo> gene_layout(const std::vector<std::string>& muscles, GeneScale scale) {
   const bool unit = scale == GeneScale::Unit;

@@ -1,5 +1,6 @@
 #include "softgait/evolve/problem.h"
 
+#include <chrono>
 #include <string>
 
 #include "softgait/error.h"
@@ -68,8 +69,10 @@ std::vector<std::string> Problem::muscle_names(const std::string& density) const
 }
 
 Evaluation Problem::evaluate(const std::string& density, const Candidate& candidate) const {
+  const auto t0 = std::chrono::steady_clock::now();
   const SimResult r = simulate(model(density), candidate.properties, candidate.gait, m_sim);
   Evaluation e;
+  e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   e.fitness = r.fitness;
   e.distance = r.distance;
   e.diverged = r.status == SimStatus::Diverged;

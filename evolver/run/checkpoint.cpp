@@ -48,6 +48,7 @@ Json individual_json(const Individual& ind) {
   o["properties"] = material_json(ind.properties);
   o["fitness"] = num(ind.fitness);
   o["evaluated"] = ind.evaluated;
+  if (ind.parent_a >= 0) o["parents"] = Json::array({ind.parent_a, ind.parent_b});
   return o;
 }
 Json population_json(const Population& p) {
@@ -108,6 +109,15 @@ struct Reader {
     ind.properties = material(o.at("properties"), o.where("properties"));
     ind.fitness = number(o.at("fitness"), o.where("fitness"));
     ind.evaluated = o.boolean("evaluated", false);
+    if (o.has("parents")) {  // absent: drawn at random, or written before parents were recorded
+      const Json& a = array(o.at("parents"), o.where("parents"));
+      if (a.size() != 2) fail(o.where("parents"), "expected [parent_a, parent_b]");
+      for (size_t k = 0; k < 2; ++k) {
+        if (!a[k].is_number_integer() || a[k].get<long long>() < 0 || a[k].get<long long>() >= ind.id)
+          fail(json::item(o.where("parents"), k), "expected the id of an earlier member");
+        (k == 0 ? ind.parent_a : ind.parent_b) = a[k].get<long long>();
+      }
+    }
     o.finish();
     return ind;
   }

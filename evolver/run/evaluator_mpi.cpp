@@ -125,6 +125,7 @@ std::vector<char> encode(std::uint64_t index, const Evaluation& e) {
   w.put_string(e.reason);
   w.put(static_cast<std::int64_t>(e.substeps));
   w.put(static_cast<std::int64_t>(e.discarded_steps));
+  w.put(e.seconds);
   return w.bytes();
 }
 Evaluation decode_evaluation(const std::vector<char>& bytes, std::uint64_t* index) {
@@ -137,6 +138,7 @@ Evaluation decode_evaluation(const std::vector<char>& bytes, std::uint64_t* inde
   e.reason = r.get_string();
   e.substeps = static_cast<int>(r.get<std::int64_t>());
   e.discarded_steps = static_cast<long>(r.get<std::int64_t>());
+  e.seconds = r.get<double>();
   return e;
 }
 

@@ -6,6 +6,9 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <cerrno>
+#include <cstring>
+#include <set>
 #include <sstream>
 
 #include "softgait/bundle.h"
@@ -25,6 +28,8 @@ using json::Json;
 namespace {
 
 constexpr const char* kLogHeader = "generation,phase,density,best,mean,diverged,evaluations,wall_seconds";
+constexpr const char* kIndividualsHeader =
+    "generation,phase,density,id,parent_a,parent_b,simulated,fitness,distance,status,substeps,seconds,genome";
 
 std::string g17(double v) {
   char b[40];
@@ -50,10 +55,86 @@ std::string config_text(const ExperimentSettings& settings, const std::string& r
   return format_experiment(settings, extra.dump());
 }
 
+// Append `text` to `path` (individuals.csv, genomes.jsonl grow by appending: rewriting them every
+// generation would cost the square of their length; resume cuts a line a kill left unfinished).
+void append_file(const std::string& path, const std::string& text) {
+  std::FILE* f = std::fopen(path.c_str(), "ab");
+  if (!f) throw Error(path, 0, std::string("cannot open to append: ") + std::strerror(errno));
+  const bool written = std::fwrite(text.data(), 1, text.size(), f) == text.size() && std::fflush(f) == 0;
+  const int error = errno;
+  std::fclose(f);
+  if (!written) throw Error(path, 0, std::string("cannot append: ") + std::strerror(error));
+}
+
 struct RunFiles {
   RunFolder folder;
   std::vector<std::string> log;     // rows without the header
   std::vector<std::string> events;  // lines
+  std::set<std::string> genomes;    // the hashes genomes.jsonl holds
+
+  // A generation's rows of individuals.csv and its new genomes in genomes.jsonl, appended before
+  // its log rows and checkpoint are written.
+  void append_individuals(const GenerationRecord& rec, const std::vector<std::string>& muscles) {
+    std::string rows, lines;
+    for (const IndividualRecord& r : rec.individuals) {
+      const Evaluation& e = r.evaluation;
+      const std::string hash = genome_hash(r.genome.gait, r.genome.properties);
+      const auto id_or_empty = [](long long id) { return id < 0 ? std::string() : std::to_string(id); };
+      char seconds[32] = "";
+      if (r.simulated) std::snprintf(seconds, sizeof seconds, "%.4f", e.seconds);
+      rows += std::to_string(rec.generation) + "," + to_string(rec.phase) + "," + r.density + "," +
+              std::to_string(r.id) + "," + id_or_empty(r.parent_a) + "," + id_or_empty(r.parent_b) + "," +
+              (r.simulated ? "1," : "0,") + (e.diverged ? "" : g17(e.fitness)) + "," + g17(e.distance) + "," +
+              (e.diverged ? "diverged," : "ok,") + (r.simulated ? std::to_string(e.substeps) : "") + "," + seconds +
+              "," + hash + "\n";
+      if (!genomes.insert(hash).second) continue;
+      Json line = json::parse(format_genome(Genome{muscles, r.genome.gait, r.genome.properties}), "genome");
+      line["genome"] = hash;
+      line["generation"] = rec.generation;
+      lines += line.dump() + "\n";
+    }
+    append_file(folder.individuals_file(), rows);
+    append_file(folder.genomes_file(), lines);
+  }
+
+  // Resume: individuals.csv and genomes.jsonl without the lines of generations from `generation` on
+  // (and without a line a kill cut short), rewritten only when that drops a line; a folder from
+  // before they existed gets them empty.
+  void cut_individuals(long long generation) {
+    std::error_code ec;
+    std::string csv = std::string(kIndividualsHeader) + "\n", jsonl;
+    bool cut_csv = true, cut_jsonl = true;
+    const std::string individuals = folder.individuals_file(), genome_file = folder.genomes_file();
+    if (fs::exists(individuals, ec)) {
+      const std::string all = read_file(individuals);
+      const std::vector<std::string> lines = complete_lines(all);
+      for (size_t i = 1; i < lines.size(); ++i) {
+        long long g = -1;
+        const std::string& row = lines[i];
+        const auto [end, err] = std::from_chars(row.data(), row.data() + row.size(), g);
+        if (err != std::errc() || end == row.data() + row.size() || *end != ',')
+          throw Error(individuals, static_cast<long>(i + 1), "expected a generation number and a comma at the start of the row");
+        if (g < generation) csv += row + "\n";
+      }
+      cut_csv = csv != all;
+    }
+    if (fs::exists(genome_file, ec)) {
+      const std::string all = read_file(genome_file);
+      const std::vector<std::string> lines = complete_lines(all);
+      for (size_t i = 0; i < lines.size(); ++i) {
+        const Json line = json::parse(lines[i], genome_file + ":" + std::to_string(i + 1));
+        if (!line.is_object() || !line.contains("generation") || !line["generation"].is_number_integer() ||
+            !line.contains("genome") || !line["genome"].is_string())
+          throw Error(genome_file, static_cast<long>(i + 1), "expected an object with \"generation\" and \"genome\"");
+        if (line["generation"].get<long long>() >= generation) continue;
+        genomes.insert(line["genome"].get<std::string>());
+        jsonl += lines[i] + "\n";
+      }
+      cut_jsonl = jsonl != all;
+    }
+    if (cut_csv) write_file_atomic(individuals, csv);
+    if (cut_jsonl) write_file_atomic(genome_file, jsonl);
+  }
 
   void write_logs() const {
     std::string csv = std::string(kLogHeader) + "\n";
@@ -158,6 +239,7 @@ RunSummary evolve_loop(RunFiles& files, const ExperimentSettings& settings, cons
     }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.elapsed_seconds += seconds;
+    files.append_individuals(rec, muscles);
     files.log.push_back(log_row(rec, state.elapsed_seconds));
     for (const GenerationEvent& e : rec.events) files.events.push_back(format_event(rec.generation, e));
     // Logs first, checkpoint last: a kill in between leaves logs that resume cuts back.
@@ -235,10 +317,11 @@ RunSummary start_run(const RunOptions& options) {
   EvolutionState state = Evolution(settings.evolution, problem, *evaluator).initial_state();
   fs::create_directories(options.out, ec);
   if (ec) throw Error(options.out, 0, "cannot create the run folder: " + ec.message());
-  RunFiles files{RunFolder(options.out), {}, {}};
+  RunFiles files{RunFolder(options.out), {}, {}, {}};
   write_file_atomic(files.folder.config_file(),
                     config_text(settings, options.out, absolute_path(options.bundle), hash, kVersion, build_commit()));
   files.write_logs();
+  files.cut_individuals(0);  // their headers
   return evolve_loop(files, settings, problem, hash, state, *evaluator, options.progress, options.stop_after);
 }
 
@@ -268,7 +351,7 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
   if (!loaded.warning.empty() && warn) warn(loaded.warning);
   EvolutionState state = loaded.state;
   // Cut the logs back to the checkpoint: rows and events of generations it does not contain go.
-  RunFiles files{folder, {}, {}};
+  RunFiles files{folder, {}, {}, {}};
   {
     std::istringstream csv(fs::exists(folder.log_file()) ? read_file(folder.log_file()) : "");
     std::string line;
@@ -323,6 +406,7 @@ RunSummary resume_run(const std::string& run_dir, int threads, const ProgressCal
     rc.bundle = bundle_dir;
   }
   files.write_logs();
+  files.cut_individuals(state.generation);
   const Problem problem(bundle, density_names(rc.settings), rc.settings.sim);
   evaluator->connect({rc.bundle, density_names(rc.settings), rc.settings.sim});
   write_best(folder, state.best, problem.muscle_names(rc.settings.evolution.schedule.front().density));

@@ -87,7 +87,9 @@ class Problem:
 class Run:
     """A run folder read into pandas: log (a row a generation), events (a row an event), the mesh
     switches (generation, from, to, transfer_ratio, rank_correlation, ...), the best genome and
-    its fields (fitness, density, generation), and config.json as a dict."""
+    its fields (fitness, density, generation), config.json as a dict, individuals.csv (a row a
+    member evaluated; an empty DataFrame for a run made before it existed) and genomes.jsonl as a dict from the
+    genome column's hash to its Genome."""
 
     path: str
     config: dict
@@ -96,6 +98,8 @@ class Run:
     mesh_switches: "object"
     best: dict
     best_genome: Genome
+    individuals: "object"
+    genomes: dict
 
 
 def read_run(path):
@@ -106,7 +110,7 @@ def read_run(path):
     import pandas as pd
 
     files = _softgait._run_files(os.fspath(path))
-    log = pd.read_csv(io.StringIO("\n".join(files["log_lines"]) + "\n"))
+    log = pd.read_csv(io.StringIO("\n".join(files["log_lines"]) + "\n"), float_precision="round_trip")
     events = [json.loads(line) for line in files["event_lines"] if line.strip()]
     with open(files["config"], encoding="utf-8") as f:
         config = json.load(f)
@@ -120,4 +124,14 @@ def read_run(path):
                                      "rank_correlation", "simulations_from", "from_log"])
     for column in ("transfer_ratio", "best_before", "best_after", "rank_correlation"):
         switches[column] = [math.nan if v is None else v for v in switches[column]]
-    return Run(os.fspath(path), config, log, pd.DataFrame(events), switches, best, best_genome)
+    lines = files["individuals_lines"]
+    integers = {"parent_a": "Int64", "parent_b": "Int64", "substeps": "Int64"}  # empty cells: <NA>
+    individuals = (pd.read_csv(io.StringIO("\n".join(lines) + "\n"), float_precision="round_trip", dtype=integers)
+                   if lines else pd.DataFrame())
+    if len(individuals):
+        individuals["simulated"] = individuals["simulated"].astype(bool)
+    genomes = {}
+    for line in files["genome_lines"]:
+        data = json.loads(line)
+        genomes[data["genome"]] = Genome.from_dict(data)
+    return Run(os.fspath(path), config, log, pd.DataFrame(events), switches, best, best_genome, individuals, genomes)

@@ -35,6 +35,21 @@ def test_the_best_genome_simulates_to_the_fitness_the_evolver_gave_it(run_dir, b
     assert r.fitness == run.best["fitness"]
 
 
+def test_individuals_are_every_member_of_every_generation_and_their_genomes_simulate_to_their_fitness(run_dir, bundle):
+    run = softgait.read_run(run_dir)
+    ind = run.individuals
+    assert ind.groupby("generation")["simulated"].sum().tolist() == run.log["evaluations"].tolist()
+    on_own_mesh = ind[ind["density"] == ind["generation"].map(run.log.set_index("generation")["density"])]
+    assert on_own_mesh.groupby("generation")["fitness"].max().tolist() == run.log["best"].tolist()
+    assert (on_own_mesh.groupby("generation").size() == 6).all()
+    assert set(ind["genome"]) == set(run.genomes)
+    row = ind[ind["simulated"] & ind["parent_a"].notna()].iloc[0]
+    genome = run.genomes[row["genome"]]
+    assert genome.hash == row["genome"]
+    r = softgait.simulate(bundle, genome, row["density"], config=str(run_dir / "config.json"))
+    assert r.fitness == row["fitness"]
+
+
 def test_a_damaged_run_folder_raises_the_readers_error(run_dir, tmp_path):
     broken = tmp_path / "broken"
     broken.mkdir()

@@ -178,6 +178,17 @@ inline const char* kSmallRunConfig = R"({
   "schedule": [ {"density": "low", "start_generation": 0}, {"density": "medlow", "start_generation": 5} ]
 })";
 
+// individuals.csv without its wall-time column (seconds, the second to last).
+inline std::string individuals_without_time(const std::string& run) {
+  std::istringstream in(read_file(run + "/individuals.csv"));
+  std::string line, out;
+  while (std::getline(in, line)) {
+    const size_t last = line.rfind(','), before = line.rfind(',', last - 1);
+    out += line.substr(0, before) + line.substr(last) + "\n";
+  }
+  return out;
+}
+
 inline long count_lines(const std::string& s) { return static_cast<long>(std::count(s.begin(), s.end(), '\n')); }
 
 }  // namespace softgait::evolve::test

@@ -212,7 +212,13 @@ TEST(Checkpoint, FullDiskKeepsTheOldCheckpointAndResumesOnceThereIsSpace) {
   Fixture f;
   const std::string run = f.part("part", 2);
   // The checkpoint grows every generation (the fitness cache): a limit just above the current one
-  // lets the logs through and stops the next checkpoint.
+  // lets the logs through and stops the next checkpoint. genomes.jsonl, appended before the
+  // checkpoint, is larger still: a limit just above it stops its append first.
+  expect_clean_full_disk_failure(f, run, static_cast<rlim_t>(fs::file_size(run + "/genomes.jsonl")) + 16,
+                                 "genomes.jsonl: cannot append: File too large");
+  // A folder from before individuals.csv and genomes.jsonl gets them, empty up to the checkpoint.
+  fs::remove(run + "/individuals.csv");
+  fs::remove(run + "/genomes.jsonl");
   const auto cp_size = static_cast<rlim_t>(fs::file_size(run + "/checkpoint.json"));
   expect_clean_full_disk_failure(f, run, cp_size + 16,
                                  "checkpoint.json: cannot write the new checkpoint (" + run +

@@ -149,6 +149,8 @@ TEST(Kill, TenRandomSigkillsAndResumesGiveTheUninterruptedRun) {
   EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
   EXPECT_EQ(read_file(t / "whole/events.jsonl"), read_file(run + "/events.jsonl"));
   EXPECT_EQ(read_file(t / "whole/best.json"), read_file(run + "/best.json"));
+  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(run));
+  EXPECT_EQ(read_file(t / "whole/genomes.jsonl"), read_file(run + "/genomes.jsonl"));
   // No temporary file of a killed process is left in the finished run folder.
   for (const auto& e : fs::directory_iterator(run)) {
     const std::string f = e.path().filename().string();
@@ -230,4 +232,6 @@ TEST(Kill, SigtermAndSigintStopAtAnEvaluationBoundaryAndTheRunResumes) {
   EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
   EXPECT_EQ(read_file(t / "whole/events.jsonl"), read_file(run + "/events.jsonl"));
   EXPECT_EQ(read_file(t / "whole/best.json"), read_file(run + "/best.json"));
+  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(run));
+  EXPECT_EQ(read_file(t / "whole/genomes.jsonl"), read_file(run + "/genomes.jsonl"));
 }

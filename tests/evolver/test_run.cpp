@@ -51,6 +51,8 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   EXPECT_EQ(log_without_time(t / "a"), log_without_time(t / "b"));
   EXPECT_EQ(text(t / "a/best.json"), text(t / "b/best.json"));
   EXPECT_EQ(text(t / "a/events.jsonl"), text(t / "b/events.jsonl"));
+  EXPECT_EQ(individuals_without_time(t / "a"), individuals_without_time(t / "b"));
+  EXPECT_EQ(text(t / "a/genomes.jsonl"), text(t / "b/genomes.jsonl"));
   // 6 rows and a header; the switch to medlow happened at generation 5 and was logged.
   const std::string log = log_without_time(t / "a");
   EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 7);
@@ -130,6 +132,8 @@ TEST(Run, ResumeGivesTheUninterruptedRun) {
   EXPECT_EQ(log_without_time(t / "whole"), log_without_time(t / "part"));
   EXPECT_EQ(text(t / "whole/best.json"), text(t / "part/best.json"));
   EXPECT_EQ(text(t / "whole/events.jsonl"), text(t / "part/events.jsonl"));
+  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(t / "part"));
+  EXPECT_EQ(text(t / "whole/genomes.jsonl"), text(t / "part/genomes.jsonl"));
   // A finished run resumes to nothing.
   EXPECT_EQ(resume_run(t / "part", 1).generations_run, 0);
 }
@@ -527,4 +531,90 @@ TEST(Run, ABundleCalibratedForAnotherElasticityIsRefused) {
             dir + "/bundle.json: muscle_calibration.elasticity: the muscles are calibrated for \"tet\", the experiment's "
             "elasticity is \"nodal\" (expected the same: set the experiment's, or rebuild the bundle with "
             "softgait-author build --elasticity nodal; bundles built before commit b9ba38c are calibrated per tet)");
+}
+
+// individuals.csv holds every member of every generation's active population (twice at the mesh
+// switch), its best is log.csv's best, its simulated rows are log.csv's evaluations, bred members
+// name parents of the previous generation, and genomes.jsonl gives each genome once, which
+// re-evaluated gives the row's fitness.
+TEST(Run, IndividualsCsvAgreesWithTheLogAndItsGenomesReproduceTheirFitness) {
+  TempDir t;
+  const std::string bundle = write_voxel_bundle(t), config = write_config(t, kSmallRunConfig);
+  start_run(options(bundle, config, t / "r", 2));
+  struct Row {
+    long long generation, id, parent_a, parent_b;
+    std::string phase, density, status, genome;
+    bool simulated;
+    double fitness;
+  };
+  std::vector<Row> rows;
+  {
+    std::istringstream in(text(t / "r/individuals.csv"));
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line, "generation,phase,density,id,parent_a,parent_b,simulated,fitness,distance,status,substeps,seconds,genome");
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      ASSERT_EQ(f.size(), 13u) << line;
+      rows.push_back({std::stoll(f[0]), std::stoll(f[3]), f[4].empty() ? -1 : std::stoll(f[4]),
+                      f[5].empty() ? -1 : std::stoll(f[5]), f[1], f[2], f[9], f[12], f[6] == "1",
+                      f[7].empty() ? kDivergedFitness : std::stod(f[7])});
+      EXPECT_EQ(f[10].empty(), f[6] == "0") << line;  // substeps only for a simulation
+      EXPECT_EQ(f[11].empty(), f[6] == "0") << line;  // seconds likewise
+    }
+  }
+  const std::vector<LogRow> log = read_run_log(t / "r/log.csv");
+  ASSERT_EQ(log.size(), 6u);
+  std::map<std::string, json::Json> genomes;
+  {
+    std::istringstream in(text(t / "r/genomes.jsonl"));
+    for (std::string line; std::getline(in, line);) {
+      const json::Json g = json::parse(line, "genomes.jsonl");
+      EXPECT_TRUE(genomes.emplace(g["genome"].get<std::string>(), g).second) << "twice: " << line;
+    }
+  }
+  for (const LogRow& l : log) {
+    long members = 0, simulated = 0;
+    double best = -1e300;
+    for (const Row& r : rows) {
+      if (r.generation != l.generation) continue;
+      EXPECT_EQ(r.phase, l.phase);
+      simulated += r.simulated;
+      if (r.density == l.density) {
+        ++members;
+        best = std::max(best, r.fitness);
+      }
+      EXPECT_TRUE(genomes.count(r.genome)) << r.genome;
+      if (r.parent_a >= 0) {  // its parents were members of the generation before, in its population
+        for (long long p : {r.parent_a, r.parent_b})
+          EXPECT_TRUE(std::any_of(rows.begin(), rows.end(), [&](const Row& q) {
+            return q.generation == r.generation - 1 && q.id == p && q.phase == r.phase;
+          }) || l.phase != log[static_cast<size_t>(l.generation) - 1].phase)
+              << "generation " << r.generation << " id " << r.id << " parent " << p;
+      }
+    }
+    EXPECT_EQ(members, 4) << "generation " << l.generation;
+    EXPECT_EQ(best, l.best) << "generation " << l.generation;
+    EXPECT_EQ(simulated, l.evaluations) << "generation " << l.generation;
+  }
+  // The mesh switch at generation 5 lists the population on low, then on medlow.
+  EXPECT_EQ(std::count_if(rows.begin(), rows.end(), [](const Row& r) { return r.generation == 5 && r.density == "low"; }), 4);
+  // A bred member's genome, read back from genomes.jsonl, evaluates to its row's fitness.
+  const auto bred = std::find_if(rows.begin(), rows.end(), [](const Row& r) { return r.simulated && r.parent_a >= 0; });
+  ASSERT_NE(bred, rows.end());
+  const std::string file = write_text(t / "bred.json", genomes.at(bred->genome).dump());
+  EvalOptions e;
+  e.bundle = bundle;
+  e.genome = file;
+  e.density = bred->density;
+  e.config = t / "r/config.json";
+  EXPECT_EQ(evaluate_genome(e).fitness, bred->fitness);
+  json::Json tampered = genomes.at(bred->genome);
+  tampered["genome"] = std::string(32, '0');
+  e.genome = write_text(t / "tampered.json", tampered.dump());
+  EXPECT_EQ(error_of([&] { evaluate_genome(e); }), e.genome + ": genome: is " + std::string(32, '0') +
+                                                       ", but the genes hash to " + bred->genome +
+                                                       ", expected the hash of these genes");
 }

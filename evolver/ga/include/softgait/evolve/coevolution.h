@@ -92,6 +92,16 @@ struct RetriedEvent {
 /// One line of a run's events.jsonl (format_event in softgait/evolve/run_folder.h writes it).
 using GenerationEvent = std::variant<PhaseSwitchEvent, MeshSwitchEvent, DivergedEvent, RetriedEvent>;
 
+/// One member of a generation's active population evaluated on one mesh (a row of individuals.csv).
+struct IndividualRecord {
+  long long id = 0;
+  long long parent_a = -1, parent_b = -1;  ///< -1: drawn at random
+  std::string density;
+  bool simulated = false;  ///< simulated in this generation; else its fitness is the cached one's
+  Evaluation evaluation;   ///< that simulation (substeps, discarded_steps and seconds 0 when cached)
+  Candidate genome;        ///< what was evaluated: its own genes and the partner's for the rest
+};
+
 /// What one generation did (a log.csv row and its events.jsonl lines).
 struct GenerationRecord {
   long long generation = 0;
@@ -101,6 +111,9 @@ struct GenerationRecord {
   int diverged = 0;           ///< members with kDivergedFitness
   long evaluations = 0;       ///< simulations run (cache misses), mesh switch included
   std::vector<GenerationEvent> events;  ///< in the order they happened
+  /// The active population after evaluation, best first; at a mesh switch preceded by its
+  /// evaluation on the old mesh (in member order).
+  std::vector<IndividualRecord> individuals;
 };
 
 /// Phase of generation g under these settings (alternating phases in co-evolution).

@@ -23,6 +23,7 @@ struct Individual {
   Material properties;
   double fitness = 0;      ///< of the last evaluation
   bool evaluated = false;  ///< fitness is that of the current mesh and partner
+  long long parent_a = -1, parent_b = -1;  ///< ids of the parents it was bred from; -1: drawn at random
 };
 
 /// A population and the ids it has used.

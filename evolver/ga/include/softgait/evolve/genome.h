@@ -80,5 +80,8 @@ Genome from_vector(const std::vector<double>& genes, const std::vector<std::stri
 
 /// Exact identity of a (gait, properties) pair on a density: a hash of the doubles' bits.
 std::string genome_key(const Gait& gait, const Material& properties, const std::string& density);
+/// Identity of a (gait, properties) pair on no particular density: 32 hex digits (individuals.csv's
+/// and genomes.jsonl's `genome`).
+std::string genome_hash(const Gait& gait, const Material& properties);
 
 }  // namespace softgait::evolve

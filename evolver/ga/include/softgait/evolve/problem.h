@@ -41,6 +41,7 @@ struct Evaluation {
   std::string reason;   ///< why it diverged (empty when ok)
   int substeps = 0;     ///< substeps the simulation ran at (more than configured after a retry)
   long discarded_steps = 0;  ///< steps of the attempts that blew up before the retry that counts
+  double seconds = 0;   ///< wall time of the simulation (0 for one read back from a checkpoint's cache)
 };
 
 /// The compiled mesh densities of one experiment and the simulation settings. Immutable once

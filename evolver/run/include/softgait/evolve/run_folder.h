@@ -108,6 +108,8 @@ class RunFolder {
   std::string log_file() const { return file("log.csv"); }        ///< a row a generation
   std::string events_file() const { return file("events.jsonl"); }  ///< an event a line (format_event)
   std::string best_file() const { return file("best.json"); }     ///< the best genome so far
+  std::string individuals_file() const { return file("individuals.csv"); }  ///< a row a member evaluated
+  std::string genomes_file() const { return file("genomes.jsonl"); }  ///< each genome of individuals.csv once
   std::string replay_dir() const { return file("replay"); }       ///< where `replay` renders by default
   /// config.json (read_run_config).
   RunConfig config() const { return read_run_config(config_file()); }
