@@ -24,7 +24,7 @@ if(SOFTGAIT_BUILD_TESTS AND SOFTGAIT_BUILD_AUTHOR)
              COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${test}
              WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tests)
     set_tests_properties(python.${name} PROPERTIES FIXTURES_REQUIRED quadruped_bundle
-      ENVIRONMENT "PYTHONPATH=${SOFTGAIT_PYTHON_DIR};SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle;SOFTGAIT_EVOLVE=$<TARGET_FILE:softgait-evolve>")
+      ENVIRONMENT "PYTHONPATH=${SOFTGAIT_PYTHON_DIR};SOFTGAIT_QUADRUPED_BUNDLE=${CMAKE_BINARY_DIR}/quadruped.bundle;SOFTGAIT_EVOLVE=$<TARGET_FILE:softgait-evolve>;SOFTGAIT_AUTHOR=$<TARGET_FILE:softgait-author>")
   endforeach()
 endif()
 

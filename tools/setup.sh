@@ -15,6 +15,7 @@ packages=(
   # The Python module and its tests, for Debian's /usr/bin/python3 (docs/python.md)
   python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-pandas
   python3-matplotlib python3-cmaes python3-optuna   # examples/
+  python3-meshio   # the test that reads replay --vtk and export --format vtk as ParaView would
 )
 
 sudo=()

@@ -182,8 +182,11 @@ int main(int argc, char** argv) {
   replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
   replay_cmd->add_option("--view", replay.options.view, "side, top, front or iso")->capture_default_str()
       ->check(CLI::IsMember({"side", "top", "front", "iso"}));
-  bool no_mp4 = false;
-  replay_cmd->add_flag("--no-mp4", no_mp4, "frames and filmstrip only");
+  bool no_mp4 = false, no_frames = false;
+  replay_cmd->add_flag("--no-mp4", no_mp4, "no video (frames, if kept, and the filmstrip only)");
+  replay_cmd->add_flag("--no-frames", no_frames, "do not keep the PNG frames (the video is encoded from a temporary copy)");
+  replay_cmd->add_flag("--vtk", replay.options.vtk,
+                       "also write a ParaView time series: replay.pvd and vtk/*.vtu (velocity, strain, muscle activation)");
 
   std::vector<std::string> plot_runs;
   ev::PlotOptions plot;
@@ -282,10 +285,12 @@ int main(int argc, char** argv) {
       if (!transfer.out.empty()) std::fprintf(stderr, "wrote %s\n", transfer.out.c_str());
     } else if (replay_cmd->parsed()) {
       replay.options.mp4 = !no_mp4;
+      replay.options.frames = !no_frames;
+      replay.options.progress = [](const std::string& line) { std::fprintf(stderr, "replay: %s\n", line.c_str()); };
       const ev::ReplayResult r = ev::replay_genome(replay);
       std::printf("replay: %s, distance %.4g m, %zu frames\n", ev::to_string(r.sim.status).c_str(),
                   r.sim.distance, r.frame_steps.size());
-      for (const std::string& f : {r.mp4_path, r.filmstrip_path, r.frames_dir})
+      for (const std::string& f : {r.mp4_path, r.filmstrip_path, r.frames_dir, r.pvd_path})
         if (!f.empty()) std::printf("wrote %s\n", f.c_str());
     } else if (plot_cmd->parsed()) {
       ev::plot_runs(plot_runs, plot);

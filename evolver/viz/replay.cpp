@@ -12,6 +12,8 @@
 
 #include "process.h"
 #include "softgait/error.h"
+#include "softgait/file_io.h"
+#include "softgait/formats.h"
 #include "softgait/render/renderer.h"
 
 namespace softgait::evolve {
@@ -197,7 +199,12 @@ std::string format_fps(double fps) {
 
 // Which H.264 encoder this ffmpeg has; falls back to MPEG-4 part 2 (always built in).
 std::string pick_encoder() {
-  const detail::ProcessResult r = detail::run_process({"ffmpeg", "-hide_banner", "-loglevel", "error", "-encoders"});
+  detail::ProcessResult r;
+  try {
+    r = detail::run_process({"ffmpeg", "-hide_banner", "-loglevel", "error", "-encoders"});
+  } catch (const Error& e) {
+    throw Error(std::string("replay: ") + e.what() + ": install ffmpeg (Debian: ffmpeg), or pass --no-mp4 for frames and the filmstrip only");
+  }
   if (!r.ok()) throw Error("ffmpeg -encoders failed (exit " + std::to_string(r.exit_code) + "): " + detail::last_line(r.err));
   return r.out.find(" libx264 ") != std::string::npos ? "libx264" : "mpeg4";
 }
@@ -236,6 +243,84 @@ void encode_mp4(const std::string& frames_dir, size_t frame_count, double fps, c
     throw Error(mp4_path, 0, "cannot rename the encoded video into place: " + ec.message());
   }
 }
+
+// The ParaView time series of a replay (ReplayOptions::vtk): a .vtu per shown frame in out/vtk/, the
+// out/replay.pvd collection naming them with their times, and out/vtk/muscles.csv naming each
+// muscle_index. Inactive (no folder) when `out_dir` is empty.
+class VtkSeries {
+ public:
+  VtkSeries(const std::string& out_dir, const SoftBodyModel& model, const std::vector<Muscle>& muscles)
+      : m_out(out_dir), m_model(model), m_muscles(muscles) {
+    if (m_out.empty()) return;
+    m_mesh.vertices = model.rest_positions();
+    m_mesh.tets = model.tets();
+    m_dir = m_out + "/vtk";
+    detail::make_dirs(m_dir);
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(m_dir, ec))  // an earlier, longer replay's frames
+      if (entry.path().extension() == ".vtu") fs::remove(entry.path(), ec);
+    write_file_atomic(m_dir + "/muscles.csv", format_vtk_muscle_names(muscles));
+  }
+
+  // Frame k at time t: positions x, those of the step before (velocity over dt; 0 at the start),
+  // and which muscles fire.
+  void add(size_t k, double t, const std::vector<Vec3>& x, const std::vector<Vec3>& before, double dt,
+           const std::vector<bool>& firing) {
+    if (m_out.empty()) return;
+    const size_t tets = m_mesh.tets.size(), cells = tets + m_muscles.size();
+    const double nan = std::nan("");
+    VtkData data;
+    std::vector<Vec3> velocity(x.size());
+    if (dt > 0)
+      for (size_t i = 0; i < x.size(); ++i) velocity[i] = (x[i] - before[i]) * (1.0 / dt);
+    std::vector<double> strain(cells, nan), volume_change(cells, nan), activation(cells, nan);
+    for (size_t t_index = 0; t_index < tets; ++t_index) {
+      const auto& tet = m_mesh.tets[t_index];
+      const std::array<double, 9>& dm_inv = m_model.tet_rest_inverse()[t_index];
+      const Vec3 x0 = x[static_cast<size_t>(tet[0])];
+      double F[3][3];  // F = Ds Dm^-1, Ds's columns the deformed edges from vertex 0
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+          F[i][j] = 0;
+          for (int e = 0; e < 3; ++e) F[i][j] += (x[static_cast<size_t>(tet[e + 1])] - x0)[i] * dm_inv[3 * e + j];
+        }
+      double e2 = 0;  // |E|^2, E = (F^T F - I) / 2, the Green-Lagrange strain
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+          double c = 0;
+          for (int r = 0; r < 3; ++r) c += F[r][i] * F[r][j];
+          const double e = 0.5 * (c - (i == j ? 1.0 : 0.0));
+          e2 += e * e;
+        }
+      strain[t_index] = std::sqrt(e2);
+      volume_change[t_index] = F[0][0] * (F[1][1] * F[2][2] - F[1][2] * F[2][1]) -
+                               F[0][1] * (F[1][0] * F[2][2] - F[1][2] * F[2][0]) +
+                               F[0][2] * (F[1][0] * F[2][1] - F[1][1] * F[2][0]) - 1.0;
+    }
+    for (size_t m = 0; m < m_muscles.size(); ++m) activation[tets + m] = firing[m] ? 1.0 : 0.0;
+    data.point_vectors = {{"velocity", std::move(velocity)}};
+    data.cell_scalars = {{"strain", std::move(strain)}, {"volume_change", std::move(volume_change)},
+                         {"activation", std::move(activation)}};
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05zu.vtu", k);
+    write_file_atomic(m_dir + "/" + name, format_vtu(x, m_mesh, m_muscles, data));
+    m_frames.emplace_back(t, std::string("vtk/") + name);
+  }
+
+  // Writes replay.pvd and returns its path.
+  std::string finish() {
+    const std::string pvd = m_out + "/replay.pvd";
+    write_file_atomic(pvd, format_pvd(m_frames));
+    return pvd;
+  }
+
+ private:
+  std::string m_out, m_dir;
+  const SoftBodyModel& m_model;
+  const std::vector<Muscle>& m_muscles;
+  TetMesh m_mesh;
+  std::vector<std::pair<double, std::string>> m_frames;
+};
 
 }  // namespace
 
@@ -283,6 +368,8 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
   while (wanted.size() > 1 && wanted.back() > first.steps_done) wanted.pop_back();
 
   // Pass 2: render.
+  std::string encoder;
+  if (options.mp4) encoder = pick_encoder();  // before anything is written: a missing ffmpeg fails fast
   ReplayResult result;
   result.framing = framing;
   detail::make_dirs(options.out_dir);
@@ -297,8 +384,7 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
     scratch = std::make_unique<detail::TempDir>("softgait-replay");
     frames_dir = scratch->path();
   }
-  std::string encoder;
-  if (options.mp4) encoder = pick_encoder();  // before the long part: a missing ffmpeg fails fast
+  VtkSeries vtk(options.vtk ? options.out_dir : std::string(), model, muscles);
 
   render::Renderer renderer;
   render::Camera camera;
@@ -328,6 +414,7 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
   if (settings.ground) trail.back().y = ground_y + 0.002;
   SurfaceMesh surface = rest_surface;
 
+  std::vector<Vec3> previous = start;  // the positions a step before, for the velocities
   auto render_frame = [&](size_t k, long step, const std::vector<Vec3>& x) {
     for (size_t i = 0; i < surface.vertices.size(); ++i) surface.vertices[i] = x[static_cast<size_t>(surface_to_tet[i])];
     render::Scene scene;
@@ -347,6 +434,13 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
       scene.add_marker(b, render::palette::kMarker, 7.0f);
     }
     const double t = double(step) * settings.dt;
+    if (options.vtk) {
+      std::vector<bool> firing(muscles.size());
+      for (size_t m = 0; m < muscles.size(); ++m) firing[m] = muscle_active(waves[m], t_act);
+      vtk.add(k, t, x, previous, step == 0 ? 0.0 : settings.dt, firing);
+    }
+    if (options.progress && (k + 1) % std::max<size_t>(1, wanted.size() / 10) == 0)
+      options.progress("frame " + std::to_string(k + 1) + "/" + std::to_string(wanted.size()));
     if (keep_frames)
       render::write_png(frames_dir + "/" + frame_name(k),
                         compose_frame(renderer.render(scene, camera), header, seconds_label(t), options.title));
@@ -373,6 +467,7 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
       render_frame(next, step, x);
       ++next;
     }
+    if (options.vtk) previous = x;
   });
   if (!same_result(first, result.sim))
     throw Error("replay: the rendering pass's simulation differs from the first pass: simulate() is not "
@@ -386,7 +481,9 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
     render::write_png(result.filmstrip_path,
                       render::contact_sheet(strip_panels, strip_labels, static_cast<int>(strip_panels.size()), style));
   }
+  if (options.vtk) result.pvd_path = vtk.finish();
   if (options.mp4) {
+    if (options.progress) options.progress("encoding " + std::to_string(result.frame_steps.size()) + " frames");
     result.encoder = encoder;
     result.mp4_path = options.out_dir + "/replay.mp4";
     encode_mp4(frames_dir, result.frame_steps.size(), options.fps, encoder, result.mp4_path);

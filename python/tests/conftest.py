@@ -29,7 +29,17 @@ def bundle(bundle_path):
 @pytest.fixture(scope="session")
 def evolve():
     """Run softgait-evolve with arguments; returns the completed process (never raises)."""
-    program = _env("SOFTGAIT_EVOLVE")
+    return _program("SOFTGAIT_EVOLVE")
+
+
+@pytest.fixture(scope="session")
+def author():
+    """Run softgait-author with arguments; returns the completed process (never raises)."""
+    return _program("SOFTGAIT_AUTHOR")
+
+
+def _program(variable):
+    program = _env(variable)
 
     def run(*args):
         return subprocess.run([program, *map(str, args)], capture_output=True, text=True, check=False)

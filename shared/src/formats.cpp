@@ -308,7 +308,72 @@ std::string format_vtk(const TetMesh& mesh, const std::vector<Muscle>& muscles) 
   for (size_t i = 0; i < muscles.size(); ++i) out += "3\n";     // VTK_LINE
   out += "CELL_DATA " + std::to_string(cells) + "\nSCALARS is_muscle int 1\nLOOKUP_TABLE default\n";
   for (size_t i = 0; i < cells; ++i) out += i < mesh.tets.size() ? "0\n" : "1\n";
+  out += "SCALARS muscle_index int 1\nLOOKUP_TABLE default\n";
+  for (size_t i = 0; i < cells; ++i)
+    out += (i < mesh.tets.size() ? std::string("-1") : std::to_string(i - mesh.tets.size())) + '\n';
   return out;
+}
+
+std::string format_vtu(const std::vector<Vec3>& positions, const TetMesh& mesh, const std::vector<Muscle>& muscles,
+                       const VtkData& data) {
+  const size_t points = positions.size(), cells = mesh.tets.size() + muscles.size();
+  if (points != mesh.vertices.size())
+    throw Error("format_vtu: " + std::to_string(points) + " positions for " + std::to_string(mesh.vertices.size()) +
+                " vertices");
+  std::string out =
+      "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" "
+      "header_type=\"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"" +
+      std::to_string(points) + "\" NumberOfCells=\"" + std::to_string(cells) + "\">\n";
+  out += "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (const Vec3& v : positions) {
+    append_vec(out, v);
+    out += '\n';
+  }
+  out += "</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+  for (const auto& t : mesh.tets)
+    out += std::to_string(t[0]) + ' ' + std::to_string(t[1]) + ' ' + std::to_string(t[2]) + ' ' + std::to_string(t[3]) + '\n';
+  for (const Muscle& m : muscles) out += std::to_string(m.vertices[0]) + ' ' + std::to_string(m.vertices[1]) + '\n';
+  out += "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
+  long long offset = 0;
+  for (size_t i = 0; i < cells; ++i) out += std::to_string(offset += i < mesh.tets.size() ? 4 : 2) + '\n';
+  out += "</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n";
+  for (size_t i = 0; i < cells; ++i) out += i < mesh.tets.size() ? "10\n" : "3\n";  // VTK_TETRA, VTK_LINE
+  out += "</DataArray>\n</Cells>\n<PointData>\n";
+  for (const auto& [name, values] : data.point_vectors) {
+    if (values.size() != points) throw Error("format_vtu: point data \"" + name + "\" has the wrong length");
+    out += "<DataArray type=\"Float64\" Name=\"" + name + "\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    for (const Vec3& v : values) {
+      append_vec(out, v);
+      out += '\n';
+    }
+    out += "</DataArray>\n";
+  }
+  out += "</PointData>\n<CellData>\n<DataArray type=\"Int32\" Name=\"muscle_index\" format=\"ascii\">\n";
+  for (size_t i = 0; i < cells; ++i)
+    out += (i < mesh.tets.size() ? std::string("-1") : std::to_string(i - mesh.tets.size())) + '\n';
+  out += "</DataArray>\n";
+  for (const auto& [name, values] : data.cell_scalars) {
+    if (values.size() != cells) throw Error("format_vtu: cell data \"" + name + "\" has the wrong length");
+    out += "<DataArray type=\"Float64\" Name=\"" + name + "\" format=\"ascii\">\n";
+    for (double v : values) out += format_double(v) + '\n';
+    out += "</DataArray>\n";
+  }
+  return out + "</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n";
+}
+
+std::string format_vtk_muscle_names(const std::vector<Muscle>& muscles) {
+  std::string csv = "muscle_index,name,vertex_a,vertex_b\n";
+  for (size_t m = 0; m < muscles.size(); ++m)
+    csv += std::to_string(m) + "," + muscles[m].name + "," + std::to_string(muscles[m].vertices[0]) + "," +
+           std::to_string(muscles[m].vertices[1]) + "\n";
+  return csv;
+}
+
+std::string format_pvd(const std::vector<std::pair<double, std::string>>& frames) {
+  std::string out = "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n";
+  for (const auto& [time, file] : frames)
+    out += "<DataSet timestep=\"" + format_double(time) + "\" part=\"0\" file=\"" + file + "\"/>\n";
+  return out + "</Collection>\n</VTKFile>\n";
 }
 
 }  // namespace softgait

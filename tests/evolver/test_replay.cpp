@@ -279,17 +279,21 @@ TEST(Replay, ErrorsAreClear) {
   EXPECT_THROW(run(bad, f.waves), Error);
   EXPECT_THROW(run(o, std::vector<MuscleWave>(3)), Error);
 
-  // ffmpeg missing: PATH without it.
+  // ffmpeg missing: PATH without it. The error says what to do, and nothing is written.
   const std::string saved = std::getenv("PATH") ? std::getenv("PATH") : "";
   const std::string empty_dir = scratch_dir("nopath");
   fs::create_directories(empty_dir);
   setenv("PATH", empty_dir.c_str(), 1);
+  fs::remove_all(o.out_dir);
   try {
     run(o, f.waves);
     ADD_FAILURE() << "expected an Error without ffmpeg";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("ffmpeg not found"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("ffmpeg not found on PATH: install ffmpeg (Debian: ffmpeg), or pass --no-mp4"),
+              std::string::npos)
+        << e.what();
   }
+  EXPECT_FALSE(fs::exists(o.out_dir));
   setenv("PATH", saved.c_str(), 1);
 
   // ffmpeg that fails: a stand-in that exits 1 after writing to stderr.

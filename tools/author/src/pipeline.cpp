@@ -328,7 +328,11 @@ std::vector<std::string> export_density(const std::string& bundle_dir, const std
   const Density& d = bundle.density(density);
   if (format == "vtk") {
     write_file_atomic(out_base, format_vtk(d.tet, d.muscles));
-    return {out_base};
+    if (d.muscles.empty()) return {out_base};
+    // The names of its muscle_index values, beside it: robot.vtk -> robot.muscles.csv.
+    const std::string names = (std::filesystem::path(out_base).replace_extension("").string()) + ".muscles.csv";
+    write_file_atomic(names, format_vtk_muscle_names(d.muscles));
+    return {out_base, names};
   }
   if (format == "tetgen") {
     write_file_atomic(out_base + ".node", format_tetgen_node(d.tet));

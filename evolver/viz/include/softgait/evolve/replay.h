@@ -2,6 +2,7 @@
 /// Replay of one genome: simulated again exactly as it was evaluated, rendered to PNG frames, an MP4
 /// (through the ffmpeg program) and a filmstrip of a few frames side by side.
 #include <optional>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,12 @@ struct ReplayOptions {
   int filmstrip_frames = 6;     ///< panels of filmstrip.png, evenly spaced over the run; 0 for none
   int filmstrip_width = 480;    ///< pixel width of one filmstrip panel (height keeps the aspect)
   std::string title;            ///< optional line drawn under the time label (e.g. "best of gen 120")
+  /// Also write a ParaView time series of the shown frames: replay.pvd and vtk/frame_00000.vtu ...
+  /// (node velocity, per-tet strain and volume change, muscle lines with their activation) and
+  /// vtk/muscles.csv naming each muscle_index.
+  bool vtk = false;
+  /// Receives a line now and then while frames are rendered (`frame 120/400`), and when encoding.
+  std::function<void(const std::string&)> progress;
 };
 
 /// What replay() did.
@@ -36,6 +43,7 @@ struct ReplayResult {
   std::string mp4_path;           ///< out_dir/replay.mp4, empty when mp4 is off
   std::string encoder;            ///< "libx264" or "mpeg4", empty when mp4 is off
   std::string filmstrip_path;     ///< out_dir/filmstrip.png, empty when filmstrip_frames is 0
+  std::string pvd_path;           ///< out_dir/replay.pvd, empty without vtk
 };
 
 /// Simulate `model` (built from a tet mesh whose muscles are `muscles`, one MuscleWave each) with the
