@@ -409,6 +409,16 @@ TEST(ContactSheet, SizeAndPanels) {
   for (int y = style.gap + 30; y < style.gap + 30 + label_h; ++y)
     for (int x = style.gap; x < style.gap + 40; ++x) label_pixels += same_rgb(sheet.pixel(x, y), style.text);
   EXPECT_GT(label_pixels, 20);
+  // A caption of two lines gets a strip of two lines, and its second line is drawn in it.
+  const Image two = contact_sheet(panels, {"coarse\n91 vertices", "medium", "fine"}, 2, style);
+  int one_line = 0, two_lines = 0;
+  text_size("coarse", style.label_scale, nullptr, &one_line);
+  text_size("coarse\n91 vertices", style.label_scale, nullptr, &two_lines);
+  EXPECT_EQ(two.height, 2 * (30 + two_lines + style.gap / 2) + 3 * style.gap);
+  long second_line = 0;
+  for (int y = style.gap + 30 + style.gap / 2 + one_line; y < style.gap + 30 + style.gap / 2 + two_lines; ++y)
+    for (int x = style.gap; x < style.gap + 40; ++x) second_line += same_rgb(two.pixel(x, y), style.text);
+  EXPECT_GT(second_line, 10);
   // Without labels there is no strip; more columns than panels is one row.
   const Image bare = contact_sheet(panels, {}, 5, style);
   EXPECT_EQ(bare.width, 3 * 40 + 4 * style.gap);

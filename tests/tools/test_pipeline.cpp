@@ -214,7 +214,14 @@ TEST(Pipeline, InfoAndExport) {
   // Re-placed with the linear calibration, the record says so and names no match.
   AuthorSpec linear = small_spec();
   linear.muscles.calibration = CalibrationMethod::Linear;
-  place_bundle_muscles(dir, linear, kAssets + "/quadruped.spec.json", no_previews);
+  // Previews of before survive a muscles --no-previews, and the report says they are old.
+  fs::create_directories(dir + "/previews");
+  write_file_atomic(dir + "/previews/low-iso.png", "earlier preview");
+  const BuildReport kept = place_bundle_muscles(dir, linear, kAssets + "/quadruped.spec.json", no_previews);
+  EXPECT_EQ(read_file(dir + "/previews/low-iso.png"), "earlier preview");
+  EXPECT_EQ(kept.kept_previews, 1);
+  EXPECT_NE(format_report(kept).find("kept " + dir + "/previews/ (1 files) from before: they show the bundle as it was"),
+            std::string::npos);
   info = bundle_info(dir);
   ASSERT_TRUE(info.calibration.has_value());
   EXPECT_EQ(info.calibration->method, "linear");

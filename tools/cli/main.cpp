@@ -145,6 +145,7 @@ int main(int argc, char** argv) {
     BuildOptions options;
     options.previews = !no_previews;
     options.accept_shape = accept_shape;
+    options.progress = [](const std::string& line) { std::cerr << "softgait-author: " << line << "\n"; };
     options.mesh_symmetry = mesh_symmetry == "mirror"  ? BuildOptions::MeshSymmetry::Mirror
                             : mesh_symmetry == "whole" ? BuildOptions::MeshSymmetry::Whole
                                                        : BuildOptions::MeshSymmetry::Auto;

@@ -147,8 +147,12 @@ Image contact_sheet(const std::vector<Image>& panels, const std::vector<std::str
   const int n = static_cast<int>(panels.size());
   const int cols = std::min(columns, n);
   const int rows = (n + cols - 1) / cols;
-  int text_h = 0;
-  text_size("", style.label_scale, nullptr, &text_h);
+  int text_h = 0;  // the tallest label's: a caption of two lines gets a strip of two lines
+  for (const std::string& label : labels) {
+    int h = 0;
+    text_size(label, style.label_scale, nullptr, &h);
+    text_h = std::max(text_h, h);
+  }
   const int label_h = labels.empty() ? 0 : text_h + style.gap / 2;
   const long long width = static_cast<long long>(cols) * cell_w + (cols + 1LL) * style.gap;
   const long long height = static_cast<long long>(rows) * (cell_h + label_h) + (rows + 1LL) * style.gap;

@@ -46,6 +46,10 @@ DensityReport describe(const Density& d) {
   return r;
 }
 
+void say(const BuildOptions& options, const std::string& line) {
+  if (options.progress) options.progress(line);
+}
+
 // Previews inside the bundle: one per density and view, and a contact sheet per view.
 std::function<void(const std::string&)> preview_writer(const std::vector<Density>& densities, const PreviewSpec& spec,
                                                         bool enabled, std::vector<std::string>* written) {
@@ -130,12 +134,14 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& pla
 // `manifest`). Mirrors are cast onto the finest density's surface, so `build` and a later
 // `muscles` on the same bundle place identical muscles.
 int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const Plane& plane,
-                  const std::string& spec_file, Manifest& manifest) {
+                  const std::string& spec_file, Manifest& manifest, const BuildOptions& options) {
+  say(options, "placing and mirroring the muscles");
   std::vector<const Density*> refs;
   for (const Density& d : densities) refs.push_back(&d);
   std::vector<ResolvedMuscle> muscles =
       resolve_muscles(spec.muscles, densities.back().surface, plane, refs, spec_file, manifest.mirrored_mesh);
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
+  say(options, "calibrating muscle strengths on " + std::to_string(densities.size()) + " densities");
   try {
     manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration, spec.muscles.elasticity,
                                              spec.muscles.match_strength);
@@ -145,14 +151,25 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   return static_cast<int>(muscles.size());
 }
 
+// `keep_previews`: a bundle rewritten in place without new previews keeps its old previews/.
 BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::vector<Density>& densities,
                    const std::vector<TargetReport>& meshing, const PreviewSpec& previews,
-                   const BuildOptions& options, Clock::time_point t0) {
+                   const BuildOptions& options, Clock::time_point t0, bool keep_previews = false) {
   BuildReport report;
   report.bundle = out_dir;
   report.symmetry = manifest.symmetry;
   report.mirrored_mesh = manifest.mirrored_mesh;
-  write_bundle(out_dir, manifest, densities, preview_writer(densities, previews, options.previews, &report.previews));
+  std::function<void(const std::string&)> extra = preview_writer(densities, previews, options.previews, &report.previews);
+  std::error_code ec;
+  const fs::path old_previews = fs::path(out_dir) / "previews";
+  if (!options.previews && keep_previews && fs::is_directory(old_previews, ec)) {
+    extra = [&](const std::string& tmp) {
+      fs::copy(old_previews, fs::path(tmp) / "previews", fs::copy_options::recursive);
+      report.kept_previews = static_cast<int>(std::distance(fs::directory_iterator(old_previews), fs::directory_iterator()));
+    };
+  }
+  say(options, options.previews && previews.views.size() ? "rendering previews and writing " + out_dir : "writing " + out_dir);
+  write_bundle(out_dir, manifest, densities, extra);
   for (size_t i = 0; i < densities.size(); ++i) {
     DensityReport r = describe(densities[i]);
     if (i < meshing.size()) {
@@ -185,12 +202,13 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
   MeshChoice choice;
+  say(options, "meshing " + std::to_string(spec.densities.size()) + " densities and measuring their shape");
   std::vector<Density> densities = mesh_densities(
       surface, plane, options.mesh_symmetry, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
       "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing, choice);
   Manifest manifest = make_manifest(spec.model, plane);
   manifest.mirrored_mesh = choice.mirrored;
-  place_muscles(densities, spec, plane, spec_file, manifest);
+  place_muscles(densities, spec, plane, spec_file, manifest, options);
   BuildReport report = finish(out_dir, manifest, densities, meshing, spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
   report.model_asymmetry = choice.asymmetry;
@@ -204,6 +222,7 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
   const Plane plane = find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
   MeshChoice choice;
+  say(options, "meshing " + std::to_string(specs.size()) + " densities and measuring their shape");
   std::vector<Density> densities = mesh_densities(surface, plane, options.mesh_symmetry, specs, ShapeTolerance{},
                                                   options.accept_shape, model, "accept it with --accept-shape",
                                                   &meshing, choice);
@@ -225,8 +244,8 @@ BuildReport place_bundle_muscles(const std::string& bundle_dir, const AuthorSpec
                               "(expected that plane, or none)");
   Manifest manifest = bundle.manifest;
   manifest.symmetry = plane;
-  place_muscles(bundle.densities, spec, plane, spec_file, manifest);
-  return finish(bundle_dir, manifest, bundle.densities, {}, spec.previews, options, t0);
+  place_muscles(bundle.densities, spec, plane, spec_file, manifest, options);
+  return finish(bundle_dir, manifest, bundle.densities, {}, spec.previews, options, t0, /*keep_previews=*/true);
 }
 
 BuildReport bundle_info(const std::string& bundle_dir) {
@@ -270,7 +289,7 @@ std::string format_report(const BuildReport& r) {
   }
   char line[320];
   std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %12s %9s\n", "density", "target",
-                "vertices", "tets", "muscles", "min-dihed", "volume-m3", "vol-ratio", "hausdorff-%", "max-snap-mm",
+                "vertices", "tets", "muscles", "min-dihed", "volume-m3", "vol/model", "hausdorff-%", "max-snap-mm",
                 "mesh-s");
   out += line;
   for (const DensityReport& d : r.densities) {
@@ -286,6 +305,9 @@ std::string format_report(const BuildReport& r) {
     out += line;
   }
   for (const std::string& p : r.previews) out += "wrote " + r.bundle + "/" + p + "\n";
+  if (r.kept_previews > 0)
+    out += "kept " + r.bundle + "/previews/ (" + std::to_string(r.kept_previews) +
+           " files) from before: they show the bundle as it was; run without --no-previews to render them anew\n";
   std::snprintf(line, sizeof line, "total %.2f s\n", r.seconds);
   out += line;
   return out;
@@ -318,6 +340,7 @@ std::string format_report_json(const BuildReport& r) {
   root["densities"] = list;
   if (r.calibration) root["muscle_calibration"] = json::calibration_json(*r.calibration);
   root["previews"] = r.previews;
+  root["kept_previews"] = r.kept_previews;
   root["seconds"] = r.seconds;
   return json::dump(root);
 }

@@ -1,6 +1,7 @@
 #pragma once
 /// The authoring tool's commands as library functions (the CLI only parses arguments).
 #include <optional>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,7 @@ struct BuildReport {
   std::optional<MuscleCalibration> calibration;  ///< how the muscles' strengths were calibrated
   std::vector<DensityReport> densities;
   std::vector<std::string> previews;  ///< files written inside the bundle
+  int kept_previews = 0;  ///< files of previews/ kept from before (muscles --no-previews)
   double seconds = 0;
 };
 
@@ -46,6 +48,8 @@ struct BuildOptions {
   /// its own mirror image) when the model is its own mirror image within kSymmetricModel, else mesh
   /// it whole. Mirror: always (the shape check judges the result). Whole: never.
   enum class MeshSymmetry { Auto, Mirror, Whole } mesh_symmetry = MeshSymmetry::Auto;
+  /// Receives a line as each long step begins (`meshing 5 densities`, `calibrating muscle strengths`, ...).
+  std::function<void(const std::string&)> progress;
 };
 
 /// A model within this fraction of its bounding-box diagonal of its mirror image (the Hausdorff
