@@ -217,6 +217,10 @@ int main(int argc, char** argv) {
   auto* table_steps_opt =
       table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)");
   table_cmd->add_flag("--print-plan", print_plan, "print the resolved runs as JSON and exit");
+  bool list_runs = false;
+  table_cmd->add_flag("--list-runs", list_runs, "print one line per run (number, name, configuration, seed) and exit");
+  table_cmd->add_option("--run", table.only_run,
+                        "run only this run (1-based, see --list-runs) and write no table: one task of a job array");
 
   try {
     app.parse(argc, argv);
@@ -237,6 +241,8 @@ int main(int argc, char** argv) {
   }
 
   try {
+    // srun -n 4 without an MPI plugin would start four runs writing one folder.
+    if (const std::string e = ev::mpi_launch_error(); !e.empty()) throw softgait::Error(e);
     if (run_cmd->parsed()) {
       if (*seed_opt) run.overrides.seed = seed;
       if (*gen_opt) run.overrides.generations = generations;
@@ -301,6 +307,10 @@ int main(int argc, char** argv) {
         std::cout << ev::format_table_plan(ev::plan_table(table));
         return 0;
       }
+      if (list_runs) {
+        std::cout << ev::format_run_list(ev::plan_table(table));
+        return 0;
+      }
       if (table.out.empty()) throw softgait::Error("-o: a table folder is required");
       table.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
       const std::string continue_with = "softgait-evolve experiment " + table.spec + " -o " + table.out +
@@ -311,6 +321,13 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "softgait-evolve: %s: stopped by %s; every finished generation is kept: continue with `%s`\n",
                      table.out.c_str(), signal_name(r.stopped_by), continue_with.c_str());
         return 128 + r.stopped_by;
+      }
+      if (table.only_run) {
+        std::fprintf(stderr, "softgait-evolve: %s: run %lld of %zu %s; once every run is, `softgait-evolve experiment %s -o %s` writes the table\n",
+                     table.out.c_str(), *table.only_run, r.plan.runs.size(),
+                     !r.runs.empty() && r.runs.front().finished ? "finished" : "not finished", table.spec.c_str(),
+                     table.out.c_str());
+        return 0;
       }
       for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
         std::printf("wrote %s/%s\n", table.out.c_str(), f);

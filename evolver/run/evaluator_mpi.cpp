@@ -13,7 +13,9 @@
 #include <cstring>
 #include <exception>
 #include <optional>
+#include <string>
 #include <type_traits>
+#include <utility>
 
 #include "evaluator_mpi.h"
 #include "softgait/error.h"
@@ -277,18 +279,44 @@ class MpiEvaluator : public Evaluator {
 
 }  // namespace
 
+namespace {
+
+// The launch as the launcher's environment describes it: {size, rank}, size 1 when there is none.
+// A launcher that starts several processes without telling them how to form one MPI world (srun
+// without an MPI plugin) is {-N, rank}.
+std::pair<long, long> launch_from_environment() {
+  if (env_long("OMPI_COMM_WORLD_SIZE") > 0) return {env_long("OMPI_COMM_WORLD_SIZE"), env_long("OMPI_COMM_WORLD_RANK")};
+  if (env_long("PMI_SIZE") > 0) return {env_long("PMI_SIZE"), env_long("PMI_RANK")};  // MPICH, Intel MPI, srun --mpi=pmi2
+  const long step_tasks = env_long("SLURM_STEP_NUM_TASKS");  // set by srun for the tasks of a step only
+  if (env_long("PMIX_RANK") >= 0) return {step_tasks > 0 ? step_tasks : 0, env_long("PMIX_RANK")};  // srun --mpi=pmix
+  if (step_tasks > 1) return {-step_tasks, env_long("SLURM_PROCID")};
+  return {1, 0};
+}
+
+}  // namespace
+
 int mpi_launch_size() {
-  long size = env_long("OMPI_COMM_WORLD_SIZE");  // OpenMPI
-  if (size < 0) size = env_long("PMI_SIZE");     // MPICH (Hydra), Intel MPI, Slurm's PMI
+  const long size = launch_from_environment().first;
   return size > 1 ? static_cast<int>(size) : 1;
+}
+
+std::string mpi_launch_error() {
+  const auto [size, rank] = launch_from_environment();
+  (void)rank;
+  if (size == 0)
+    return "PMIX_RANK is set but no launcher says how many ranks there are (expected OMPI_COMM_WORLD_SIZE from "
+           "mpirun or SLURM_STEP_NUM_TASKS from srun)";
+  if (size < 0)
+    return "srun started " + std::to_string(-size) + " tasks without an MPI plugin, so each would run alone: use "
+           "`srun --mpi=pmix` (or pmi2), or mpirun, or one task with --threads";
+  return "";
 }
 
 namespace detail {
 
 int mpi_launch_rank() {
   if (mpi_launch_size() <= 1) return 0;
-  long rank = env_long("OMPI_COMM_WORLD_RANK");
-  if (rank < 0) rank = env_long("PMI_RANK");
+  const long rank = launch_from_environment().second;
   return rank > 0 ? static_cast<int>(rank) : 0;
 }
 

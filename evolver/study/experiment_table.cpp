@@ -131,7 +131,14 @@ void open_table_folder(const std::string& dir, const std::string& plan_text, con
   bool have_plan = false;
   if (fs::exists(dir, ec)) {
     if (!fs::is_directory(dir, ec)) throw Error(dir, 0, "exists and is not a folder, expected a table folder");
-    if (!fs::is_empty(dir, ec)) {
+    // A folder another call (a job array's task) is creating holds only the table's subfolders so far.
+    bool being_created = !fs::exists(plan_path, ec);
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+      const std::string name = entry.path().filename().string();
+      being_created = being_created && (name == "runs" || name == "experiments" || name == "evals" ||
+                                        name.rfind("table.json.tmp-", 0) == 0);
+    }
+    if (!fs::is_empty(dir, ec) && !being_created) {
       if (!fs::exists(plan_path, ec))
         throw Error(dir, 0, "exists, is not empty and is not a table folder (no table.json), expected a new or empty "
                             "folder, or a table folder to continue");
@@ -167,7 +174,11 @@ bool run_every_run(const TableOptions& options, const TablePlan& plan, std::vect
   const size_t total = plan.runs.size();
   std::error_code ec;
   bool all_finished = true;
+  if (options.only_run && (*options.only_run < 1 || *options.only_run > static_cast<long long>(total)))
+    throw Error("experiment: --run " + std::to_string(*options.only_run) + ": the table has runs 1 to " +
+                std::to_string(total) + " (--list-runs lists them)");
   for (size_t i = 0; i < total; ++i) {
+    if (options.only_run && static_cast<long long>(i) + 1 != *options.only_run) continue;
     const PlannedRun& run = plan.runs[i];
     const std::string label = std::to_string(i + 1) + "/" + std::to_string(total) + " " + run.configuration + " s" +
                               std::to_string(run.seed);
@@ -349,6 +360,14 @@ std::vector<TableRow> summarise(const TablePlan& plan, const std::vector<TableRu
 
 }  // namespace
 
+std::string format_run_list(const TablePlan& plan) {
+  std::string out;
+  for (size_t i = 0; i < plan.runs.size(); ++i)
+    out += std::to_string(i + 1) + "\t" + plan.runs[i].name + "\t" + plan.runs[i].configuration + "\t" +
+           std::to_string(plan.runs[i].seed) + "\n";
+  return out;
+}
+
 TableResult run_table(const TableOptions& options) {
   if (mpi_launch_size() > 1)
     throw Error("experiment: not supported under mpirun (it runs many runs one after another); run it without "
@@ -361,7 +380,9 @@ TableResult run_table(const TableOptions& options) {
   };
   open_table_folder(options.out, format_table_plan(result.plan), options.spec);
   // stop_after: nothing is summarised until every run is finished
-  if (!run_every_run(options, result.plan, result.runs, say, result.stopped_by)) return result;
+  const bool all_finished = run_every_run(options, result.plan, result.runs, say, result.stopped_by);
+  // --run: one run of a job array; the step after the array, without --run, writes the table.
+  if (!all_finished || options.only_run) return result;
   read_back(result.plan, options.out, reevaluate_bests(options, result.plan, say), result.runs);
   result.rows = summarise(result.plan, result.runs);
   write_outputs(options.out, result);

@@ -298,6 +298,17 @@ TEST(ExperimentTable, RowsAreMeanAndStdOverSeedsOfTheRunFolders) {
   for (const auto& e : fs::directory_iterator(out)) EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos);
 }
 
+// The table in `a` equals the table the spec gives in one call, run into `b` (wall times aside).
+void expect_same_as_one_call(const Fixture& f, const std::string& a, const std::string& b) {
+  ASSERT_TRUE(run_table(f.options(b)).complete);
+  EXPECT_EQ(logs_of(a), logs_of(b));
+  const auto ta = read_csv(a + "/table.csv"), tb = read_csv(b + "/table.csv");
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i)
+    for (const char* k : {"final_fitness_mean", "final_fitness_std", "eval_fitness_mean", "compute_mean"})
+      EXPECT_EQ(ta[i].at(k), tb[i].at(k)) << k;
+}
+
 TEST(ExperimentTable, RerunContinuesUnfinishedRunsAndSkipsFinishedOnes) {
   Fixture f;
   const std::string a = f.t / "a", b = f.t / "b";
@@ -316,13 +327,7 @@ TEST(ExperimentTable, RerunContinuesUnfinishedRunsAndSkipsFinishedOnes) {
   ASSERT_TRUE(second.complete);
   for (const TableRunResult& r : second.runs) EXPECT_EQ(r.status, "resumed") << r.name;
   // The continued table equals an uninterrupted one (wall times aside).
-  ASSERT_TRUE(run_table(f.options(b)).complete);
-  EXPECT_EQ(logs_of(a), logs_of(b));
-  const auto ta = read_csv(a + "/table.csv"), tb = read_csv(b + "/table.csv");
-  ASSERT_EQ(ta.size(), tb.size());
-  for (size_t i = 0; i < ta.size(); ++i)
-    for (const char* k : {"final_fitness_mean", "final_fitness_std", "eval_fitness_mean", "compute_mean"})
-      EXPECT_EQ(ta[i].at(k), tb[i].at(k)) << k;
+  expect_same_as_one_call(f, a, b);
 
   // A third call skips every run and re-evaluates nothing: the outputs stay as they were.
   const std::string table_md = read_file(a + "/table.md"), table_csv = read_file(a + "/table.csv");
@@ -340,6 +345,36 @@ TEST(ExperimentTable, RerunContinuesUnfinishedRunsAndSkipsFinishedOnes) {
   changed.steps = 10;
   const std::string e = error_of([&] { run_table(changed); });
   EXPECT_NE(e.find("table.json: runs[0].experiment.steps: 20 in this table folder, 10 from"), std::string::npos) << e;
+}
+
+// A job array: every run by its own process at once (--run K, one task each), then one call without
+// --run writes the table, which equals a table run in one call.
+TEST(ExperimentTable, ArrayTasksRunOneRunEachAndTheCallAfterWritesTheTable) {
+  Fixture f;
+  const std::string a = f.t / "array", b = f.t / "whole";
+  const auto [list_code, list] = run_cli({"experiment", f.spec, "--list-runs"});
+  ASSERT_EQ(list_code, 0) << list;
+  EXPECT_EQ(list.rfind("1\tstatic-low-s1\tstatic low\t1\n2\tstatic-low-s2\t", 0), 0u) << list;
+  EXPECT_EQ(count_lines(list), 6);
+  std::vector<pid_t> tasks;
+  for (int k = 1; k <= 6; ++k)
+    tasks.push_back(spawn({"experiment", f.spec, "-o", a, "--run", std::to_string(k), "--threads", "1"},
+                          f.t / ("task" + std::to_string(k) + ".err")));
+  for (size_t k = 0; k < tasks.size(); ++k) {
+    int status = 0;
+    ::waitpid(tasks[k], &status, 0);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(f.t / ("task" + std::to_string(k + 1) + ".err"));
+    EXPECT_NE(read_file(f.t / ("task" + std::to_string(k + 1) + ".err")).find("run " + std::to_string(k + 1) + " of 6 finished"),
+              std::string::npos);
+  }
+  EXPECT_FALSE(fs::exists(a + "/table.csv"));  // a task writes no table
+  const TableResult merged = run_table(f.options(a));
+  ASSERT_TRUE(merged.complete);
+  for (const TableRunResult& r : merged.runs) EXPECT_EQ(r.status, "skipped") << r.name;
+  expect_same_as_one_call(f, a, b);
+  TableOptions out_of_range = f.options(a);
+  out_of_range.only_run = 7;
+  EXPECT_EQ(error_of([&] { run_table(out_of_range); }), "experiment: --run 7: the table has runs 1 to 6 (--list-runs lists them)");
 }
 
 TEST(ExperimentTable, RefusesAFolderThatIsNotATableFolder) {

@@ -19,6 +19,7 @@
 #include "softgait/bundle.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/run.h"
 #include "softgait/evolve/voxel_robot.h"
 #include "run_test_util.h"
@@ -186,4 +187,44 @@ TEST(Mpi, ErrorsAreOneLineAndEveryRankExits) {
   std::tie(code, out) = shell(mpirun(3) + " resume " + (t / "nothing"));
   EXPECT_NE(code, 0);
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+}
+
+// The launch is read from what each launcher sets: Open MPI's mpirun, PMI (MPICH, Intel MPI, srun
+// --mpi=pmi2) and PMIx under srun (srun --mpi=pmix); srun without an MPI plugin is refused, since
+// each task would run the whole job alone; a batch script's own SLURM_NTASKS is no launch.
+TEST(Mpi, LaunchersAreRecognisedFromTheirEnvironment) {
+  const std::vector<const char*> vars = {"OMPI_COMM_WORLD_SIZE", "OMPI_COMM_WORLD_RANK", "PMI_SIZE", "PMI_RANK",
+                                         "PMIX_RANK", "SLURM_STEP_NUM_TASKS", "SLURM_PROCID", "SLURM_NTASKS"};
+  std::vector<std::pair<std::string, std::string>> saved;
+  for (const char* v : vars)
+    if (const char* value = std::getenv(v)) saved.emplace_back(v, value);
+  struct Case {
+    std::vector<std::pair<const char*, const char*>> env;
+    int size;
+    bool worker;
+    std::string error;
+  };
+  const std::vector<Case> cases = {
+      {{}, 1, false, ""},
+      {{{"OMPI_COMM_WORLD_SIZE", "3"}, {"OMPI_COMM_WORLD_RANK", "2"}, {"PMIX_RANK", "2"}}, 3, true, ""},
+      {{{"PMI_SIZE", "4"}, {"PMI_RANK", "0"}}, 4, false, ""},
+      {{{"PMIX_RANK", "1"}, {"SLURM_STEP_NUM_TASKS", "5"}, {"SLURM_PROCID", "1"}}, 5, true, ""},
+      {{{"SLURM_NTASKS", "8"}, {"SLURM_PROCID", "0"}}, 1, false, ""},  // sbatch --ntasks 8, no srun
+      {{{"SLURM_STEP_NUM_TASKS", "1"}, {"SLURM_PROCID", "0"}}, 1, false, ""},
+      {{{"SLURM_STEP_NUM_TASKS", "4"}, {"SLURM_PROCID", "2"}}, 1, false, "srun started 4 tasks without an MPI plugin"},
+      {{{"PMIX_RANK", "0"}}, 1, false, "PMIX_RANK is set but no launcher says how many ranks there are"},
+  };
+  for (size_t k = 0; k < cases.size(); ++k) {
+    for (const char* v : vars) ::unsetenv(v);
+    for (const auto& [name, value] : cases[k].env) ::setenv(name, value, 1);
+    EXPECT_EQ(mpi_launch_size(), cases[k].size) << "case " << k;
+    EXPECT_EQ(is_mpi_worker(), cases[k].worker) << "case " << k;
+    const std::string e = mpi_launch_error();
+    if (cases[k].error.empty())
+      EXPECT_EQ(e, "") << "case " << k;
+    else
+      EXPECT_EQ(e.rfind(cases[k].error, 0), 0u) << "case " << k << ": " << e;
+  }
+  for (const char* v : vars) ::unsetenv(v);
+  for (const auto& [name, value] : saved) ::setenv(name.c_str(), value.c_str(), 1);
 }

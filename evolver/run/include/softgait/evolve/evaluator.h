@@ -37,9 +37,13 @@ int stop_requested() noexcept;
 /// Forget the stop request (a run does once it has stopped for it).
 void clear_stop() noexcept;
 
-/// Ranks of the MPI launch this process belongs to (mpirun -np N), from the launcher's
-/// environment (OMPI_COMM_WORLD_SIZE, PMI_SIZE); 1 without mpirun.
+/// Ranks of the MPI launch this process belongs to, from the launcher's environment: Open MPI's
+/// mpirun (OMPI_COMM_WORLD_SIZE), MPICH, Intel MPI and `srun --mpi=pmi2` (PMI_SIZE), `srun
+/// --mpi=pmix` (PMIX_RANK with srun's SLURM_STEP_NUM_TASKS); 1 without a launcher.
 int mpi_launch_size();
+/// Why this process cannot take part in its launch, "" when it can: srun started several tasks
+/// without an MPI plugin (each would run the whole job alone), or a PMIx launch names no size.
+std::string mpi_launch_error();
 /// True on ranks 1..N-1 of an MPI launch with N > 1 (read from the launcher's environment, so it
 /// is safe to ask before anything else and without mpirun).
 bool is_mpi_worker();

@@ -22,6 +22,9 @@ struct TableOptions {
   std::optional<long long> steps;  ///< overrides the base experiment's steps (quick checks; apply_overrides)
   int threads = 0;            ///< evaluation threads of each run and of the re-evaluations (0: one per usable CPU)
   long long stop_after = -1;  ///< stop each run after this many generations in this call (tests)
+  /// Run only the plan's run number `only_run` (1-based, as format_run_list numbers them) and
+  /// write no table: one task of a job array; a call without it, once all are done, writes it.
+  std::optional<long long> only_run;
   std::function<void(const std::string&)> progress;  ///< one line per run, generation and re-evaluation
 };
 
@@ -95,5 +98,7 @@ struct TableResult {
 /// skipped, unfinished ones continue with resume_run. Throws Error for a bad spec, a folder that is
 /// not empty and not this table's, or a failed run; outputs are written only when all runs finished.
 TableResult run_table(const TableOptions& options);
+/// One line per run of the plan: `NUMBER<TAB>NAME<TAB>CONFIGURATION<TAB>SEED`, numbered from 1.
+std::string format_run_list(const TablePlan& plan);
 
 }  // namespace softgait::evolve
