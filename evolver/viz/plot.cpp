@@ -48,10 +48,26 @@ std::string num(double v) {
 // Colour-blind-safe, print-friendly line colours (Okabe-Ito, without yellow).
 const char* const kRunColours[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000"};
 
-double hours_at(const RunData& run, long generation) {
+// The wall-clock axis's unit: seconds for runs of up to two minutes, minutes up to two hours,
+// hours beyond, so that a short run's axis does not read 0.0004 hours.
+struct TimeUnit {
+  double seconds;     // one unit in seconds
+  const char* label;  // the axis label
+};
+TimeUnit time_unit(const std::vector<RunData>& runs) {
+  double longest = 0;
+  for (const RunData& r : runs)
+    for (const LogRow& row : r.log) longest = std::max(longest, row.wall_seconds);
+  if (longest <= 120) return {1, "wall-clock time (s)"};
+  if (longest <= 7200) return {60, "wall-clock time (min)"};
+  return {3600, "wall-clock time (hours)"};
+}
+
+// The wall time (in `unit`) at which `generation` ended.
+double time_at(const RunData& run, long generation, const TimeUnit& unit) {
   for (const LogRow& r : run.log)
-    if (r.generation >= generation) return r.wall_seconds / 3600.0;
-  return run.log.empty() ? 0.0 : run.log.back().wall_seconds / 3600.0;
+    if (r.generation >= generation) return r.wall_seconds / unit.seconds;
+  return run.log.empty() ? 0.0 : run.log.back().wall_seconds / unit.seconds;
 }
 
 // How each run is drawn: its colour, and whether and under which name (may be empty) it is in the
@@ -70,11 +86,13 @@ std::string points(const std::vector<RunData>& runs) {
   return " pt 7 ps 0.55 pi " + std::to_string(std::max<size_t>(1, longest / 25));
 }
 
+// One panel: against the generation, or (`time`) against the wall-clock time in `unit`.
 std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>& styles,
-                  const std::vector<std::string>& data_files, bool hours, bool mean) {
+                  const std::vector<std::string>& data_files, const TimeUnit* time, bool mean) {
+  const bool hours = time != nullptr;
   std::ostringstream s;
   s << "unset arrow\nunset label\n";
-  s << "set xlabel " << gq(hours ? "wall-clock time (hours)" : "generation") << "\n";
+  s << "set xlabel " << gq(hours ? time->label : "generation") << "\n";
   s << "set ylabel 'fitness: distance travelled (m)'\n";
   int tag = 1;
   // Runs that switch at the same place (seeds of one configuration, phases of equal length) get
@@ -83,7 +101,7 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
   for (size_t r = 0; r < runs.size(); ++r) {
     const char* colour = styles[r].colour;
     for (const SwitchEvent& e : runs[r].mesh_switches) {
-      const double x = hours ? hours_at(runs[r], e.generation) : double(e.generation);
+      const double x = hours ? time_at(runs[r], e.generation, *time) : double(e.generation);
       if (!drawn.insert("m " + num(x) + " " + e.to + " " + colour).second) continue;
       s << "set arrow " << tag << " from first " << num(x) << ", graph 0 to first " << num(x)
         << ", graph 1 nohead lw 1.5 dt (10,4,2,4) lc rgb '" << colour << "' back\n";
@@ -92,7 +110,7 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
       ++tag;
     }
     for (const SwitchEvent& e : runs[r].phase_switches) {
-      const double x = hours ? hours_at(runs[r], e.generation) : double(e.generation);
+      const double x = hours ? time_at(runs[r], e.generation, *time) : double(e.generation);
       if (!drawn.insert("p " + num(x)).second) continue;
       s << "set arrow " << tag << " from first " << num(x) << ", graph 0 to first " << num(x)
         << ", graph 1 nohead lw 1.2 dt (2,3) lc rgb '#777777' back\n";
@@ -180,10 +198,11 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     detail::make_dirs(work);
   }
   work = fs::absolute(work).string();
+  const TimeUnit unit = time_unit(runs);
   std::vector<std::string> data_files;
   for (size_t r = 0; r < runs.size(); ++r) {
     std::ostringstream d;
-    d << "# " << RunFolder(runs[r].dir).log_file() << "\n# generation\thours\tbest\tmean\n";
+    d << "# " << RunFolder(runs[r].dir).log_file() << "\n# generation\t" << unit.label << "\tbest\tmean\n";
     // A blank line breaks the curves at a mesh switch: fitness on two meshes is not one series.
     size_t next_switch = 0;
     const std::vector<SwitchEvent>& sw = runs[r].mesh_switches;
@@ -195,7 +214,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
         ++next_switch;
       }
       if (gap) d << '\n';
-      d << row.generation << '\t' << (row.wall_seconds >= 0 ? num(row.wall_seconds / 3600.0) : "?") << '\t'
+      d << row.generation << '\t' << (row.wall_seconds >= 0 ? num(row.wall_seconds / unit.seconds) : "?") << '\t'
         << (std::isnan(row.best) ? "?" : num(row.best)) << '\t' << (std::isnan(row.mean) ? "?" : num(row.mean)) << '\n';
     }
     data_files.push_back(work + "/run" + std::to_string(r) + ".dat");
@@ -230,8 +249,8 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     if (!o.title.empty()) s << " title " << gq(o.title) << " font ',13'";
     s << " margins 0.07, 0.98, 0.13, " << (o.title.empty() ? "0.95" : "0.88") << " spacing 0.08, 0.1\n";
   }
-  if (o.by_generation) s << panel(runs, styles, data_files, false, o.mean);
-  if (o.by_hours) s << panel(runs, styles, data_files, true, o.mean);
+  if (o.by_generation) s << panel(runs, styles, data_files, nullptr, o.mean);
+  if (o.by_hours) s << panel(runs, styles, data_files, &unit, o.mean);
   if (panels > 1 || !o.title.empty()) s << "unset multiplot\n";
   s << "set output\n";
   const std::string script = work + "/plot.gp";

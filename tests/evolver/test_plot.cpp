@@ -138,12 +138,12 @@ TEST_F(PlotTest, FigureShowsRunsAndMarksSwitches) {
   EXPECT_GT(count_rgb(p, 0x0072B2), 300);  // first run's colour
   EXPECT_GT(count_rgb(p, 0xD55E00), 300);  // second run's colour
 
-  // The mesh switch at generation 15 (= 16 minutes = 0.2667 h) is a line in both panels.
+  // The mesh switch at generation 15 (= 16 minutes) is a line in both panels; runs of 30 minutes
+  // get a time axis in minutes.
   const std::string script = read_file(path("work/plot.gp"));
   EXPECT_NE(script.find("set arrow 1 from first 15, graph 0 to first 15, graph 1"), std::string::npos) << script;
-  EXPECT_NE(script.find("set arrow 1 from first 0.2666666667, graph 0 to first 0.2666666667, graph 1"),
-            std::string::npos)
-      << script;
+  EXPECT_NE(script.find("set arrow 1 from first 16, graph 0 to first 16, graph 1"), std::string::npos) << script;
+  EXPECT_NE(script.find("set xlabel 'wall-clock time (min)'"), std::string::npos) << script;
   EXPECT_NE(script.find("set label 1 'medium' at first 15"), std::string::npos);
   EXPECT_NE(script.find("set arrow 2 from first 10, graph 0"), std::string::npos);  // the phase switch
   EXPECT_NE(script.find("title 'coev best'"), std::string::npos);
@@ -224,8 +224,13 @@ TEST_F(PlotTest, SinglePanelAndMissingGnuplot) {
 TEST_F(PlotTest, FormatFollowsTheExtensionAndOneGenerationShows) {
   write_fixture_run(path("one"), 1, 1000, -1, false);
   PlotOptions o;
-  o.by_hours = false;
+  o.work_dir = path("one-work");
   o.out = path("one.svg");
+  plot_runs({path("one")}, o);
+  // A run of a minute gets a time axis in seconds, not 0.017 hours.
+  EXPECT_NE(read_file(path("one-work/plot.gp")).find("set xlabel 'wall-clock time (s)'"), std::string::npos);
+  o.by_hours = false;
+  o.work_dir.clear();
   plot_runs({path("one")}, o);
   EXPECT_NE(read_file(o.out).find("<svg"), std::string::npos);
   o.out = path("one.pdf");

@@ -12,7 +12,7 @@ struct PlotOptions {
   /// The figure file, written atomically; its extension chooses the format: .png, .svg or .pdf.
   std::string out;
   bool by_generation = true;   ///< a panel of fitness against generation
-  bool by_hours = true;        ///< a panel of fitness against wall-clock hours (side by side)
+  bool by_hours = true;        ///< a panel of fitness against wall-clock time (s, min or hours by the longest run; side by side)
   int width = 1400, height = 520;  ///< pixels of the whole figure, each in [200, 8000]
   std::vector<std::string> labels;  ///< legend name per run; empty: folder names
   /// Optional group per run (e.g. the configuration of a run in an experiment table): runs of one
