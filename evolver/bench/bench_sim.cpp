@@ -53,7 +53,7 @@ struct Config {
 };
 
 // Bullet's untuned world runs at 4 substeps of 1/240 s, as in every earlier measurement of it
-// (docs/performance.md): the tuned solver's default has been 2 since its contact handling
+// (docs/journal/2026-12-24-performance-measurements.md): the tuned solver's default has been 2 since its contact handling
 // (contact_on_solved_velocity) made that step hold; the untuned world has Bullet's contact test.
 constexpr int kUntunedSubsteps = 4;
 

@@ -98,7 +98,7 @@ void TunedSolver::predictMotion(btScalar solverdt) {
   // First, the explicit velocity v* is kept: predictDeformableMotion scales a node faster than the
   // body's size per substep back to that speed, but v* carries the explicit elastic impulse that
   // the damping solve takes back, and the clamp took momentum with it (a node above 163 m/s on
-  // medlow at 2 substeps: 3.4 mm of zero-g drift in 300 steps; docs/performance.md).
+  // medlow at 2 substeps: 3.4 mm of zero-g drift in 300 steps; docs/journal/2026-12-24-performance-measurements.md).
   applyExplicitForce();
   btSoftBody* psb = m_softBodies[0];
   const int n = psb->m_nodes.size();
