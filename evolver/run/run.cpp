@@ -438,7 +438,8 @@ EvalReport evaluate_genome(const EvalOptions& options) {
   // A genome a run wrote brings its density and the run's settings; flags override them.
   const GenomeContext context = options.genome.empty() ? GenomeContext{} : genome_context(options.genome);
   std::string density = options.density, config = options.config;
-  report.density_from = report.config_from = "the command line";
+  report.density_from = "the command line";
+  report.config_from = options.config;
   if (density.empty() && !context.density.empty()) {
     density = context.density;
     report.density_from = options.genome;

@@ -402,18 +402,8 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
 
 int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   const int n = m_model.vertex_count();
-  const auto& mass = m_model.node_masses();
   for (NodeVectors* v : {&m_r, &m_z, &m_p, &m_w, &m_delta, &m_removed}) v->resize(n, btVector3(0, 0, 0));
-
-  // Jacobi preconditioner of M + dt C. (A 3x3 block-Jacobi one saved 2-3% of the iterations,
-  // measured at 261 and 712 nodes, and cost 3x more per application: not kept.)
-  m_inv_diag.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const PaddedBlock& c = own_damping(m_model, m_elastic, i);
-    const double tr = c[at(0, 0)] + c[at(1, 1)] + c[at(2, 2)];
-    m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0 +
-                           (m_coulomb && m_contact[i] == Contact::Held ? 2.0 / 3.0 * m_penalty[i] : 0.0));
-  }
+  build_jacobi_preconditioner();
 
   // The stop rule's scale: max(|b|, |r0|), the start being the contact solve's dv (b ~ 0 for a
   // resting body, so |b| alone could make the rule unreachable). No warm start from the previous
@@ -427,10 +417,39 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
   const double scale = std::max(std::sqrt(dot(b, b)), std::sqrt(dot(m_r, m_r)));
   m_converged = true;
   if (!(scale > 0) || !std::isfinite(scale)) return 0;
-  const double stop = m_tolerance * scale;
 
+  build_rigid_modes();
+  for (int i = 0; i < n; ++i) m_delta[i].setZero();
+  coarse_correction(m_r, m_delta);
+  const int it = preconditioned_cg(m_tolerance * scale);
+  // Final coarse correction: whatever the iteration count, W^T (b - A x) = 0, so the solve's
+  // error carries no net force or torque.
+  coarse_correction(m_r, m_delta);
+  for (int i = 0; i < n; ++i) {
+    x[i] += m_delta[i];
+  }
+  return it;
+}
+
+void TunedSolver::build_jacobi_preconditioner() {
+  // Jacobi preconditioner of M + dt C. (A 3x3 block-Jacobi one saved 2-3% of the iterations,
+  // measured at 261 and 712 nodes, and cost 3x more per application: not kept.)
+  const int n = m_model.vertex_count();
+  const auto& mass = m_model.node_masses();
+  m_inv_diag.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const PaddedBlock& c = own_damping(m_model, m_elastic, i);
+    const double tr = c[at(0, 0)] + c[at(1, 1)] + c[at(2, 2)];
+    m_inv_diag[i] = 1.0 / (mass[i] + m_solve_dt * tr / 3.0 +
+                           (m_coulomb && m_contact[i] == Contact::Held ? 2.0 / 3.0 * m_penalty[i] : 0.0));
+  }
+}
+
+void TunedSolver::build_rigid_modes() {
   // Rigid-body modes W (translations, rotations about the COM) at the positions the damping
   // matrix was assembled at, projected like every other vector; AW = S A W; E = W^T A W.
+  const int n = m_model.vertex_count();
+  const auto& mass = m_model.node_masses();
   const btSoftBody* psb = m_softBodies[0];
   btVector3 com(0, 0, 0);
   for (int i = 0; i < n; ++i) com += mass[i] * psb->m_nodes[i].m_x;
@@ -482,82 +501,80 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
     for (int l = 0; l <= k; ++l) e_mat(k, l) = e_mat(l, k) = 0.5 * (wa[k][l] + wa[l][k]);
   // Pseudo-inverse: contacts can remove rigid modes entirely (their projected columns vanish).
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(e_mat);
-  Eigen::Matrix<double, 6, 6> e_pinv = Eigen::Matrix<double, 6, 6>::Zero();
+  m_e_pinv.setZero();
   const double emax = eig.eigenvalues().cwiseAbs().maxCoeff();
   for (int k = 0; k < 6; ++k) {
     const double lambda = eig.eigenvalues()(k);
-    if (lambda > 1e-12 * emax) e_pinv += eig.eigenvectors().col(k) * eig.eigenvectors().col(k).transpose() / lambda;
+    if (lambda > 1e-12 * emax) m_e_pinv += eig.eigenvectors().col(k) * eig.eigenvectors().col(k).transpose() / lambda;
   }
-  // Deflation P y = y - AW E^+ W^T y keeps the iteration in the complement of the rigid modes.
-  auto deflate = [&](NodeVectors& y) {
-    Eigen::Matrix<double, 6, 1> wy;
-    for (int k = 0; k < 6; ++k) wy(k) = dot(m_basis[k], y);
-    const Eigen::Matrix<double, 6, 1> c = e_pinv * wy;
-    for (int k = 0; k < 6; ++k)
-      if (c(k) != 0)
-        for (int i = 0; i < n; ++i) y[i] -= c(k) * m_abasis[k][i];
-  };
+}
 
+// Deflation P y = y - AW E^+ W^T y keeps the iteration in the complement of the rigid modes.
+void TunedSolver::deflate(NodeVectors& y) const {
+  const int n = m_model.vertex_count();
+  Eigen::Matrix<double, 6, 1> wy;
+  for (int k = 0; k < 6; ++k) wy(k) = dot(m_basis[k], y);
+  const Eigen::Matrix<double, 6, 1> c = m_e_pinv * wy;
+  for (int k = 0; k < 6; ++k)
+    if (c(k) != 0)
+      for (int i = 0; i < n; ++i) y[i] -= c(k) * m_abasis[k][i];
+}
 
-  // Coarse correction: delta += W E^+ W^T r removes the residual's rigid-mode part (r -= AW c).
-  auto coarse = [&](NodeVectors& r, NodeVectors& delta) {
-    double wr_sum[6] = {};
-    for (int i = 0; i < n; ++i)
-      for (int k = 0; k < 6; ++k) wr_sum[k] += m_basis[k][i].dot(r[i]);
-    Eigen::Matrix<double, 6, 1> wr;
-    for (int k = 0; k < 6; ++k) wr(k) = wr_sum[k];
-    const Eigen::Matrix<double, 6, 1> c = e_pinv * wr;
-    for (int k = 0; k < 6; ++k)
-      if (c(k) != 0)
-        for (int i = 0; i < n; ++i) {
-          delta[i] += c(k) * m_basis[k][i];
-          r[i] -= c(k) * m_abasis[k][i];
-        }
-  };
+// Coarse correction: delta += W E^+ W^T r removes the residual's rigid-mode part (r -= AW c).
+void TunedSolver::coarse_correction(NodeVectors& r, NodeVectors& delta) const {
+  const int n = m_model.vertex_count();
+  double wr_sum[6] = {};
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < 6; ++k) wr_sum[k] += m_basis[k][i].dot(r[i]);
+  Eigen::Matrix<double, 6, 1> wr;
+  for (int k = 0; k < 6; ++k) wr(k) = wr_sum[k];
+  const Eigen::Matrix<double, 6, 1> c = m_e_pinv * wr;
+  for (int k = 0; k < 6; ++k)
+    if (c(k) != 0)
+      for (int i = 0; i < n; ++i) {
+        delta[i] += c(k) * m_basis[k][i];
+        r[i] -= c(k) * m_abasis[k][i];
+      }
+}
 
-  for (int i = 0; i < n; ++i) m_delta[i].setZero();
-  coarse(m_r, m_delta);
+// The Jacobi-preconditioned CG on the residual m_r, accumulating into m_delta, until |r| <= stop
+// or m_max_iterations; returns the iterations and sets m_converged.
+int TunedSolver::preconditioned_cg(double stop) {
+  const int n = m_model.vertex_count();
   int it = 0;
   double rr = dot(m_r, m_r);
-  if (rr > stop * stop) {
-    m_converged = false;
-    for (int i = 0; i < n; ++i) m_z[i] = m_inv_diag[i] * m_r[i];  // z = P r, P the Jacobi preconditioner
-    m_p = m_z;
-    double rz = dot(m_r, m_z);
-    while (it < m_max_iterations) {
-      ++it;
-      apply_system(m_p, m_w);
-      if (kDeflateEachIteration) deflate(m_w);
-      const double pw = dot(m_p, m_w);
-      if (!(pw > 0)) {  // no positive curvature left: round-off at convergence
-        m_converged = true;
-        break;
-      }
-      const double alpha = rz / pw;
-      rr = 0;
-      double rz_new = 0;
-      // The update, the preconditioner and both sums in one pass (each sum in node order).
-      for (int i = 0; i < n; ++i) {
-        m_delta[i] += alpha * m_p[i];
-        m_r[i] -= alpha * m_w[i];
-        rr += m_r[i].length2();
-        m_z[i] = m_inv_diag[i] * m_r[i];
-        rz_new += m_r[i].dot(m_z[i]);
-      }
-      if (rr <= stop * stop) {
-        m_converged = true;
-        break;
-      }
-      const double beta = rz_new / rz;
-      rz = rz_new;
-      for (int i = 0; i < n; ++i) m_p[i] = m_z[i] + beta * m_p[i];
+  if (!(rr > stop * stop)) return 0;
+  m_converged = false;
+  for (int i = 0; i < n; ++i) m_z[i] = m_inv_diag[i] * m_r[i];  // z = P r, P the Jacobi preconditioner
+  m_p = m_z;
+  double rz = dot(m_r, m_z);
+  while (it < m_max_iterations) {
+    ++it;
+    apply_system(m_p, m_w);
+    if (kDeflateEachIteration) deflate(m_w);
+    const double pw = dot(m_p, m_w);
+    if (!(pw > 0)) {  // no positive curvature left: round-off at convergence
+      m_converged = true;
+      break;
     }
-  }
-  // Final coarse correction: whatever the iteration count, W^T (b - A x) = 0, so the solve's
-  // error carries no net force or torque.
-  coarse(m_r, m_delta);
-  for (int i = 0; i < n; ++i) {
-    x[i] += m_delta[i];
+    const double alpha = rz / pw;
+    rr = 0;
+    double rz_new = 0;
+    // The update, the preconditioner and both sums in one pass (each sum in node order).
+    for (int i = 0; i < n; ++i) {
+      m_delta[i] += alpha * m_p[i];
+      m_r[i] -= alpha * m_w[i];
+      rr += m_r[i].length2();
+      m_z[i] = m_inv_diag[i] * m_r[i];
+      rz_new += m_r[i].dot(m_z[i]);
+    }
+    if (rr <= stop * stop) {
+      m_converged = true;
+      break;
+    }
+    const double beta = rz_new / rz;
+    rz = rz_new;
+    for (int i = 0; i < n; ++i) m_p[i] = m_z[i] + beta * m_p[i];
   }
   return it;
 }

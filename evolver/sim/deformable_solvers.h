@@ -1,6 +1,7 @@
 #pragma once
 // Internal: the deformable world's momentum solvers. Not a public header: it includes Bullet.
 #include <BulletSoftBody/btDeformableBodySolver.h>
+#include <Eigen/Core>
 
 #include <array>
 #include <utility>
@@ -55,6 +56,13 @@ class TunedSolver : public btDeformableBodySolver {
   void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = project()
   void add_tangential_penalty(const NodeVectors& x, NodeVectors& y) const;  // y += rho x_t on held nodes (Coulomb)
   int deflated_cg(NodeVectors& x, const NodeVectors& b);
+  // deflated_cg's parts: the Jacobi preconditioner of M + dt C; the rigid modes W, AW and the
+  // pseudo-inverse of E = W^T A W; the coarse correction; and the preconditioned CG itself.
+  void build_jacobi_preconditioner();
+  void build_rigid_modes();
+  void deflate(NodeVectors& y) const;
+  void coarse_correction(NodeVectors& r, NodeVectors& delta) const;
+  int preconditioned_cg(double stop);
   int direct_solve(NodeVectors& x, const NodeVectors& b);  // the same system, factored; returns 0
   int solve_system(NodeVectors& x, const NodeVectors& b) { return m_direct ? direct_solve(x, b) : deflated_cg(x, b); }
   int bind_penetrating_contacts(double dt);
@@ -75,6 +83,7 @@ class TunedSolver : public btDeformableBodySolver {
   std::vector<double> m_inv_diag;
   NodeVectors m_r, m_z, m_p, m_w, m_delta, m_removed, m_explicit_v;
   std::array<NodeVectors, 6> m_basis, m_abasis;
+  Eigen::Matrix<double, 6, 6> m_e_pinv;  ///< E^+ of the rigid modes (build_rigid_modes)
   bool m_direct = false;
   BlockCholesky m_cholesky;
   std::vector<Block> m_projectors;    ///< per node S_i
