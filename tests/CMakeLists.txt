@@ -5,6 +5,7 @@ function(softgait_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} softgait_warnings GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # test_util.h
   target_compile_definitions(${name} PRIVATE
     SOFTGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SOFTGAIT_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../data")
   set(props "")

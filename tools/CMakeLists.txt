@@ -8,6 +8,7 @@ add_library(softgait_author STATIC
   author/src/shape_cgal.cpp
   author/src/mirror_cgal.cpp
   author/src/mirror.cpp
+  author/src/repair_cgal.cpp
 )
 add_library(softgait::author ALIAS softgait_author)
 target_include_directories(softgait_author PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/author/include>)
@@ -20,7 +21,7 @@ target_link_libraries(softgait_author
 # detection) and a -Warray-bounds inside CGAL's tetrahedral remeshing (createMLSSurfaces) at -O2.
 set_source_files_properties(author/src/tetrahedralize_cgal.cpp
                             PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized;-Wno-array-bounds")
-set_source_files_properties(author/src/shape_cgal.cpp author/src/mirror_cgal.cpp
+set_source_files_properties(author/src/shape_cgal.cpp author/src/mirror_cgal.cpp author/src/repair_cgal.cpp
                             PROPERTIES COMPILE_OPTIONS "-g0;-Wno-maybe-uninitialized")
 
 # Muscles (Embree ray casts for the mirror), the spec, previews (softgait::render) and the commands.

@@ -141,6 +141,26 @@ Manifest parse_manifest(const std::string& text, const std::string& file) {
     c.finish();
     m.calibration = cal;
   }
+  if (top.has("model_repair")) {
+    json::Object r = top.object("model_repair");
+    ModelRepair repair;
+    repair.mode = r.string("mode");
+    if (repair.mode != "fix" && repair.mode != "wrap")
+      r.fail("mode", "\"" + repair.mode + "\" is not a repair, expected \"fix\" or \"wrap\"");
+    const json::Json& actions = r.at("actions");
+    if (!actions.is_array()) r.fail("actions", "expected an array of strings");
+    for (size_t i = 0; i < actions.size(); ++i) {
+      if (!actions[i].is_string()) r.fail(json::item("actions", i), "expected a string");
+      repair.actions.push_back(actions[i].get<std::string>());
+    }
+    repair.hausdorff_ratio = r.number_in("hausdorff_ratio", 0, 1e6);
+    if (r.at("volume_change").is_null())
+      repair.volume_change = std::nan("");
+    else
+      repair.volume_change = r.number_in("volume_change", -1, 1e6);
+    r.finish();
+    m.repair = repair;
+  }
   top.finish();
   return m;
 }
@@ -165,7 +185,17 @@ std::string format_manifest(const Manifest& m) {
   }
   root["densities"] = list;
   if (m.calibration) root["muscle_calibration"] = json::calibration_json(*m.calibration);
+  if (m.repair) root["model_repair"] = json::repair_json(*m.repair);
   return json::dump(root);
+}
+
+json::Json json::repair_json(const ModelRepair& repair) {
+  json::Json r;
+  r["mode"] = repair.mode;
+  r["actions"] = repair.actions;
+  r["hausdorff_ratio"] = repair.hausdorff_ratio;
+  r["volume_change"] = std::isnan(repair.volume_change) ? json::Json() : json::Json(repair.volume_change);
+  return r;
 }
 
 json::Json json::calibration_json(const MuscleCalibration& calibration) {

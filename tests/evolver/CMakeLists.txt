@@ -56,6 +56,7 @@ if(TARGET softgait-author)
   # Golden values pinned across commits (tests/data/golden): the bundle, six trajectories, a short run.
   add_executable(test_golden_sim test_golden_sim.cpp)
   target_link_libraries(test_golden_sim PRIVATE softgait::evolve softgait::json Eigen3::Eigen softgait_warnings GTest::gtest GTest::gtest_main)
+  target_include_directories(test_golden_sim PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # test_util.h
   target_compile_definitions(test_golden_sim PRIVATE SOFTGAIT_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
                                                      SOFTGAIT_EVOLVE_EXE="$<TARGET_FILE:softgait-evolve>")
   gtest_discover_tests(test_golden_sim DISCOVERY_TIMEOUT 60 PROPERTIES FIXTURES_REQUIRED quadruped_bundle

@@ -18,6 +18,7 @@
 
 #include <gtest/gtest.h>
 
+#include "test_util.h"
 #include "softgait/bundle.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
@@ -162,14 +163,6 @@ inline std::pair<int, std::string> run_cli(const std::vector<std::string>& args,
 }
 
 // The message of the softgait::Error that `f` throws ("" when it throws none).
-inline std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // A small co-evolution run on the voxel bundle: two phases and a mesh switch in 6 generations.
 inline const char* kSmallRunConfig = R"({

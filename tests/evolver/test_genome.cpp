@@ -1,4 +1,5 @@
 // Genome: bounds of random draws and mutations, crossover, the genome file and its errors.
+#include "test_util.h"
 #include "softgait/evolve/genome.h"
 
 #include <gtest/gtest.h>
@@ -14,15 +15,6 @@ using namespace softgait;
 using namespace softgait::evolve;
 
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 bool in(double v, Range r) { return v >= r.lo && v <= r.hi; }
 

@@ -1,8 +1,10 @@
+#include "test_util.h"
 #include "softgait/bundle.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -45,15 +47,6 @@ Manifest manifest() {
   m.source_hash = content_hash("box");
   m.symmetry = {{0, 0, 1}, 0.125};
   return m;
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 void overwrite(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
@@ -234,6 +227,27 @@ TEST(Bundle, MeshSymmetryIsRecordedAndChecked) {
   overwrite(mpath, text);
   EXPECT_EQ(error_of([&] { read_bundle(dir); }),
             mpath + ": mesh_symmetry: \"half\", expected \"mirrored\" or \"whole\"");
+}
+
+TEST(Bundle, ModelRepairIsRecordedAndChecked) {
+  TempDir t;
+  auto dir = (t.path / "b").string();
+  Manifest m = manifest();
+  write_bundle(dir, m, two_densities());
+  EXPECT_EQ(read_file(dir + "/bundle.json").find("model_repair"), std::string::npos);  // used as read: absent
+  m.repair = ModelRepair{"fix", {"filled 1 holes (3 boundary edges, 0.06 m of boundary)"}, 0.0042, std::nan("")};
+  write_bundle(dir, m, two_densities());
+  const Manifest back = read_bundle(dir).manifest;
+  ASSERT_TRUE(back.repair.has_value());
+  EXPECT_EQ(back.repair->mode, "fix");
+  EXPECT_EQ(back.repair->actions, m.repair->actions);
+  EXPECT_EQ(back.repair->hausdorff_ratio, 0.0042);
+  EXPECT_TRUE(std::isnan(back.repair->volume_change));  // null: the model read enclosed no volume
+  const std::string mpath = dir + "/bundle.json";
+  std::string text = read_file(mpath);
+  text.replace(text.find("\"fix\""), 5, "\"glue\"");
+  overwrite(mpath, text);
+  EXPECT_EQ(error_of([&] { read_bundle(dir); }), mpath + ": model_repair.mode: \"glue\" is not a repair, expected \"fix\" or \"wrap\"");
 }
 
 TEST(Bundle, DensityShapeIsRecordedAndChecked) {

@@ -1,3 +1,4 @@
+#include "test_util.h"
 #include "softgait/formats.h"
 
 #include <gtest/gtest.h>
@@ -12,16 +13,6 @@ using namespace softgait;
 
 namespace {
 // The message an Error thrown by f carries ("" when nothing is thrown).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 TetMesh odd_mesh() {
   TetMesh m = test::grid_box({1.0 / 3.0, 0.1, 1e-7}, {2, 1, 1});
   m.vertices[0].x = -std::nextafter(0.0, 1.0);  // a denormal survives the round trip too

@@ -1,10 +1,17 @@
 // Import: good models weld to closed outward surfaces; every bad one fails with a one-line Error
 // naming the file and the problem.
+#include "test_util.h"
 #include "softgait/author/import.h"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <vector>
+#include <map>
+#include <functional>
+#include <fstream>
+#include <cmath>
+#include <array>
 #include <set>
 #include <string>
 
@@ -161,6 +168,156 @@ TEST(CheckSurface, SelfIntersectionIsOptional) {
   m.vertices[8] = {0.5, 0.5, 1.5};  // the spike outward instead: valid
   EXPECT_FALSE(surface_self_intersects(m));
   EXPECT_NO_THROW(check_surface(m, "spike"));
+}
+
+}  // namespace
+}  // namespace softgait::author
+
+namespace softgait::author {
+namespace {
+
+// An OBJ of `faces` over `vertices` in a scratch folder.
+std::string write_obj(const std::string& name, const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& faces) {
+  const std::string path = (std::filesystem::temp_directory_path() / ("softgait-repair-" + name + ".obj")).string();
+  std::ofstream out(path);
+  for (const Vec3& v : vertices) out << "v " << v.x << " " << v.y << " " << v.z << "\n";
+  for (const auto& f : faces) out << "f " << f[0] + 1 << " " << f[1] + 1 << " " << f[2] + 1 << "\n";
+  return path;
+}
+
+// A unit cube whose faces are n x n grids of quads, two triangles each, outward.
+SurfaceMesh grid_cube(int n) {
+  SurfaceMesh m;
+  std::map<std::array<long, 3>, int> index;
+  auto vertex = [&](long x, long y, long z) {
+    const auto [it, added] = index.emplace(std::array<long, 3>{x, y, z}, static_cast<int>(m.vertices.size()));
+    if (added) m.vertices.push_back({double(x) / n, double(y) / n, double(z) / n});
+    return it->second;
+  };
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side)
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          auto at = [&](int a, int b) {
+            std::array<long, 3> p{};
+            p[axis] = side * n;
+            p[(axis + 1) % 3] = a;
+            p[(axis + 2) % 3] = b;
+            return vertex(p[0], p[1], p[2]);
+          };
+          const int q[4] = {at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)};
+          if (side == 1) {
+            m.faces.push_back({q[0], q[1], q[2]});
+            m.faces.push_back({q[0], q[2], q[3]});
+          } else {
+            m.faces.push_back({q[0], q[2], q[1]});
+            m.faces.push_back({q[0], q[3], q[2]});
+          }
+        }
+  return m;
+}
+
+RepairOptions mode(RepairMode m) {
+  RepairOptions o;
+  o.mode = m;
+  return o;
+}
+
+TEST(Repair, FixLeavesASoundModelAsItIs) {
+  for (const char* file : {"cube.obj", "cube_quads.obj", "cube.off", "cube.stl", "cube.ply", "cube_inward.obj"}) {
+    SCOPED_TRACE(file);
+    RepairReport r;
+    const SurfaceMesh fixed = import_model(kModels + file, {}, mode(RepairMode::Fix), &r);
+    const SurfaceMesh as_read = import_model(kModels + file);
+    EXPECT_EQ(fixed.vertices.size(), as_read.vertices.size());
+    EXPECT_EQ(fixed.faces, as_read.faces);
+    EXPECT_FALSE(r.changed());
+    EXPECT_EQ(r.mode, "fix");
+  }
+}
+
+TEST(Repair, FixFillsASmallHoleAndTurnsAFlippedFace) {
+  SurfaceMesh cube = grid_cube(40);
+  cube.faces.erase(cube.faces.begin() + 40);  // one small triangle missing: legs of 1/40, on a face
+  const std::string open = write_obj("hole", cube.vertices, cube.faces);
+  EXPECT_NE(error_of([&] { import_model(open); }).find("surface is not closed: 3 boundary edge(s)"), std::string::npos);
+  RepairReport r;
+  const SurfaceMesh fixed = import_model(open, {}, mode(RepairMode::Fix), &r);
+  EXPECT_NO_THROW(check_surface(fixed, "fixed"));
+  ASSERT_EQ(r.actions.size(), 1u);
+  EXPECT_EQ(r.actions[0].rfind("filled 1 holes (3 boundary edges, ", 0), 0u) << r.actions[0];
+  // The hole's triangle is put back where it was; its inside lies as far from the surface read as
+  // its inradius, h (2 - sqrt 2) / 2 for legs h, which the distance measures (within its sampling).
+  const double inradius = (1.0 / 40) * (2 - std::sqrt(2.0)) / 2, diagonal = std::sqrt(3.0);
+  EXPECT_LE(r.hausdorff_ratio, inradius / diagonal * 1.0001);
+  EXPECT_GE(r.hausdorff_ratio, 0.75 * inradius / diagonal);
+  EXPECT_TRUE(std::isnan(r.volume_change));  // an open surface encloses no volume to compare with
+  EXPECT_NEAR(enclosed_volume(fixed), 1.0, 1e-12);
+
+  RepairReport flipped;
+  const SurfaceMesh turned = import_model(kModels + "bad/flipped_face.obj", {}, mode(RepairMode::Fix), &flipped);
+  expect_unit_cube(turned);
+  EXPECT_EQ(flipped.actions, std::vector<std::string>{"turned 1 faces to agree with their neighbours and face outward"});
+}
+
+TEST(Repair, FixRefusesWhatItCannotMakeSoundAndSaysToWrap) {
+  EXPECT_NE(error_of([&] { import_model(kModels + "bad/pinched.obj", {}, mode(RepairMode::Fix)); })
+                .find("after --repair fix (split 1 non-manifold vertices (a copy for each fan of faces)): surface has 2 "
+                      "separate parts (expected one connected closed surface); try --repair wrap"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { import_model(kModels + "bad/self_intersecting.obj", {}, mode(RepairMode::Fix)); })
+                .find("surface intersects itself (expected a surface without self-intersections); try --repair wrap"),
+            std::string::npos);
+  // A large hole filled is far from the surface read: the bound refuses it, naming the measure.
+  const std::string e = error_of([&] { import_model(kModels + "bad/open.obj", {}, mode(RepairMode::Fix)); });
+  EXPECT_NE(e.find("open.obj: --repair fix moved the surface by 28.8% of the bounding-box diagonal (two-sided "
+                   "Hausdorff distance), expected at most 1% (--max-repair-deviation)"),
+            std::string::npos)
+      << e;
+  RepairOptions wide = mode(RepairMode::Fix);
+  wide.max_deviation = 0.5;
+  expect_unit_cube(import_model(kModels + "bad/open.obj", {}, wide));
+}
+
+TEST(Repair, WrapMakesOverlappingBoxesAndATriangleSoupSoundAndIsDeterministic) {
+  SurfaceMesh a = grid_cube(1), boxes = a;
+  for (const Vec3& v : a.vertices) boxes.vertices.push_back(v + Vec3{0.5, 0.5, 0.5});
+  for (const auto& f : a.faces) boxes.faces.push_back({f[0] + 8, f[1] + 8, f[2] + 8});
+  SurfaceMesh soup;  // the cube's triangles apart, each shrunk 2% towards its centre
+  for (const auto& f : a.faces) {
+    const Vec3 c = (a.vertices[f[0]] + a.vertices[f[1]] + a.vertices[f[2]]) * (1.0 / 3);
+    const int base = static_cast<int>(soup.vertices.size());
+    for (int k = 0; k < 3; ++k) soup.vertices.push_back(c + (a.vertices[f[k]] - c) * 0.98);
+    soup.faces.push_back({base, base + 1, base + 2});
+  }
+  for (const auto& [name, model] : {std::pair{"boxes", boxes}, std::pair{"soup", soup}}) {
+    SCOPED_TRACE(name);
+    const std::string path = write_obj(name, model.vertices, model.faces);
+    EXPECT_NE(error_of([&] { import_model(path); }), "");
+    EXPECT_NE(error_of([&] { import_model(path, {}, mode(RepairMode::Fix)); }).find("try --repair wrap"), std::string::npos);
+    RepairReport r;
+    RepairOptions o = mode(RepairMode::Wrap);
+    // The boxes' faces inside each other are gone from the wrap: cube A's corner (1, 1, 1) lies 0.5
+    // inside B, a tenth and more of the diagonal 1.5 sqrt 3, so the default bound (5%) refuses it.
+    if (std::string(name) == "boxes") {
+      EXPECT_NE(error_of([&] { import_model(path, {}, o); }).find("moved the surface by 19."), std::string::npos);
+      o.max_deviation = 0.3;
+    }
+    const SurfaceMesh wrapped = import_model(path, {}, o, &r);
+    EXPECT_NO_THROW(check_surface(wrapped, name));
+    ASSERT_EQ(r.actions.size(), 1u);
+    EXPECT_EQ(r.actions[0].rfind("wrapped with alpha ", 0), 0u) << r.actions[0];
+    if (std::string(name) == "boxes") {
+      EXPECT_NEAR(r.hausdorff_ratio, 0.5 / (1.5 * std::sqrt(3.0)), 0.01);
+    } else {
+      EXPECT_GT(r.hausdorff_ratio, 0.001);  // at least the offset, 0.2% of the diagonal
+      EXPECT_LT(r.hausdorff_ratio, 0.05);
+    }
+    const SurfaceMesh again = import_model(path, {}, o);
+    EXPECT_EQ(again.faces, wrapped.faces);
+    ASSERT_EQ(again.vertices.size(), wrapped.vertices.size());
+    for (size_t i = 0; i < again.vertices.size(); ++i) EXPECT_EQ(norm(again.vertices[i] - wrapped.vertices[i]), 0.0);
+  }
 }
 
 }  // namespace

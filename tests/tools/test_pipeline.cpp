@@ -192,6 +192,31 @@ TEST(Pipeline, ADensityThatStraysFromTheShapeIsRefusedUnlessAccepted) {
   EXPECT_NE(format_report(info).find("hausdorff-%"), std::string::npos);
 }
 
+// --repair fix on a cube with one face turned: the bundle records the repair, and info prints it.
+TEST(Pipeline, ARepairedModelIsRecordedInTheBundle) {
+  TempDir t;
+  const std::string model = std::string(SOFTGAIT_TEST_DATA) + "/models/bad/flipped_face.obj", dir = (t.path / "out").string();
+  BuildOptions options;
+  options.previews = false;
+  std::string refused;
+  try {
+    tetra_bundle(model, {{"low", 40}}, dir, options);
+  } catch (const Error& e) {
+    refused = e.what();
+  }
+  EXPECT_NE(refused.find("not consistently oriented"), std::string::npos);  // the library's default is off
+  options.repair.mode = RepairMode::Fix;
+  const BuildReport r = tetra_bundle(model, {{"low", 40}}, dir, options);
+  ASSERT_TRUE(r.repair.has_value());
+  const BuildReport info = bundle_info(dir);
+  ASSERT_TRUE(info.repair.has_value());
+  EXPECT_EQ(info.repair->actions, std::vector<std::string>{"turned 1 faces to agree with their neighbours and face outward"});
+  EXPECT_NE(format_report(info).find("model repair: fix, moved by 0.00% of the diagonal (Hausdorff), volume not comparable"),
+            std::string::npos)
+      << format_report(info);
+  EXPECT_NE(format_report_json(info).find("\"model_repair\""), std::string::npos);
+}
+
 TEST(Pipeline, InfoAndExport) {
   TempDir t;
   const std::string dir = (t.path / "a").string();

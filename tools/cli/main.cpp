@@ -65,6 +65,30 @@ int main(int argc, char** argv) {
       "own mirror image; whole: mesh the whole model; auto: mirror when the model is its own mirror image (within " +
       std::string(within) + " of its bounding-box diagonal)";
 
+  // --repair and its parameters, for build and tetra.
+  std::string repair_mode = "fix";
+  RepairOptions repair;
+  auto add_repair_options = [&](CLI::App* cmd) {
+    cmd->add_option("--repair", repair_mode,
+                    "A model that does not bound a volume: off refuses it; fix makes minimal repairs (merge "
+                    "duplicates, drop degenerate faces, split non-manifold vertices, stitch borders, fill holes, "
+                    "orient), leaving a sound model as it is; wrap puts CGAL's 3D alpha wrap around any model")
+        ->check(CLI::IsMember({"off", "fix", "wrap"}))
+        ->capture_default_str();
+    cmd->add_option("--max-hole-edges", repair.max_hole_edges, "fix: fill holes with at most this many boundary edges")
+        ->capture_default_str()->check(CLI::Range(3, 1000000));
+    cmd->add_option("--wrap-alpha", repair.wrap_alpha,
+                    "wrap: the ball that may not pass through the wrap, as a fraction of the bounding-box diagonal")
+        ->capture_default_str()->check(CLI::Range(1e-4, 1.0));
+    cmd->add_option("--wrap-offset", repair.wrap_offset,
+                    "wrap: the wrap's distance from the model, as a fraction of the bounding-box diagonal")
+        ->capture_default_str()->check(CLI::Range(1e-5, 1.0));
+    cmd->add_option("--max-repair-deviation", repair.max_deviation,
+                    "the most a repair may move the surface (two-sided Hausdorff distance / bounding-box diagonal; "
+                    "default 0.01 for fix, 0.05 for wrap)")
+        ->check(CLI::Range(0.0, 1.0));
+  };
+
   auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
                                             "place and mirror muscles, render previews, write the bundle");
   build->add_option("spec", spec_path, "Authoring spec (JSON, see docs/authoring.md)")->required();
@@ -87,6 +111,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "mirror", "whole"}))
       ->capture_default_str();
   build->add_flag("--json", json, "Print the report as JSON");
+  add_repair_options(build);
 
   auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
   tetra->add_option("model", model, "Surface model (.obj, .off, .stl, .ply, ...)")->required();
@@ -95,6 +120,7 @@ int main(int argc, char** argv) {
                     "Comma-separated NAME=VERTICES targets (default low=100,medlow=300,med=1000,high=3000,max=10000)");
   tetra->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   tetra->add_flag("--accept-shape", accept_shape, accept_help);
+  add_repair_options(tetra);
   tetra->add_option("--mesh-symmetry", mesh_symmetry, symmetry_help)
       ->check(CLI::IsMember({"auto", "mirror", "whole"}))
       ->capture_default_str();
@@ -145,6 +171,8 @@ int main(int argc, char** argv) {
     BuildOptions options;
     options.previews = !no_previews;
     options.accept_shape = accept_shape;
+    options.repair = repair;
+    repair_mode_named(repair_mode, &options.repair.mode);
     options.progress = [](const std::string& line) { std::cerr << "softgait-author: " << line << "\n"; };
     options.mesh_symmetry = mesh_symmetry == "mirror"  ? BuildOptions::MeshSymmetry::Mirror
                             : mesh_symmetry == "whole" ? BuildOptions::MeshSymmetry::Whole

@@ -42,6 +42,15 @@ struct MuscleCalibration {
   Elasticity elasticity = Elasticity::Tet;
 };
 
+/// What the author did to a model that did not bound a volume (`bundle.json`'s "model_repair";
+/// absent when the model was used as read).
+struct ModelRepair {
+  std::string mode;                  ///< "fix" or "wrap" (softgait-author --repair)
+  std::vector<std::string> actions;  ///< one line per kind of change
+  double hausdorff_ratio = 0;        ///< repaired vs read, two-sided, / bounding-box diagonal
+  double volume_change = 0;          ///< repaired volume / read volume - 1; NaN (null) when the read one encloses none
+};
+
 /// `bundle.json`.
 struct Manifest {
   int format_version = kBundleFormatVersion;
@@ -54,6 +63,7 @@ struct Manifest {
   bool mirrored_mesh = false;
   std::vector<DensityInfo> densities;  ///< coarse to fine
   std::optional<MuscleCalibration> calibration;
+  std::optional<ModelRepair> repair;
 };
 
 /// "mirrored" or "whole": Manifest::mirrored_mesh as bundle.json and the author's reports spell it.

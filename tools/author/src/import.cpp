@@ -294,7 +294,9 @@ SurfaceMesh read_isolated(const std::string& bytes, const std::string& ext, cons
   return raw;
 }
 
-SurfaceMesh import_model(const std::string& path, const ImportLimits& limits) {
+SurfaceMesh import_model(const std::string& path, const ImportLimits& limits, const RepairOptions& repair,
+                         RepairReport* report) {
+  if (report) *report = RepairReport{to_string(repair.mode), {}, 0, 0};
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
     throw Error(path, 0, "is a directory (expected a model file such as .obj, .off, .stl or .ply)");
@@ -314,16 +316,27 @@ SurfaceMesh import_model(const std::string& path, const ImportLimits& limits) {
   SurfaceMesh raw = read_isolated(bytes, ext, path, limits);
   if (raw.faces.empty()) throw Error(path, 0, "contains no triangles (expected a closed triangle surface)");
   check_coordinates(raw, path, limits);  // before welding: NaN has no order
-  SurfaceMesh mesh = weld(raw);
-  check_elements(mesh, path, limits);
-  check_topology(mesh, path);
-  double volume = signed_volume(mesh);
-  if (volume < 0) {  // consistently inward (e.g. a clockwise exporter): flip every face
-    for (auto& t : mesh.faces) std::swap(t[1], t[2]);
-    volume = -volume;
+  const SurfaceMesh welded = weld(raw);
+  if (repair.mode != RepairMode::Wrap) {  // wrap always; fix only a surface that fails the checks
+    try {
+      SurfaceMesh mesh = welded;
+      check_elements(mesh, path, limits);
+      check_topology(mesh, path);
+      double volume = signed_volume(mesh);
+      if (volume < 0) {  // consistently inward (e.g. a clockwise exporter): flip every face
+        for (auto& t : mesh.faces) std::swap(t[1], t[2]);
+        volume = -volume;
+      }
+      check_volume(mesh, path, volume, true);
+      return mesh;
+    } catch (const Error&) {
+      if (repair.mode == RepairMode::Off) throw;
+    }
   }
-  check_volume(mesh, path, volume, true);
-  return mesh;
+  RepairReport r;
+  SurfaceMesh repaired = repair_surface(welded, repair, path, &r);
+  if (report) *report = r;
+  return repaired;
 }
 
 }  // namespace softgait::author

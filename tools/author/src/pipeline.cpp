@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cmath>
 #include <filesystem>
 
 #include "softgait/author/import.h"
@@ -48,6 +49,17 @@ DensityReport describe(const Density& d) {
 
 void say(const BuildOptions& options, const std::string& line) {
   if (options.progress) options.progress(line);
+}
+
+// The model as options.repair leaves it, and what was done to it (none: used as read).
+SurfaceMesh imported(const std::string& model, const BuildOptions& options, std::optional<ModelRepair>& repair) {
+  RepairReport r;
+  SurfaceMesh surface = import_model(model, ImportLimits{}, options.repair, &r);
+  if (r.changed()) {
+    repair = ModelRepair{r.mode, r.actions, r.hausdorff_ratio, r.volume_change};
+    for (const std::string& a : r.actions) say(options, "repair " + r.mode + ": " + a);
+  }
+  return surface;
 }
 
 // Previews inside the bundle: one per density and view, and a contact sheet per view.
@@ -180,6 +192,7 @@ BuildReport finish(const std::string& out_dir, const Manifest& manifest, std::ve
   }
   report.muscles = densities.empty() ? 0 : static_cast<int>(densities.front().muscles.size());
   report.calibration = manifest.calibration;
+  report.repair = manifest.repair;
   report.seconds = since(t0);
   return report;
 }
@@ -198,7 +211,8 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
                          const BuildOptions& options) {
   const auto t0 = Clock::now();
   if (spec.model.empty()) throw Error(spec_file, 0, "model: missing (the model file to build from)");
-  SurfaceMesh surface = import_model(spec.model);
+  std::optional<ModelRepair> repair;
+  SurfaceMesh surface = imported(spec.model, options, repair);
   const Plane plane = spec.symmetry ? *spec.symmetry : find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
   MeshChoice choice;
@@ -208,6 +222,7 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
       "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing, choice);
   Manifest manifest = make_manifest(spec.model, plane);
   manifest.mirrored_mesh = choice.mirrored;
+  manifest.repair = repair;
   place_muscles(densities, spec, plane, spec_file, manifest, options);
   BuildReport report = finish(out_dir, manifest, densities, meshing, spec.previews, options, t0);
   report.symmetry_found = !spec.symmetry;
@@ -218,7 +233,8 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
 BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec>& specs, const std::string& out_dir,
                          const BuildOptions& options) {
   const auto t0 = Clock::now();
-  SurfaceMesh surface = import_model(model);
+  std::optional<ModelRepair> repair;
+  SurfaceMesh surface = imported(model, options, repair);
   const Plane plane = find_symmetry_plane(surface);
   std::vector<TargetReport> meshing;
   MeshChoice choice;
@@ -228,6 +244,7 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
                                                   &meshing, choice);
   Manifest manifest = make_manifest(model, plane);
   manifest.mirrored_mesh = choice.mirrored;
+  manifest.repair = repair;
   BuildReport report = finish(out_dir, manifest, densities, meshing, PreviewSpec{}, options, t0);
   report.symmetry_found = true;
   report.model_asymmetry = choice.asymmetry;
@@ -258,6 +275,7 @@ BuildReport bundle_info(const std::string& bundle_dir) {
   for (const Density& d : bundle.densities) report.densities.push_back(describe(d));
   report.muscles = static_cast<int>(bundle.densities.front().muscles.size());
   report.calibration = bundle.manifest.calibration;
+  report.repair = bundle.manifest.repair;
   report.seconds = since(t0);
   return report;
 }
@@ -278,6 +296,16 @@ std::string format_report(const BuildReport& r) {
     out += text;
   }
   out += "\n";
+  if (r.repair) {
+    char measures[200];
+    const double v = r.repair->volume_change;
+    char volume[80] = "not comparable (the model as read encloses none)";
+    if (!std::isnan(v)) std::snprintf(volume, sizeof volume, "%+.2f%%", 100 * v);
+    std::snprintf(measures, sizeof measures, "moved by %.2f%% of the diagonal (Hausdorff), volume %s",
+                  100 * r.repair->hausdorff_ratio, volume);
+    out += "model repair: " + r.repair->mode + ", " + measures + "\n";
+    for (const std::string& a : r.repair->actions) out += "  " + a + "\n";
+  }
   if (r.calibration) {
     const MuscleCalibration& c = *r.calibration;
     out += "muscle calibration: " + c.method + " for elasticity " + to_string(c.elasticity) + ", scales relative to " + c.reference;
@@ -340,6 +368,7 @@ std::string format_report_json(const BuildReport& r) {
   root["densities"] = list;
   if (r.calibration) root["muscle_calibration"] = json::calibration_json(*r.calibration);
   root["previews"] = r.previews;
+  if (r.repair) root["model_repair"] = json::repair_json(*r.repair);
   root["kept_previews"] = r.kept_previews;
   root["seconds"] = r.seconds;
   return json::dump(root);

@@ -8,5 +8,7 @@ namespace softgait::json {
 
 /// The manifest's "muscle_calibration" object.
 Json calibration_json(const MuscleCalibration& calibration);
+/// bundle.json's "model_repair" object (mode, actions, hausdorff_ratio, volume_change or null).
+Json repair_json(const ModelRepair& repair);
 
 }  // namespace softgait::json

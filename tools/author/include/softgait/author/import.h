@@ -4,6 +4,7 @@
 /// the tetrahedralizer.
 #include <string>
 
+#include "softgait/author/repair.h"
 #include "softgait/geometry.h"
 
 namespace softgait::author {
@@ -25,7 +26,12 @@ struct ImportLimits {
 /// (`path: what is wrong (what was expected)`) for anything check_surface rejects and for files
 /// that are missing, directories, empty, too large or unreadable. assimp reads the file in a
 /// forked child process, so a crash or a hang inside assimp is such an error too.
-SurfaceMesh import_model(const std::string& path, const ImportLimits& limits = {});
+///
+/// With `repair` Fix or Wrap, a surface that fails those checks (or, for Wrap, any surface) is
+/// repaired from what assimp read (repair.h) and `report` says what was done; Fix leaves a surface
+/// that passes them exactly as it is. A file that cannot be read is an error under every mode.
+SurfaceMesh import_model(const std::string& path, const ImportLimits& limits = {}, const RepairOptions& repair = {},
+                         RepairReport* report = nullptr);
 
 /// Check that `surface` bounds a volume: at least one triangle, indices in range, finite
 /// coordinates below the limit, every vertex used, no zero-area triangle, closed (each edge in

@@ -7,6 +7,7 @@
 
 #include "softgait/author/spec.h"
 #include "softgait/author/tetrahedralize.h"
+#include "softgait/author/repair.h"
 #include "softgait/bundle.h"
 
 namespace softgait::author {
@@ -35,6 +36,7 @@ struct BuildReport {
                                 ///< bounding-box diagonal (-1: not measured, as by info)
   int muscles = 0;
   std::optional<MuscleCalibration> calibration;  ///< how the muscles' strengths were calibrated
+  std::optional<ModelRepair> repair;  ///< what was done to the model before meshing (none: used as read)
   std::vector<DensityReport> densities;
   std::vector<std::string> previews;  ///< files written inside the bundle
   int kept_previews = 0;  ///< files of previews/ kept from before (muscles --no-previews)
@@ -43,6 +45,8 @@ struct BuildReport {
 
 struct BuildOptions {
   bool previews = true;       ///< render previews/ into the bundle
+  /// What to do with a model that does not bound a volume (repair.h); the CLI's default is Fix.
+  RepairOptions repair;
   bool accept_shape = false;  ///< write densities outside the shape tolerance instead of failing
   /// Auto: mirror (mesh half the model and its mirror image, mirror.h, so that every density is
   /// its own mirror image) when the model is its own mirror image within kSymmetricModel, else mesh
