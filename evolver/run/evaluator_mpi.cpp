@@ -301,8 +301,7 @@ int mpi_launch_size() {
 }
 
 std::string mpi_launch_error() {
-  const auto [size, rank] = launch_from_environment();
-  (void)rank;
+  const long size = launch_from_environment().first;
   if (size == 0)
     return "PMIX_RANK is set but no launcher says how many ranks there are (expected OMPI_COMM_WORLD_SIZE from "
            "mpirun or SLURM_STEP_NUM_TASKS from srun)";

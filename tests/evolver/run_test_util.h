@@ -182,6 +182,16 @@ inline std::string individuals_without_time(const std::string& run) {
   return out;
 }
 
+// The run folder `run` holds the run `whole` does: log.csv (wall times aside), events.jsonl,
+// best.json, individuals.csv (simulation times aside) and genomes.jsonl.
+inline void expect_same_run(const std::string& whole, const std::string& run) {
+  EXPECT_EQ(log_without_time(whole), log_without_time(run));
+  EXPECT_EQ(read_file(whole + "/events.jsonl"), read_file(run + "/events.jsonl"));
+  EXPECT_EQ(read_file(whole + "/best.json"), read_file(run + "/best.json"));
+  EXPECT_EQ(individuals_without_time(whole), individuals_without_time(run));
+  EXPECT_EQ(read_file(whole + "/genomes.jsonl"), read_file(run + "/genomes.jsonl"));
+}
+
 inline long count_lines(const std::string& s) { return static_cast<long>(std::count(s.begin(), s.end(), '\n')); }
 
 }  // namespace softgait::evolve::test

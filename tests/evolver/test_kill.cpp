@@ -146,11 +146,7 @@ TEST(Kill, TenRandomSigkillsAndResumesGiveTheUninterruptedRun) {
   EXPECT_EQ(fell_back, 0) << history;
   const auto [code, out] = run_cli({"resume", run, "--threads", "2"});
   ASSERT_EQ(code, 0) << out;
-  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
-  EXPECT_EQ(read_file(t / "whole/events.jsonl"), read_file(run + "/events.jsonl"));
-  EXPECT_EQ(read_file(t / "whole/best.json"), read_file(run + "/best.json"));
-  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(run));
-  EXPECT_EQ(read_file(t / "whole/genomes.jsonl"), read_file(run + "/genomes.jsonl"));
+  expect_same_run(t / "whole", run);
   // No temporary file of a killed process is left in the finished run folder.
   for (const auto& e : fs::directory_iterator(run)) {
     const std::string f = e.path().filename().string();
@@ -229,9 +225,5 @@ TEST(Kill, SigtermAndSigintStopAtAnEvaluationBoundaryAndTheRunResumes) {
   }
   const auto [code, out] = run_cli({"resume", run, "--threads", "2"});
   ASSERT_EQ(code, 0) << out;
-  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(run));
-  EXPECT_EQ(read_file(t / "whole/events.jsonl"), read_file(run + "/events.jsonl"));
-  EXPECT_EQ(read_file(t / "whole/best.json"), read_file(run + "/best.json"));
-  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(run));
-  EXPECT_EQ(read_file(t / "whole/genomes.jsonl"), read_file(run + "/genomes.jsonl"));
+  expect_same_run(t / "whole", run);
 }

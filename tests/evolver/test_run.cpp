@@ -129,11 +129,7 @@ TEST(Run, ResumeGivesTheUninterruptedRun) {
   s = resume_run(t / "part", 1);
   EXPECT_TRUE(s.finished);
   EXPECT_EQ(s.next_generation, 6);
-  EXPECT_EQ(log_without_time(t / "whole"), log_without_time(t / "part"));
-  EXPECT_EQ(text(t / "whole/best.json"), text(t / "part/best.json"));
-  EXPECT_EQ(text(t / "whole/events.jsonl"), text(t / "part/events.jsonl"));
-  EXPECT_EQ(individuals_without_time(t / "whole"), individuals_without_time(t / "part"));
-  EXPECT_EQ(text(t / "whole/genomes.jsonl"), text(t / "part/genomes.jsonl"));
+  expect_same_run(t / "whole", t / "part");
   // A finished run resumes to nothing.
   EXPECT_EQ(resume_run(t / "part", 1).generations_run, 0);
 }

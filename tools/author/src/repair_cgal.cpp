@@ -23,6 +23,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/alpha_wrap_3.h>
 
+#include "import_parts.h"
 #include "softgait/author/import.h"
 #include "softgait/error.h"
 
@@ -183,21 +184,15 @@ SurfaceMesh wrap(const SurfaceMesh& read, const RepairOptions& o, double diagona
   return to_surface(mesh);
 }
 
-// The volume the read surface encloses, when it is one closed manifold surface; else NaN.
+// The volume the read surface encloses, when it is one closed, consistently oriented manifold
+// surface (inward or outward); else NaN.
 double enclosed_volume(const SurfaceMesh& read, const std::string& name) {
   try {
-    check_surface(read, name, ImportLimits{}, false);
+    import_detail::check_topology(read, name);
   } catch (const Error&) {
-    SurfaceMesh flipped = read;  // a consistently inward surface encloses a volume too
-    for (auto& f : flipped.faces) std::swap(f[1], f[2]);
-    try {
-      check_surface(flipped, name, ImportLimits{}, false);
-    } catch (const Error&) {
-      return std::nan("");
-    }
-    return volume(flipped);
+    return std::nan("");
   }
-  return volume(read);
+  return std::abs(import_detail::signed_volume(read));
 }
 
 }  // namespace
