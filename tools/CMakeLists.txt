@@ -2,6 +2,7 @@
 # Other parts append their sources with target_sources(softgait_author PRIVATE ...).
 add_library(softgait_author STATIC
   author/src/import.cpp
+  author/src/isolated.cpp
   author/src/import_guards.cpp
   author/src/import_surface.cpp
   author/src/tetrahedralize_cgal.cpp

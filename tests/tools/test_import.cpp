@@ -320,5 +320,25 @@ TEST(Repair, WrapMakesOverlappingBoxesAndATriangleSoupSoundAndIsDeterministic) {
   }
 }
 
+// An open cube's opening is far wider than the default alpha: its wrap goes in and wraps both
+// sides of each wall, a shell twice the offset thick with nothing inside to mesh, and is refused.
+// An alpha wider than the opening closes it (the lid is far from the walls read: a wide bound).
+TEST(Repair, WrapRefusesTheShellOfAnOpenSurface) {
+  const std::string path = kModels + "bad/open.obj";  // a unit cube without its top
+  const std::string e = error_of([&] { import_model(path, {}, mode(RepairMode::Wrap)); });
+  EXPECT_NE(e.find("open.obj: --repair wrap made a shell 0."), std::string::npos) << e;
+  EXPECT_NE(e.find("around an open or flat surface, with nothing inside to mesh (expected a wrap that encloses the "
+                   "model; a --wrap-alpha wider than its openings closes them)"),
+            std::string::npos)
+      << e;
+  RepairOptions wide = mode(RepairMode::Wrap);
+  wide.wrap_alpha = 0.8;
+  wide.max_deviation = 0.5;
+  RepairReport r;
+  const SurfaceMesh closed = import_model(path, {}, wide, &r);
+  EXPECT_NO_THROW(check_surface(closed, "closed"));
+  EXPECT_NEAR(enclosed_volume(closed), 1.0, 0.05);
+}
+
 }  // namespace
 }  // namespace softgait::author

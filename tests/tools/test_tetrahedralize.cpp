@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "softgait/author/import.h"
+#include "test_util.h"
 #include "softgait/author/mirror.h"
 #include "softgait/author/shape.h"
 #include "softgait/error.h"
@@ -165,6 +166,35 @@ TEST(Tetrahedralize, RefusesOpenSurface) {
   EXPECT_THROW(tetrahedralize(open, 0.3), Error);
   EXPECT_THROW(tetrahedralize_to_target(open, 100), Error);
   EXPECT_THROW(tetrahedralize(cube(1.0), -1.0), Error);
+}
+
+// A density that does not mesh does not stop the others; the error names it, why, and the nearest
+// density (in vertices) that meshes. A sphere has no mesh of 8 vertices (its coarsest has 14).
+TEST(Tetrahedralize, ADensityThatDoesNotMeshNamesTheNearestThatDoes) {
+  const SurfaceMesh sphere = icosphere(2);
+  const std::string e = error_of([&] { tetrahedralize_densities(sphere, {{"tiny", 8}, {"low", 100}, {"med", 300}}); });
+  EXPECT_EQ(e.rfind("density tiny (8 vertices) does not mesh: tetrahedralize: no mesh passes", 0), 0u) << e;
+  EXPECT_NE(e.find("no cell size gives 8 vertices within 20%"), std::string::npos) << e;
+  EXPECT_NE(e.find("the nearest density that meshes is low (100 vertices): give tiny a count nearer low's, or leave it out"),
+            std::string::npos) << e;
+  const std::string none = error_of([&] { tetrahedralize_densities(sphere, {{"a", 6}, {"b", 8}}); });
+  EXPECT_NE(none.find("density a (6 vertices) does not mesh"), std::string::npos) << none;
+  EXPECT_NE(none.find("; nor does b; no density meshes"), std::string::npos) << none;
+}
+
+// A slab much thinner than the cells is refined without end at a coarse target; the refinement
+// budget stops each mesher instead (small here, so that the test is quick), and the error says so.
+TEST(Tetrahedralize, ARefinementStopsAtItsVertexBudget) {
+  SurfaceMesh slab = cube(1.0);
+  for (Vec3& v : slab.vertices) v.z *= 0.01;
+  TargetOptions options;
+  options.min_refine_vertices = 2000;
+  options.refine_vertices_per_target = 20;
+  const std::string e = error_of([&] { tetrahedralize_to_target(slab, 100, {}, options); });
+  EXPECT_NE(e.find("the refinement passed 2000 vertices and was stopped (expected a model without parts much "
+                   "thinner than the cells)"),
+            std::string::npos)
+      << e;
 }
 
 TEST(Tetrahedralize, ShippedQuadruped) {

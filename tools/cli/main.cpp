@@ -65,10 +65,11 @@ int main(int argc, char** argv) {
       "own mirror image; whole: mesh the whole model; auto: mirror when the model is its own mirror image (within " +
       std::string(within) + " of its bounding-box diagonal)";
 
-  // --repair and its parameters, for build and tetra.
+  // --repair and its parameters, and the meshing time limit, for build and tetra.
   std::string repair_mode = "fix";
   RepairOptions repair;
-  auto add_repair_options = [&](CLI::App* cmd) {
+  double max_mesh_seconds = BuildOptions{}.max_mesh_seconds;
+  auto add_model_options = [&](CLI::App* cmd) {
     cmd->add_option("--repair", repair_mode,
                     "A model that does not bound a volume: off refuses it; fix makes minimal repairs (merge "
                     "duplicates, drop degenerate faces, split non-manifold vertices, stitch borders, fill holes, "
@@ -87,6 +88,9 @@ int main(int argc, char** argv) {
                     "the most a repair may move the surface (two-sided Hausdorff distance / bounding-box diagonal; "
                     "default 0.01 for fix, 0.05 for wrap)")
         ->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--max-mesh-seconds", max_mesh_seconds,
+                    "Wall time for meshing every density (CGAL's mesher runs in a child process, stopped after it)")
+        ->capture_default_str()->check(CLI::Range(1.0, 1e6));
   };
 
   auto* build = app.add_subcommand("build", "Run the whole pipeline from a spec: import, mesh every density, "
@@ -111,7 +115,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "mirror", "whole"}))
       ->capture_default_str();
   build->add_flag("--json", json, "Print the report as JSON");
-  add_repair_options(build);
+  add_model_options(build);
 
   auto* tetra = app.add_subcommand("tetra", "Mesh any model file into a bundle without muscles");
   tetra->add_option("model", model, "Surface model (.obj, .off, .stl, .ply, ...)")->required();
@@ -120,7 +124,7 @@ int main(int argc, char** argv) {
                     "Comma-separated NAME=VERTICES targets (default low=100,medlow=300,med=1000,high=3000,max=10000)");
   tetra->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   tetra->add_flag("--accept-shape", accept_shape, accept_help);
-  add_repair_options(tetra);
+  add_model_options(tetra);
   tetra->add_option("--mesh-symmetry", mesh_symmetry, symmetry_help)
       ->check(CLI::IsMember({"auto", "mirror", "whole"}))
       ->capture_default_str();
@@ -172,6 +176,7 @@ int main(int argc, char** argv) {
     options.previews = !no_previews;
     options.accept_shape = accept_shape;
     options.repair = repair;
+    options.max_mesh_seconds = max_mesh_seconds;
     repair_mode_named(repair_mode, &options.repair.mode);
     options.progress = [](const std::string& line) { std::cerr << "softgait-author: " << line << "\n"; };
     options.mesh_symmetry = mesh_symmetry == "mirror"  ? BuildOptions::MeshSymmetry::Mirror

@@ -1,4 +1,4 @@
-// Model import: the format guards, assimp in a child process (isolated: a crash or a hang is an error),
+// Model import: the format guards, assimp in a child process (isolated.h: a crash or a hang is an error),
 // one welded surface, and the surface checks (import_guards.cpp, import_surface.cpp) every model passes
 // before it may reach CGAL.
 #include "softgait/author/import.h"
@@ -6,9 +6,6 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
-#include <csignal>
-#include <cerrno>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -20,11 +17,6 @@
 #include <utility>
 #include <vector>
 
-#include <fcntl.h>
-#include <poll.h>
-#include <sys/mman.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <assimp/IOStream.hpp>
 #include <assimp/IOSystem.hpp>
@@ -33,6 +25,7 @@
 #include <assimp/scene.h>
 
 #include "import_parts.h"
+#include "isolated.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 
@@ -158,139 +151,21 @@ SurfaceMesh read_with_assimp(const std::string& bytes, const std::string& ext, c
 // ---- assimp in a child process. ----
 // The guards above refuse what fuzzing found, but assimp 5.2.5 has more ways to crash than a
 // guard can know (segfaults in the OBJ reader, an ai_assert abort in its triangulation on a
-// malformed PLY face list, found by fuzz_import): the reader runs in a forked child, which sends
-// the surface (or its one-line error) back through a pipe. A child that dies, or does not
-// finish within limits.max_import_seconds, is an error naming the file, not a crash or a hang.
-
-void put_bytes(std::string& out, const void* data, std::size_t n) { out.append(static_cast<const char*>(data), n); }
-
-bool write_all(int fd, const std::string& data) {
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return false;
-    done += static_cast<std::size_t>(n);
-  }
-  return true;
-}
-
-// Message: 'M', vertex count, face count (uint64), then the doubles and ints; or 'E' and the text.
-std::string encode(const SurfaceMesh& m) {
-  std::string out = "M";
-  const std::uint64_t nv = m.vertices.size(), nf = m.faces.size();
-  put_bytes(out, &nv, sizeof nv);
-  put_bytes(out, &nf, sizeof nf);
-  for (const Vec3& v : m.vertices) {
-    const double xyz[3] = {v.x, v.y, v.z};
-    put_bytes(out, xyz, sizeof xyz);
-  }
-  for (const auto& f : m.faces) put_bytes(out, f.data(), 3 * sizeof(int));
-  return out;
-}
-
-bool decode(const std::string& in, SurfaceMesh& m) {
-  std::uint64_t nv = 0, nf = 0;
-  if (in.size() < 17) return false;
-  std::memcpy(&nv, in.data() + 1, 8);
-  std::memcpy(&nf, in.data() + 9, 8);
-  if (nv > (in.size() - 17) / 24 || nf > (in.size() - 17) / 12 || in.size() != 17 + 24 * nv + 12 * nf) return false;
-  const char* p = in.data() + 17;
-  m.vertices.resize(nv);
-  for (Vec3& v : m.vertices) {
-    double xyz[3];
-    std::memcpy(xyz, p, sizeof xyz);
-    p += sizeof xyz;
-    v = Vec3{xyz[0], xyz[1], xyz[2]};
-  }
-  m.faces.resize(nf);
-  for (auto& f : m.faces) {
-    std::memcpy(f.data(), p, 3 * sizeof(int));
-    p += 3 * sizeof(int);
-  }
-  return true;
-}
-
+// malformed PLY face list, found by fuzz_import): the reader runs in a forked child (isolated.h).
+// A child that dies, or does not finish within limits.max_import_seconds, is an error naming the
+// file, not a crash or a hang.
 SurfaceMesh read_isolated(const std::string& bytes, const std::string& ext, const std::string& path,
                           const ImportLimits& limits) {
-  const std::string expected = " (expected a valid ." + ext + " file)";
-  int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) throw Error(path, 0, std::string("cannot start the model reader: ") + std::strerror(errno));
-  // The child's stderr (assimp prints its assertion failures there) goes to a memory file, so
-  // the user sees one line, which quotes the first line of it when the child died.
-  const int err_fd = ::memfd_create("softgait-assimp-stderr", MFD_CLOEXEC);
-  std::fflush(nullptr);
-  const pid_t pid = ::fork();
-  if (pid < 0) {
-    const int err = errno;
-    ::close(fds[0]);
-    ::close(fds[1]);
-    if (err_fd >= 0) ::close(err_fd);
-    throw Error(path, 0, std::string("cannot start the model reader: ") + std::strerror(err));
-  }
-  if (pid == 0) {  // child: read, send, and leave without running the parent's exit handlers
-    ::close(fds[0]);
-    if (err_fd >= 0) ::dup2(err_fd, STDERR_FILENO);
-    std::string message;
-    try {
-      message = encode(read_with_assimp(bytes, ext, path, limits));
-    } catch (const std::exception& e) {
-      message = std::string("E") + e.what();
-    } catch (...) {
-      message = "E" + path + ": cannot be read: unknown exception from assimp" + expected;
-    }
-    ::_exit(write_all(fds[1], message) ? 0 : 1);
-  }
-  ::close(fds[1]);
-  std::string reply;
-  bool timed_out = false;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(limits.max_import_seconds);
-  char buffer[1 << 16];
-  for (;;) {
-    const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
-    if (left <= 0) {
-      timed_out = true;
-      break;
-    }
-    pollfd pfd{fds[0], POLLIN, 0};
-    const int ready = ::poll(&pfd, 1, static_cast<int>(std::min(left * 1000.0 + 1, 60000.0)));
-    if (ready < 0 && errno == EINTR) continue;
-    if (ready <= 0) continue;
-    const ssize_t n = ::read(fds[0], buffer, sizeof buffer);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) break;  // end of the reply (or a read error: the status below says which)
-    reply.append(buffer, static_cast<std::size_t>(n));
-  }
-  ::close(fds[0]);
-  if (timed_out) ::kill(pid, SIGKILL);
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  std::string said;  // the first line the child wrote to stderr
-  if (err_fd >= 0) {
-    char text[512];
-    const ssize_t n = ::pread(err_fd, text, sizeof text, 0);
-    if (n > 0) said.assign(text, static_cast<std::size_t>(n));
-    ::close(err_fd);
-    said = one_line(said.substr(0, said.find('\n')));
-    if (said.size() > 200) said = said.substr(0, 200) + "...";
-  }
-  if (timed_out)
-    throw Error(path, 0, "assimp did not finish reading it within " + fmt_seconds(limits.max_import_seconds) +
-                             " s (expected a model it reads in time)");
-  if (WIFSIGNALED(status)) {
-    const int sig = WTERMSIG(status);
-    const char* name = sigabbrev_np(sig);
-    throw Error(path, 0, std::string("assimp crashed reading it (signal ") + (name ? "SIG" + std::string(name) : std::to_string(sig)) +
-                             (said.empty() ? "" : ": " + said) + ")" + expected);
-  }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || reply.empty())
-    throw Error(path, 0, "the model reader ended without a result (exit status " +
-                             std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
-                             (said.empty() ? "" : ": " + said) + ")" + expected);
-  if (reply[0] == 'E') throw Error(reply.substr(1));
+  const isolated::Task task{path, "assimp", "reading it", " (expected a valid ." + ext + " file)",
+                            limits.max_import_seconds};
+  const std::string reply = isolated::run(task, [&] {
+    isolated::Writer out;
+    out.put(read_with_assimp(bytes, ext, path, limits));
+    return std::move(out).bytes();
+  });
   SurfaceMesh raw;
-  if (reply[0] != 'M' || !decode(reply, raw)) throw Error(path, 0, "the model reader sent a malformed result" + expected);
+  isolated::Reader in(reply);
+  if (!in.get(raw) || !in.done()) throw Error(path, 0, "assimp's reader sent a malformed result" + task.expected);
   return raw;
 }
 
@@ -333,8 +208,30 @@ SurfaceMesh import_model(const std::string& path, const ImportLimits& limits, co
       if (repair.mode == RepairMode::Off) throw;
     }
   }
+  // CGAL's repairs and wrap in a child too: CGAL's failures on some inputs are aborts and hangs.
+  const isolated::Task task{path, "CGAL", "repairing it (--repair " + to_string(repair.mode) + ")",
+                            " (expected a model CGAL repairs; try --repair off to see its defects)",
+                            limits.max_import_seconds};
+  const std::string reply = isolated::run(task, [&] {
+    RepairReport r;
+    SurfaceMesh repaired = repair_surface(welded, repair, path, &r);
+    isolated::Writer out;
+    out.put(repaired);
+    out.put(r.mode);
+    out.put<std::uint64_t>(r.actions.size());
+    for (const std::string& a : r.actions) out.put(a);
+    out.put(r.hausdorff_ratio);
+    out.put(r.volume_change);
+    return std::move(out).bytes();
+  });
+  isolated::Reader in(reply);
+  SurfaceMesh repaired;
   RepairReport r;
-  SurfaceMesh repaired = repair_surface(welded, repair, path, &r);
+  std::uint64_t actions = 0;
+  bool ok = in.get(repaired) && in.get(r.mode) && in.get(actions) && actions <= reply.size();
+  for (std::uint64_t i = 0; ok && i < actions; ++i) ok = in.get(r.actions.emplace_back());
+  ok = ok && in.get(r.hausdorff_ratio) && in.get(r.volume_change) && in.done();
+  if (!ok) throw Error(path, 0, "the repair sent a malformed result" + task.expected);
   if (report) *report = r;
   return repaired;
 }

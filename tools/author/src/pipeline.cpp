@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "isolated.h"
 #include "softgait/author/import.h"
 #include "softgait/author/calibration.h"
 #include "softgait/author/mirror.h"
@@ -103,25 +104,45 @@ MeshChoice choose_mirror(const SurfaceMesh& surface, const Plane& plane, BuildOp
 // fills the reports and `choice`. Mirrored (choose_mirror), each density is the mesh of the half on
 // the negative side of `plane` and its mirror image (mirror.h, MeshQuality::mirror_plane). A
 // density outside `tolerance` is an error naming `where` and `how_to_accept` it, unless `accept`.
-std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& plane, BuildOptions::MeshSymmetry mode,
+std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& plane, const BuildOptions& options,
                                     const std::vector<DensitySpec>& specs, const ShapeTolerance& tolerance,
-                                    bool accept, const std::string& where, const std::string& how_to_accept,
+                                    const std::string& where, const std::string& how_to_accept,
                                     std::vector<TargetReport>* reports, MeshChoice& choice) {
-  choice = choose_mirror(surface, plane, mode);
-  std::vector<TetMesh> meshes;
+  const bool accept = options.accept_shape;
+  choice = choose_mirror(surface, plane, options.mesh_symmetry);
+  SurfaceMesh half;
+  MeshQuality quality;
   if (choice.mirrored) {
-    SurfaceMesh half;
     try {
       half = half_surface(surface, plane);
     } catch (const Error& e) {
       throw Error(where, 0, std::string("symmetry_plane: ") + e.what() + " (mesh it whole with --mesh-symmetry whole)");
     }
-    MeshQuality quality;
     quality.mirror_plane = plane;
-    meshes = tetrahedralize_densities(half, specs, quality, TargetOptions{}, reports);
-  } else {
-    meshes = tetrahedralize_densities(surface, specs, MeshQuality{}, TargetOptions{}, reports);
   }
+  // In a child process (isolated.h): its Error comes back as it is, a crash as an error naming the model.
+  const isolated::Task task{where, "CGAL", "meshing it", " (expected a model CGAL's mesher handles)",
+                            options.max_mesh_seconds};
+  const std::string reply = isolated::run(task, [&] {
+    std::vector<TargetReport> found;
+    std::vector<TetMesh> meshes;
+    try {
+      meshes = tetrahedralize_densities(choice.mirrored ? half : surface, specs, quality, TargetOptions{}, &found);
+    } catch (const Error& e) {
+      throw Error(where, 0, std::string(choice.mirrored ? "mirrored: " : "") + e.what());
+    }
+    isolated::Writer out;
+    out.put(found);
+    for (const TetMesh& m : meshes) out.put(m);
+    return std::move(out).bytes();
+  });
+  isolated::Reader in(reply);
+  std::vector<TargetReport> found;
+  std::vector<TetMesh> meshes(specs.size());
+  bool ok = in.get(found) && found.size() == specs.size();
+  for (TetMesh& m : meshes) ok = ok && in.get(m);
+  if (!ok || !in.done()) throw Error(where, 0, "the mesher sent a malformed result" + task.expected);
+  if (reports) *reports = found;
   std::vector<Density> out;
   for (size_t i = 0; i < meshes.size(); ++i) {
     Density d;
@@ -218,7 +239,7 @@ BuildReport build_bundle(const AuthorSpec& spec, const std::string& spec_file, c
   MeshChoice choice;
   say(options, "meshing " + std::to_string(spec.densities.size()) + " densities and measuring their shape");
   std::vector<Density> densities = mesh_densities(
-      surface, plane, options.mesh_symmetry, spec.densities, spec.shape_tolerance, options.accept_shape, spec_file,
+      surface, plane, options, spec.densities, spec.shape_tolerance, spec_file,
       "accept it with --accept-shape or a wider \"shape_tolerance\" in the spec", &meshing, choice);
   Manifest manifest = make_manifest(spec.model, plane);
   manifest.mirrored_mesh = choice.mirrored;
@@ -239,8 +260,8 @@ BuildReport tetra_bundle(const std::string& model, const std::vector<DensitySpec
   std::vector<TargetReport> meshing;
   MeshChoice choice;
   say(options, "meshing " + std::to_string(specs.size()) + " densities and measuring their shape");
-  std::vector<Density> densities = mesh_densities(surface, plane, options.mesh_symmetry, specs, ShapeTolerance{},
-                                                  options.accept_shape, model, "accept it with --accept-shape",
+  std::vector<Density> densities = mesh_densities(surface, plane, options, specs, ShapeTolerance{}, model,
+                                                  "accept it with --accept-shape",
                                                   &meshing, choice);
   Manifest manifest = make_manifest(model, plane);
   manifest.mirrored_mesh = choice.mirrored;

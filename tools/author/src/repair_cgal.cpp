@@ -184,6 +184,23 @@ SurfaceMesh wrap(const SurfaceMesh& read, const RepairOptions& o, double diagona
   return to_surface(mesh);
 }
 
+// The wrap of an open surface whose openings are wider than alpha, or of a flat one, is a shell
+// around both its sides, twice the offset thick: nothing inside to mesh (the mesher refines such a
+// shell until its budget stops it, or CGAL crashes in it). Its mean thickness 2V/A (V enclosed,
+// A its area: t for a shell of thickness t, 2r/3 for a ball of radius r) tells it apart.
+constexpr double kShellOffsets = 3;
+void refuse_shell(const SurfaceMesh& wrapped, const RepairOptions& o, double diagonal, const std::string& name) {
+  double area = 0;
+  for (const auto& f : wrapped.faces)
+    area += 0.5 * norm(cross(wrapped.vertices[f[1]] - wrapped.vertices[f[0]], wrapped.vertices[f[2]] - wrapped.vertices[f[0]]));
+  const double thickness = area > 0 ? 2 * volume(wrapped) / area : 0;
+  if (thickness < kShellOffsets * o.wrap_offset * diagonal)
+    throw Error(name, 0, "--repair wrap made a shell " + percent(thickness / diagonal) +
+                             " of the diagonal thick on average (2 x volume / area; --wrap-offset is " +
+                             percent(o.wrap_offset) + ") around an open or flat surface, with nothing inside to mesh "
+                             "(expected a wrap that encloses the model; a --wrap-alpha wider than its openings closes them)");
+}
+
 // The volume the read surface encloses, when it is one closed, consistently oriented manifold
 // surface (inward or outward); else NaN.
 double enclosed_volume(const SurfaceMesh& read, const std::string& name) {
@@ -230,6 +247,7 @@ SurfaceMesh repair_surface(const SurfaceMesh& read, const RepairOptions& o, cons
     throw Error(name, 0, "after --repair " + r.mode + " (" + (summary.empty() ? "no change" : summary) + "): " + what +
                              (o.mode == RepairMode::Fix ? "; try --repair wrap" : "; try a smaller --wrap-alpha"));
   }
+  if (o.mode == RepairMode::Wrap) refuse_shell(out, o, diagonal, name);
   const std::vector<Triangle> a = triangles_of(read), b = triangles_of(out);
   const double spacing = kSampleSpacing * diagonal;
   r.hausdorff_ratio = std::max(one_sided_distance(a, b, spacing), one_sided_distance(b, a, spacing)) / diagonal;

@@ -8,6 +8,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <memory>
 #include <optional>
@@ -18,6 +19,7 @@
 #include <vector>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/exceptions.h>
 #include <CGAL/Mesh_complex_3_in_triangulation_3.h>
 #include <CGAL/Mesh_criteria_3.h>
 #include <CGAL/Mesh_triangulation_3.h>
@@ -56,6 +58,20 @@ constexpr double kNotManifold = -1;  // the "angle" of a candidate whose boundar
 constexpr double kExactVolume = 1e-9;
 // Rounds of CGAL's tetrahedral remeshing (split, collapse, flip, smooth) per remeshed mesh; its default is 1.
 constexpr int kRemeshIterations = 5;
+
+// "2.5%" for 0.025.
+std::string percent(double fraction) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g%%", 100 * fraction);
+  return text;
+}
+
+// The first line of a CGAL failure's explanation (or its expression).
+std::string cgal_reason(const CGAL::Failure_exception& e) {
+  std::string text = e.message().empty() ? e.expression() : e.message();
+  text = text.substr(0, text.find('\n'));
+  return text.empty() ? "an assertion failed" : text;
+}
 
 // CGAL's halfedge surface of ours; throws if the faces do not form an oriented 2-manifold.
 CgalSurface to_cgal(const SurfaceMesh& surface) {
@@ -376,8 +392,11 @@ class Mesher {
   double diagonal() const { return m_diagonal; }
   double enclosed_volume() const { return m_volume; }
 
-  // Delaunay refinement only (no perturb / exude); deterministic for a given size and seed.
-  void refine(double cell_size, Complex& c3t3) {
+  // Delaunay refinement only (no perturb / exude); deterministic for a given size and seed. With
+  // max_vertices > 0, a refinement whose triangulation reaches that many vertices stops and throws
+  // (a part thinner than the cells, such as the two-offset shell a wrap makes of an open surface,
+  // is refined without end otherwise: the vertices, and the memory, grow until the machine's run out).
+  void refine(double cell_size, Complex& c3t3, std::size_t max_vertices = 0) {
     if (!(cell_size > 0) || !std::isfinite(cell_size))
       throw Error(kWhere, 0, "cell size " + std::to_string(cell_size) + " (expected a positive length)");
     namespace p = CGAL::parameters;
@@ -394,7 +413,10 @@ class Mesher {
       // give an empty complex; then retry with more (each initial point stays a vertex, so more
       // by default would raise the fewest vertices reachable).
       for (const int initial_points : {-1, kMoreInitialPoints}) {
-        const auto options = p::mesh_3_options(p::number_of_initial_points = initial_points);
+        CGAL::Mesh_error_code code = CGAL::CGAL_MESH_3_NO_ERROR;
+        const auto options = p::mesh_3_options(p::number_of_initial_points = initial_points,
+                                               p::maximal_number_of_vertices = max_vertices,
+                                               p::pointer_to_error_code = &code);
         rng = CGAL::Random(m_quality.seed);
         const auto mesh = [&](const auto& features) {
           return m_quality.manifold ? CGAL::make_mesh_3<Complex>(m_domain, criteria, features, p::no_perturb(),
@@ -403,8 +425,19 @@ class Mesher {
                                                                  p::no_exude(), options);
         };
         c3t3 = m_quality.protect_features ? mesh(p::features()) : mesh(p::no_features());
+        if (code == CGAL::CGAL_MESH_3_MAXIMAL_NUMBER_OF_VERTICES_REACHED)
+          throw Error(kWhere, 0, "at cell size " + percent(cell_size / m_diagonal) +
+                                     " of the diagonal the refinement passed " + std::to_string(max_vertices) +
+                                     " vertices and was stopped (expected a model without parts much thinner "
+                                     "than the cells)");
         if (c3t3.number_of_cells_in_complex() > 0) break;
       }
+    } catch (const CGAL::Failure_exception& e) {
+      // An assertion of CGAL's refinement on a surface it cannot handle (a wrap's "point already
+      // inserted on surface"): this mesher fails at this size, and the search goes on to the next.
+      m_domain.set_random_generator(nullptr);
+      throw Error(kWhere, 0, "CGAL's refinement failed at cell size " + percent(cell_size / m_diagonal) +
+                                 " of the diagonal: " + cgal_reason(e));
     } catch (...) {
       m_domain.set_random_generator(nullptr);
       throw;
@@ -615,6 +648,12 @@ const std::vector<Retry> kPlainRetries = {
 // retry at coarse densities (cheap), four at 10000 vertices. Counted, not timed: deterministic.
 constexpr long long kRetryVertexBudget = 40000;
 
+// The vertices at which a search's refinements stop (TargetOptions): counted, not timed.
+std::size_t refine_budget(int target, const TargetOptions& options) {
+  return std::max(options.min_refine_vertices,
+                  options.refine_vertices_per_target * static_cast<std::size_t>(std::max(target, 1)));
+}
+
 // The message of an error of this file without its "tetrahedralize: " prefix.
 std::string reason(const Error& e) {
   const std::string what = e.what(), prefix = std::string(kWhere) + ": ";
@@ -644,8 +683,8 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
       if (std::any_of(samples.begin(), samples.end(), [&](const Sample& s) { return s.size == size; })) break;
     }
     Complex c3t3;
-    mesher.refine(size, c3t3);
     ++runs;
+    mesher.refine(size, c3t3, refine_budget(target, options));
     const Sample s{size, mesher.count(c3t3)};
     if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
       samples.push_back(s);
@@ -680,8 +719,8 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     if (retried_vertices + best_sample.vertices > kRetryVertexBudget) break;
     mesher.set_seed(base_seed + retry.seed_offset);
     Complex c3t3;
-    mesher.refine(size, c3t3);
     ++runs;
+    mesher.refine(size, c3t3, refine_budget(target, options));
     const int count = mesher.count(c3t3);
     if (deviation(count, target) > options.tolerance) continue;
     retried_vertices += count;
@@ -769,15 +808,27 @@ class Searcher {
     if (target < 4) throw Error(kWhere, 0, "target of " + std::to_string(target) + " vertices (expected at least 4)");
     int runs = 0;
     Mesher* mesher = &m_first;
+    std::string failures;  // each mesher's reason, for the error when none passes
     if (m_quality.protect_features) {
       // The fewest vertices the protected features allow: the count at the coarsest size.
-      if (m_floor < 0) {
-        m_first.refine(m_first.diagonal(), m_floor_complex);
+      // A probe stopped by its budget says only that the floor is above it: probed again, with a
+      // larger budget, once a target may need more vertices.
+      const bool stopped = m_floor_budget > 0 && m_floor >= static_cast<long long>(m_floor_budget);
+      if (m_floor < 0 || (stopped && refine_budget(target, options) > m_floor_budget)) {
+        m_floor_budget = refine_budget(target, options);
         ++runs;
-        m_floor = m_first.count(m_floor_complex);
-        m_first_samples.push_back({m_first.diagonal(), m_floor});
-        m_floor_exact =
-            std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() - 1) <= kExactVolume;
+        try {
+          m_first.refine(m_first.diagonal(), m_floor_complex, m_floor_budget);
+          m_floor = m_first.count(m_floor_complex);
+          m_first_samples.push_back({m_first.diagonal(), static_cast<int>(m_floor)});
+          m_floor_exact = std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() -
+                                   1) <= kExactVolume;
+        } catch (const Error& e) {
+          m_floor = static_cast<long long>(m_floor_budget);
+          m_floor_complex = Complex();
+          m_floor_exact = false;
+          failures = "with features: " + reason(e);
+        }
       }
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }
@@ -789,7 +840,6 @@ class Searcher {
     // protecting balls keep slivers, and its volume needs no exact creases), then without them
     // asking Mesh_3 for a manifold boundary (where thin parts are about one cell thick, every
     // complex near the size can have a pinched boundary). A bounded number of refinements each.
-    std::string failures;
     const auto attempt = [&](Mesher& m, std::vector<Sample>& s, const std::vector<Retry>& retries, const char* what) {
       int attempt_runs = 0;  // a search budget of its own
       try {
@@ -836,7 +886,7 @@ class Searcher {
           held = Held{std::move(remeshed), exponent, length, error};
         }
       } catch (const Error& e) {
-        failures = "remeshed: " + reason(e);
+        failures += std::string(failures.empty() ? "" : "; ") + "remeshed: " + reason(e);
       }
       runs += remesh_runs;
     }
@@ -909,7 +959,8 @@ class Searcher {
   std::unique_ptr<Mesher> m_plain, m_plain_manifold;
   std::vector<Sample> m_first_samples, m_plain_samples, m_plain_manifold_samples;
   std::vector<Sample> m_remesh_samples;  // edge lengths of the remeshing mesher
-  int m_floor = -1;
+  long long m_floor = -1;          // vertices of the protected complex at the coarsest size
+  std::size_t m_floor_budget = 0;  // the refinement budget of its probe (reached: the floor is above it)
   Complex m_floor_complex;     // the protected complex at the coarsest size, which remeshing coarsens
   bool m_floor_exact = false;  // whether it keeps the surface's volume exactly (up to kExactVolume)
 };
@@ -962,16 +1013,38 @@ std::vector<TetMesh> tetrahedralize_densities(const SurfaceMesh& surface, const 
   Searcher searcher(surface, quality);
   std::vector<TetMesh> meshes;
   if (reports) reports->clear();
+  // A density that does not mesh does not stop the others: the error names the first that failed
+  // and the density nearest to it (in vertices) that meshes, if any.
+  std::vector<std::string> failed;
+  std::string first_failure;
   for (const DensitySpec& d : densities) {
     TargetReport report;
     try {
       meshes.push_back(searcher.run(d.target_vertices, options, &report));
     } catch (const Error& e) {
-      throw Error(std::string("density ") + d.name + ": " + e.what());
+      if (failed.empty()) first_failure = e.what();
+      failed.push_back(d.name);
+      meshes.emplace_back();
     }
     if (reports) reports->push_back(report);
   }
-  return meshes;
+  if (failed.empty()) return meshes;
+  const auto first = std::find_if(densities.begin(), densities.end(), [&](const DensitySpec& d) { return d.name == failed[0]; });
+  const DensitySpec* nearest = nullptr;
+  for (size_t i = 0; i < densities.size(); ++i) {
+    if (meshes[i].tets.empty()) continue;
+    const auto distance = [&](const DensitySpec& d) { return std::abs(std::log(double(d.target_vertices) / first->target_vertices)); };
+    if (!nearest || distance(densities[i]) < distance(*nearest)) nearest = &densities[i];
+  }
+  std::string failing;
+  for (size_t i = 1; i < failed.size(); ++i) failing += (failing.empty() ? "" : ", ") + failed[i];
+  throw Error(std::string("density ") + first->name + " (" + std::to_string(first->target_vertices) +
+              " vertices) does not mesh: " + first_failure +
+              (failed.size() > 1 ? "; nor does " + failing : "") +
+              (nearest ? "; the nearest density that meshes is " + nearest->name + " (" +
+                             std::to_string(nearest->target_vertices) +
+                             " vertices): give " + first->name + " a count nearer " + nearest->name + "'s, or leave it out"
+                       : "; no density meshes"));
 }
 
 SurfaceMesh checked_boundary(const TetMesh& mesh, const std::string& name, std::vector<int>* surface_to_tet) {

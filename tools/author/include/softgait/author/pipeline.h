@@ -52,6 +52,9 @@ struct BuildOptions {
   /// its own mirror image) when the model is its own mirror image within kSymmetricModel, else mesh
   /// it whole. Mirror: always (the shape check judges the result). Whole: never.
   enum class MeshSymmetry { Auto, Mirror, Whole } mesh_symmetry = MeshSymmetry::Auto;
+  /// Wall time for meshing every density, which runs in a child process: CGAL's mesher aborts on
+  /// some surfaces (an assertion, a segfault), and a crash or an overrun is then an error naming the model.
+  double max_mesh_seconds = 1800;
   /// Receives a line as each long step begins (`meshing 5 densities`, `calibrating muscle strengths`, ...).
   std::function<void(const std::string&)> progress;
 };

@@ -1,6 +1,7 @@
 #pragma once
 /// Tetrahedral meshing of a validated surface (CGAL Mesh_3 with sharp-feature protection), at a
 /// given size or at a target vertex count. Same input and settings give a byte-identical mesh.
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <vector>
@@ -57,6 +58,12 @@ struct TargetOptions {
   double aim = 0.06;              ///< the search stops early once within this deviation
   int max_runs = 14;              ///< search refinements at most (each without perturb/exude)
   double initial_cell_size = 0;   ///< first guess (0: estimated from the enclosed volume)
+  /// A refinement stops, and its mesher fails, once its triangulation holds this many vertices
+  /// per target vertex (and at least min_refine_vertices): far more than any size the search tries
+  /// needs, reached in seconds where a part of the model is much thinner than the cells (the shell
+  /// a wrap makes of an open surface), which are otherwise refined until the memory runs out.
+  std::size_t refine_vertices_per_target = 50;
+  std::size_t min_refine_vertices = 50000;
 };
 
 /// What tetrahedralize_to_target found.
