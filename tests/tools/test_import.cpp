@@ -16,6 +16,7 @@
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/file_io.h"
 
 namespace softgait::author {
 namespace {
@@ -52,6 +53,21 @@ TEST(Import, CubeInEveryFormat) {
     SCOPED_TRACE(file);
     expect_unit_cube(import_model(kModels + file));
   }
+}
+
+// OFF allows comments and blank lines anywhere; assimp 5.2.5 would read them as vertex and face
+// lines, so they are dropped before it reads the file, and an error still names the file's line.
+TEST(Import, OffCommentsAndBlankLinesAreSkipped) {
+  const SurfaceMesh commented = import_model(kModels + "cube_comments.off");
+  expect_unit_cube(commented);
+  EXPECT_EQ(commented.faces, import_model(kModels + "cube.off").faces);
+  std::string text = read_file(kModels + "cube_comments.off");
+  text.replace(text.find("1 1 1\n"), 5, "1 nan 1");
+  const std::string path = (std::filesystem::temp_directory_path() / "softgait-nan-comments.off").string();
+  write_file_atomic(path, text);
+  EXPECT_NE(error_of([&] { import_model(path); }).find("softgait-nan-comments.off:12: vertex 6 coordinate 'nan'"),
+            std::string::npos)
+      << error_of([&] { import_model(path); });
 }
 
 TEST(Import, DuplicatedSeamVerticesOfGroupsWeld) {

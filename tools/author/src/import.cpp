@@ -181,9 +181,13 @@ SurfaceMesh import_model(const std::string& path, const ImportLimits& limits, co
   Assimp::Importer importer;
   if (!importer.IsExtensionSupported("." + ext))
     throw Error(path, 0, "unsupported file type '" + ext + "' (expected a format assimp reads, e.g. .obj, .off, .stl, .ply)");
-  const std::string bytes = read_file(path, limits.max_file_bytes);
+  std::string bytes = read_file(path, limits.max_file_bytes);
   if (bytes.empty()) throw Error(path, 0, "file is empty (expected a 3D model such as .obj, .off, .stl or .ply)");
-  if (ext == "off" || looks_like_off(bytes)) guard_off(bytes, path, limits);
+  if (ext == "off" || looks_like_off(bytes)) {
+    std::vector<long> original_line;
+    bytes = off_without_comments(bytes, &original_line);
+    guard_off_lines(bytes, path, limits, original_line);
+  }
   if (ext == "ply" || bytes.compare(0, 3, "ply") == 0) guard_ply(bytes, path, limits);
   if (ext == "stl") guard_stl(bytes, path, limits);
   if (ext == "obj") guard_obj(bytes, path, limits);

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <sstream>
 #include <string>
+#include <string_view>
 
 #include "import_parts.h"
 #include "softgait/error.h"
@@ -316,6 +317,40 @@ bool looks_like_off(const std::string& text) {
   Cursor cur{text};
   const std::string t = cur.token();
   return t.size() >= 3 && t.size() <= 8 && t.compare(t.size() - 3, 3, "OFF") == 0;
+}
+
+std::string off_without_comments(const std::string& text, std::vector<long>* original_line) {
+  std::string out;
+  out.reserve(text.size());
+  original_line->clear();
+  long line = 0;
+  for (std::size_t p = 0; p < text.size();) {
+    std::size_t e = text.find('\n', p);
+    if (e == std::string::npos) e = text.size();
+    ++line;
+    std::string_view content(text.data() + p, e - p);
+    content = content.substr(0, content.find('#'));
+    if (content.find_first_not_of(" \t\r\f\v") != std::string_view::npos) {
+      out.append(content);
+      out += '\n';
+      original_line->push_back(line);
+    }
+    p = e + 1;
+  }
+  return out;
+}
+
+void guard_off_lines(const std::string& text, const std::string& name, const ImportLimits& limits,
+                     const std::vector<long>& original_line) {
+  try {
+    guard_off(text, name, limits);
+  } catch (const Error& e) {
+    const long at = e.line();
+    if (at <= 0 || at > static_cast<long>(original_line.size())) throw;
+    const std::string prefix = name + ":" + std::to_string(at) + ": ", what = e.what();
+    throw Error(name, original_line[static_cast<std::size_t>(at - 1)],
+                what.compare(0, prefix.size(), prefix) == 0 ? what.substr(prefix.size()) : what);
+  }
 }
 
 }  // namespace softgait::author::import_detail

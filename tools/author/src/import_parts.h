@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "softgait/author/import.h"
 
@@ -46,6 +47,13 @@ void guard_stl(const std::string& bytes, const std::string& name, const ImportLi
 void guard_obj(const std::string& text, const std::string& name, const ImportLimits& limits);
 /// True when the text starts like an OFF file (OFF, COFF, NOFF, ...), whatever its extension.
 bool looks_like_off(const std::string& text);
+/// An ASCII OFF text without its comments (# to the end of the line) and blank lines, which the
+/// format allows anywhere but assimp 5.2.5 reads as vertex and face lines (a face dropped, the
+/// vertices shifted); `original_line` gets each kept line's number in `text`.
+std::string off_without_comments(const std::string& text, std::vector<long>* original_line);
+/// guard_off of such a text, its errors naming the line in the file.
+void guard_off_lines(const std::string& text, const std::string& name, const ImportLimits& limits,
+                     const std::vector<long>& original_line);
 
 // ---- import_surface.cpp: from assimp's triangles to the surface CGAL may mesh.
 /// Every coordinate finite and below limits.max_abs_coordinate (before welding: NaN has no order).
