@@ -217,6 +217,30 @@ TEST(Pipeline, ARepairedModelIsRecordedInTheBundle) {
   EXPECT_NE(format_report_json(info).find("\"model_repair\""), std::string::npos);
 }
 
+// A repaired model's bundle is the same, byte for byte, every time: a fix and a (coarse) wrap.
+TEST(Pipeline, ARepairedModelGivesTheSameBundleTwice) {
+  TempDir t;
+  const std::string models = std::string(SOFTGAIT_TEST_DATA) + "/models/bad/";
+  BuildOptions fix;
+  fix.previews = false;
+  fix.repair.mode = RepairMode::Fix;
+  BuildOptions wrap = fix;
+  wrap.repair.mode = RepairMode::Wrap;
+  wrap.repair.wrap_alpha = 0.2;
+  wrap.repair.max_deviation = 0.5;
+  wrap.accept_shape = true;
+  int i = 0;
+  for (const auto& [file, options] : {std::pair{"flipped_face.obj", fix}, std::pair{"self_intersecting.obj", wrap}}) {
+    SCOPED_TRACE(file);
+    const fs::path a = t.path / ("a" + std::to_string(i)), b = t.path / ("b" + std::to_string(i++));
+    const BuildReport first = tetra_bundle(models + file, {{"low", 40}, {"med", 200}}, a.string(), options);
+    tetra_bundle(models + file, {{"low", 40}, {"med", 200}}, b.string(), options);
+    ASSERT_TRUE(first.repair.has_value());
+    EXPECT_FALSE(first.repair->actions.empty());
+    EXPECT_EQ(tree_bytes(a), tree_bytes(b));
+  }
+}
+
 TEST(Pipeline, InfoAndExport) {
   TempDir t;
   const std::string dir = (t.path / "a").string();
