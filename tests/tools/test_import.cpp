@@ -336,6 +336,19 @@ TEST(Repair, WrapMakesOverlappingBoxesAndATriangleSoupSoundAndIsDeterministic) {
   }
 }
 
+// Two cubes two sides apart stay two parts in a wrap of alpha 2%; the error says a wider alpha joins them.
+TEST(Repair, WrapOfPartsFarApartSaysHowToJoinThem) {
+  SurfaceMesh a = grid_cube(1), two = a;
+  for (const Vec3& v : a.vertices) two.vertices.push_back(v + Vec3{3, 0, 0});
+  for (const auto& f : a.faces) two.faces.push_back({f[0] + 8, f[1] + 8, f[2] + 8});
+  const std::string path = write_obj("two_cubes", two.vertices, two.faces);
+  const std::string e = error_of([&] { import_model(path, {}, mode(RepairMode::Wrap)); });
+  EXPECT_NE(e.find("surface has 2 separate parts (expected one connected closed surface); a --wrap-alpha wider than "
+                   "the gaps between them joins them"),
+            std::string::npos)
+      << e;
+}
+
 // An open cube's opening is far wider than the default alpha: its wrap goes in and wraps both
 // sides of each wall, a shell twice the offset thick with nothing inside to mesh, and is refused.
 // An alpha wider than the opening closes it (the lid is far from the walls read: a wide bound).

@@ -245,7 +245,10 @@ SurfaceMesh repair_surface(const SurfaceMesh& read, const RepairOptions& o, cons
     std::string what = e.what();
     if (what.rfind(name + ": ", 0) == 0) what = what.substr(name.size() + 2);
     throw Error(name, 0, "after --repair " + r.mode + " (" + (summary.empty() ? "no change" : summary) + "): " + what +
-                             (o.mode == RepairMode::Fix ? "; try --repair wrap" : "; try a smaller --wrap-alpha"));
+                             (o.mode == RepairMode::Fix ? "; try --repair wrap"
+                              : what.find("separate parts") != std::string::npos
+                                  ? "; a --wrap-alpha wider than the gaps between them joins them"
+                                  : ""));
   }
   if (o.mode == RepairMode::Wrap) refuse_shell(out, o, diagonal, name);
   const std::vector<Triangle> a = triangles_of(read), b = triangles_of(out);
