@@ -92,7 +92,7 @@ std::string run(const Task& task, const std::function<std::string()>& work) {
   std::string reply;
   bool timed_out = false;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(task.seconds);
-  static char buffer[1 << 16];
+  std::vector<char> buffer(1 << 16);
   for (;;) {
     const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
     if (left <= 0) {
@@ -103,10 +103,10 @@ std::string run(const Task& task, const std::function<std::string()>& work) {
     const int ready = ::poll(&pfd, 1, static_cast<int>(std::min(left * 1000.0 + 1, 60000.0)));
     if (ready < 0 && errno == EINTR) continue;
     if (ready <= 0) continue;
-    const ssize_t n = ::read(fds[0], buffer, sizeof buffer);
+    const ssize_t n = ::read(fds[0], buffer.data(), buffer.size());
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) break;  // end of the reply (or a read error: the status below says which)
-    reply.append(buffer, static_cast<std::size_t>(n));
+    reply.append(buffer.data(), static_cast<std::size_t>(n));
   }
   ::close(fds[0]);
   if (timed_out) ::kill(pid, SIGKILL);
