@@ -16,14 +16,14 @@ namespace softgait {
 
 namespace fs = std::filesystem;
 
-namespace {
-
 bool is_valid_density_name(const std::string& name) {
   if (name.empty() || name.size() > 32) return false;
   for (char c : name)
     if (!((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-')) return false;
   return true;
 }
+
+namespace {
 
 // A file name inside the bundle: no directories, nothing hidden.
 bool is_plain_file_name(const std::string& name) {

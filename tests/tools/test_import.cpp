@@ -4,6 +4,7 @@
 #include "softgait/author/import.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <vector>
@@ -63,11 +64,12 @@ TEST(Import, OffCommentsAndBlankLinesAreSkipped) {
   EXPECT_EQ(commented.faces, import_model(kModels + "cube.off").faces);
   std::string text = read_file(kModels + "cube_comments.off");
   text.replace(text.find("1 1 1\n"), 5, "1 nan 1");
-  const std::string path = (std::filesystem::temp_directory_path() / "softgait-nan-comments.off").string();
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("softgait-nan-comments-" + std::to_string(::getpid()) + ".off")).string();
   write_file_atomic(path, text);
-  EXPECT_NE(error_of([&] { import_model(path); }).find("softgait-nan-comments.off:12: vertex 6 coordinate 'nan'"),
-            std::string::npos)
-      << error_of([&] { import_model(path); });
+  const std::string e = error_of([&] { import_model(path); });
+  std::filesystem::remove(path);
+  EXPECT_NE(e.find(".off:12: vertex 6 coordinate 'nan'"), std::string::npos) << e;
 }
 
 TEST(Import, DuplicatedSeamVerticesOfGroupsWeld) {

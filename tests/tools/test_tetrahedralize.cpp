@@ -190,6 +190,7 @@ TEST(Tetrahedralize, ARefinementStopsAtItsVertexBudget) {
   TargetOptions options;
   options.min_refine_vertices = 2000;
   options.refine_vertices_per_target = 20;
+  options.max_runs = 3;  // a stopped refinement sends the search coarser; three steps say enough
   const std::string e = error_of([&] { tetrahedralize_to_target(slab, 100, {}, options); });
   EXPECT_NE(e.find("the refinement passed 2000 vertices and was stopped (expected a model without parts much "
                    "thinner than the cells)"),

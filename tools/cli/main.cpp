@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "softgait/author/pipeline.h"
+#include "softgait/bundle.h"
 #include "softgait/author/previews.h"
 #include "softgait/author/spec.h"
 #include "softgait/error.h"
@@ -38,6 +39,10 @@ std::vector<DensitySpec> parse_densities(const std::string& text) {
       throw Error("--densities: \"" + item + "\": expected a vertex count in [8, 200000]");
     if (!out.empty() && d.target_vertices <= out.back().target_vertices)
       throw Error("--densities: counts must increase from coarse to fine");
+    if (!is_valid_density_name(d.name))
+      throw Error("--densities: \"" + d.name + "\" is not a density name (expected [a-z0-9_-]+, at most 32 characters)");
+    for (const DensitySpec& o : out)
+      if (o.name == d.name) throw Error("--densities: \"" + d.name + "\" named twice (expected one name per density)");
     out.push_back(d);
     start = end + 1;
   }
@@ -88,6 +93,9 @@ int main(int argc, char** argv) {
                     "the most a repair may move the surface (two-sided Hausdorff distance / bounding-box diagonal; "
                     "default 0.01 for fix, 0.05 for wrap)")
         ->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--max-repair-seconds", repair.max_seconds,
+                    "Wall time for the repair (CGAL's repairs and wrap run in a child process, stopped after it)")
+        ->capture_default_str()->check(CLI::Range(1.0, 1e6));
     cmd->add_option("--max-mesh-seconds", max_mesh_seconds,
                     "Wall time for meshing every density (CGAL's mesher runs in a child process, stopped after it)")
         ->capture_default_str()->check(CLI::Range(1.0, 1e6));

@@ -88,6 +88,9 @@ struct Bundle {
 
 /// Parse `bundle.json` text; `file` names it in errors.
 Manifest parse_manifest(const std::string& text, const std::string& file);
+/// A density's name as bundles name their files: [a-z0-9_-]+, at most 32 characters.
+bool is_valid_density_name(const std::string& name);
+
 std::string format_manifest(const Manifest& manifest);
 
 /// Read and validate a bundle folder: manifest, every file, counts and hashes.

@@ -215,7 +215,7 @@ SurfaceMesh import_model(const std::string& path, const ImportLimits& limits, co
   // CGAL's repairs and wrap in a child too: CGAL's failures on some inputs are aborts and hangs.
   const isolated::Task task{path, "CGAL", "repairing it (--repair " + to_string(repair.mode) + ")",
                             " (expected a model CGAL repairs; try --repair off to see its defects)",
-                            limits.max_import_seconds};
+                            repair.max_seconds};
   const std::string reply = isolated::run(task, [&] {
     RepairReport r;
     SurfaceMesh repaired = repair_surface(welded, repair, path, &r);

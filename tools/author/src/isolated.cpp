@@ -10,10 +10,12 @@
 #include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <fcntl.h>
 #include <poll.h>
 #include <sys/mman.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -63,7 +65,9 @@ std::string run(const Task& task, const std::function<std::string()>& work) {
   // memory file, so the user sees one line, which quotes the first line of it when the child died.
   const int err_fd = ::memfd_create("softgait-child-stderr", MFD_CLOEXEC);
   const ScratchDir scratch;
+  std::vector<char> buffer(1 << 16);  // the parent's, allocated before the child exists
   std::fflush(nullptr);
+  const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) {
     const int err = errno;
@@ -73,26 +77,33 @@ std::string run(const Task& task, const std::function<std::string()>& work) {
     throw error(start_failure + std::strerror(err));
   }
   if (pid == 0) {  // child: work, send, and leave without running the parent's exit handlers
-    ::close(fds[0]);
-    if (err_fd >= 0) ::dup2(err_fd, STDERR_FILENO);
-    if (!scratch.path.empty() && ::chdir(scratch.path.c_str()) != 0) ::_exit(2);
-    std::string message;
+    // Nothing may unwind out of here into the parent's code (not even bad_alloc from a message).
     try {
-      message = "R" + work();
-    } catch (const Error& e) {
-      message = std::string("E") + e.what();
-    } catch (const std::exception& e) {
-      message = "E" + std::string(error(task.who + " failed " + task.doing + ": " + one_line(e.what())).what());
+      ::close(fds[0]);
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);  // a parent killed outright takes its child with it
+      if (::getppid() != parent) ::_exit(2);
+      if (err_fd >= 0) ::dup2(err_fd, STDERR_FILENO);
+      if (!scratch.path.empty() && ::chdir(scratch.path.c_str()) != 0) ::_exit(2);
+      std::string message;
+      try {
+        message = work();
+        message.insert(message.begin(), 'R');
+      } catch (const Error& e) {
+        message = std::string("E") + e.what();
+      } catch (const std::exception& e) {
+        message = "E" + std::string(error(task.who + " failed " + task.doing + ": " + one_line(e.what())).what());
+      } catch (...) {
+        message = "E" + std::string(error(task.who + " failed " + task.doing + " (an unknown exception)").what());
+      }
+      ::_exit(write_all(fds[1], message) ? 0 : 1);
     } catch (...) {
-      message = "E" + std::string(error(task.who + " failed " + task.doing + " (an unknown exception)").what());
+      ::_exit(3);
     }
-    ::_exit(write_all(fds[1], message) ? 0 : 1);
   }
   ::close(fds[1]);
   std::string reply;
   bool timed_out = false;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(task.seconds);
-  std::vector<char> buffer(1 << 16);
   for (;;) {
     const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
     if (left <= 0) {
@@ -102,7 +113,8 @@ std::string run(const Task& task, const std::function<std::string()>& work) {
     pollfd pfd{fds[0], POLLIN, 0};
     const int ready = ::poll(&pfd, 1, static_cast<int>(std::min(left * 1000.0 + 1, 60000.0)));
     if (ready < 0 && errno == EINTR) continue;
-    if (ready <= 0) continue;
+    if (ready < 0) break;  // the status below says what became of the child
+    if (ready == 0) continue;
     const ssize_t n = ::read(fds[0], buffer.data(), buffer.size());
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) break;  // end of the reply (or a read error: the status below says which)

@@ -27,7 +27,8 @@ struct Task {
 /// a child that crashes, exits without a result or outlives task.seconds is an Error naming
 /// task.name (quoting the first line the child wrote to stderr, which goes to memory, not the
 /// terminal). The child works in a private temporary directory (CGAL writes files such as
-/// "dump-bug.mesh" into the working directory when it fails), removed afterwards.
+/// "dump-bug.mesh" into the working directory when it fails), removed afterwards, and dies with
+/// the parent. Call it only while the process has one thread (fork copies only the caller's).
 std::string run(const Task& task, const std::function<std::string()>& work);
 
 /// Plain values and vectors of them in the bytes run() carries.
@@ -62,7 +63,8 @@ class Writer {
 /// Reads what a Writer wrote, in the same order; false once the bytes run short.
 class Reader {
  public:
-  explicit Reader(const std::string& bytes) : m_bytes(bytes) {}
+  explicit Reader(const std::string& bytes) : m_bytes(bytes) {}  ///< `bytes` must outlive the Reader
+  explicit Reader(std::string&&) = delete;
   template <class T>
   bool get(T& value) {
     static_assert(std::is_trivially_copyable_v<T>);
@@ -77,7 +79,7 @@ class Reader {
     std::uint64_t n = 0;
     if (!get(n) || n > (m_bytes.size() - m_at) / sizeof(T)) return false;
     values.resize(n);
-    std::memcpy(values.data(), m_bytes.data() + m_at, n * sizeof(T));
+    if (n > 0) std::memcpy(values.data(), m_bytes.data() + m_at, n * sizeof(T));
     m_at += n * sizeof(T);
     return true;
   }

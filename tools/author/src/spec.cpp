@@ -5,6 +5,7 @@
 #include <set>
 
 #include "softgait/author/calibration.h"
+#include "softgait/bundle.h"
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
@@ -66,9 +67,7 @@ AuthorSpec parse_author_spec(const std::string& text, const std::string& file) {
       json::Object d(list[i], file, json::item("densities", i));
       DensitySpec ds;
       ds.name = d.string("name");
-      bool ok = !ds.name.empty() && ds.name.size() <= 32;
-      for (char c : ds.name) ok = ok && ((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-');
-      if (!ok) d.fail("name", "invalid name \"" + ds.name + "\", expected [a-z0-9_-]+");
+      if (!is_valid_density_name(ds.name)) d.fail("name", "invalid name \"" + ds.name + "\", expected [a-z0-9_-]+");
       if (!names.insert(ds.name).second) d.fail("name", "duplicate density \"" + ds.name + "\"");
       ds.target_vertices = static_cast<int>(d.integer("vertices", 8, 200'000));
       if (ds.target_vertices <= previous)

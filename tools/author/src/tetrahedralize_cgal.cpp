@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -58,6 +59,13 @@ constexpr double kNotManifold = -1;  // the "angle" of a candidate whose boundar
 constexpr double kExactVolume = 1e-9;
 // Rounds of CGAL's tetrahedral remeshing (split, collapse, flip, smooth) per remeshed mesh; its default is 1.
 constexpr int kRemeshIterations = 5;
+
+// A refinement that reached its vertex budget (Mesher::refine): the search takes it as a sample
+// of at least that many vertices, other errors end a mesher's search.
+struct BudgetReached : Error {
+  BudgetReached(const std::string& message, std::size_t vertices) : Error(message), vertices(vertices) {}
+  std::size_t vertices;
+};
 
 // "2.5%" for 0.025.
 std::string percent(double fraction) {
@@ -426,10 +434,10 @@ class Mesher {
         };
         c3t3 = m_quality.protect_features ? mesh(p::features()) : mesh(p::no_features());
         if (code == CGAL::CGAL_MESH_3_MAXIMAL_NUMBER_OF_VERTICES_REACHED)
-          throw Error(kWhere, 0, "at cell size " + percent(cell_size / m_diagonal) +
+          throw BudgetReached(std::string(kWhere) + ": at cell size " + percent(cell_size / m_diagonal) +
                                      " of the diagonal the refinement passed " + std::to_string(max_vertices) +
                                      " vertices and was stopped (expected a model without parts much thinner "
-                                     "than the cells)");
+                                     "than the cells)", max_vertices);
         if (c3t3.number_of_cells_in_complex() > 0) break;
       }
     } catch (const CGAL::Failure_exception& e) {
@@ -671,6 +679,7 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
   Complex best;
   Sample best_sample = closest_sample(samples, target);
   bool have_best_complex = false;
+  std::string stopped;  // the first refinement stopped by its budget, if any
   while (runs < options.max_runs) {
     double size;
     if (best_sample.vertices != 0 && deviation(best_sample.vertices, target) <= options.aim) {
@@ -684,8 +693,18 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     }
     Complex c3t3;
     ++runs;
-    mesher.refine(size, c3t3, refine_budget(target, options));
-    const Sample s{size, mesher.count(c3t3)};
+    Sample s{size, 0};
+    try {
+      mesher.refine(size, c3t3, refine_budget(target, options));
+      s.vertices = mesher.count(c3t3);
+    } catch (const BudgetReached& e) {
+      // At least this many: a sample that sends the search to coarser sizes.
+      if (stopped.empty()) stopped = e.what();
+      s.vertices = static_cast<int>(std::min<std::size_t>(e.vertices, std::numeric_limits<int>::max()));
+      if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
+        samples.push_back(s);
+      continue;
+    }
     if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
       samples.push_back(s);
     if (!have_best_complex || deviation(s.vertices, target) <= deviation(best_sample.vertices, target)) {
@@ -694,11 +713,13 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
       have_best_complex = true;
     }
   }
+  if (!have_best_complex && !stopped.empty()) throw Error(stopped);
   if (!have_best_complex || deviation(best_sample.vertices, target) > options.tolerance)
     throw Error(kWhere, 0, "no cell size gives " + std::to_string(target) + " vertices within " +
                                std::to_string(static_cast<int>(std::lround(options.tolerance * 100))) +
                                "% (closest: " + std::to_string(best_sample.vertices) + " vertices at cell size " +
-                               std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs)");
+                               std::to_string(best_sample.size) + " after " + std::to_string(runs) + " runs" +
+                               (stopped.empty() ? "" : "; " + reason(Error(stopped))) + ")");
   if (mesher.quality().optimize) mesher.optimize(best, false);
   double angle = 0;
   TetMesh mesh = mesher.finish(best, &angle);
@@ -720,7 +741,11 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     mesher.set_seed(base_seed + retry.seed_offset);
     Complex c3t3;
     ++runs;
-    mesher.refine(size, c3t3, refine_budget(target, options));
+    try {
+      mesher.refine(size, c3t3, refine_budget(target, options));
+    } catch (const BudgetReached&) {
+      continue;  // far above the target: not a candidate
+    }
     const int count = mesher.count(c3t3);
     if (deviation(count, target) > options.tolerance) continue;
     retried_vertices += count;
@@ -813,9 +838,9 @@ class Searcher {
       // The fewest vertices the protected features allow: the count at the coarsest size.
       // A probe stopped by its budget says only that the floor is above it: probed again, with a
       // larger budget, once a target may need more vertices.
-      const bool stopped = m_floor_budget > 0 && m_floor >= static_cast<long long>(m_floor_budget);
-      if (m_floor < 0 || (stopped && refine_budget(target, options) > m_floor_budget)) {
+      if (m_floor < 0 || (m_floor_stopped && refine_budget(target, options) > m_floor_budget)) {
         m_floor_budget = refine_budget(target, options);
+        m_floor_stopped = false;
         ++runs;
         try {
           m_first.refine(m_first.diagonal(), m_floor_complex, m_floor_budget);
@@ -823,13 +848,18 @@ class Searcher {
           m_first_samples.push_back({m_first.diagonal(), static_cast<int>(m_floor)});
           m_floor_exact = std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() -
                                    1) <= kExactVolume;
+          m_floor_failure.clear();
         } catch (const Error& e) {
-          m_floor = static_cast<long long>(m_floor_budget);
+          // Stopped by the budget (probed again, with a larger one, once a target may need more
+          // vertices) or failed outright (not probed again): the protected mesher is not used.
+          m_floor_stopped = dynamic_cast<const BudgetReached*>(&e) != nullptr;
+          m_floor = std::numeric_limits<long long>::max();
           m_floor_complex = Complex();
           m_floor_exact = false;
-          failures = "with features: " + reason(e);
+          m_floor_failure = "with features: " + reason(e);
         }
       }
+      failures = m_floor_failure;
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }
     double exponent = 3, size = 0;
@@ -959,8 +989,10 @@ class Searcher {
   std::unique_ptr<Mesher> m_plain, m_plain_manifold;
   std::vector<Sample> m_first_samples, m_plain_samples, m_plain_manifold_samples;
   std::vector<Sample> m_remesh_samples;  // edge lengths of the remeshing mesher
-  long long m_floor = -1;          // vertices of the protected complex at the coarsest size
-  std::size_t m_floor_budget = 0;  // the refinement budget of its probe (reached: the floor is above it)
+  long long m_floor = -1;          // vertices of the protected complex at the coarsest size (max: unknown)
+  std::size_t m_floor_budget = 0;  // the refinement budget of its probe
+  bool m_floor_stopped = false;    // the probe reached that budget: the floor is above it
+  std::string m_floor_failure;     // why the probe gave no floor, for the errors
   Complex m_floor_complex;     // the protected complex at the coarsest size, which remeshing coarsens
   bool m_floor_exact = false;  // whether it keeps the surface's volume exactly (up to kExactVolume)
 };
@@ -1015,7 +1047,7 @@ std::vector<TetMesh> tetrahedralize_densities(const SurfaceMesh& surface, const 
   if (reports) reports->clear();
   // A density that does not mesh does not stop the others: the error names the first that failed
   // and the density nearest to it (in vertices) that meshes, if any.
-  std::vector<std::string> failed;
+  std::vector<size_t> failed;  // indices into densities
   std::string first_failure;
   for (const DensitySpec& d : densities) {
     TargetReport report;
@@ -1023,21 +1055,21 @@ std::vector<TetMesh> tetrahedralize_densities(const SurfaceMesh& surface, const 
       meshes.push_back(searcher.run(d.target_vertices, options, &report));
     } catch (const Error& e) {
       if (failed.empty()) first_failure = e.what();
-      failed.push_back(d.name);
+      failed.push_back(meshes.size());
       meshes.emplace_back();
     }
     if (reports) reports->push_back(report);
   }
   if (failed.empty()) return meshes;
-  const auto first = std::find_if(densities.begin(), densities.end(), [&](const DensitySpec& d) { return d.name == failed[0]; });
+  const DensitySpec* first = &densities[failed[0]];
   const DensitySpec* nearest = nullptr;
   for (size_t i = 0; i < densities.size(); ++i) {
-    if (meshes[i].tets.empty()) continue;
+    if (std::find(failed.begin(), failed.end(), i) != failed.end()) continue;
     const auto distance = [&](const DensitySpec& d) { return std::abs(std::log(double(d.target_vertices) / first->target_vertices)); };
     if (!nearest || distance(densities[i]) < distance(*nearest)) nearest = &densities[i];
   }
   std::string failing;
-  for (size_t i = 1; i < failed.size(); ++i) failing += (failing.empty() ? "" : ", ") + failed[i];
+  for (size_t i = 1; i < failed.size(); ++i) failing += (failing.empty() ? "" : ", ") + densities[failed[i]].name;
   throw Error(std::string("density ") + first->name + " (" + std::to_string(first->target_vertices) +
               " vertices) does not mesh: " + first_failure +
               (failed.size() > 1 ? "; nor does " + failing : "") +

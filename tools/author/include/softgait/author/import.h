@@ -15,7 +15,7 @@ struct ImportLimits {
   long long max_vertices = 2'000'000;  ///< before welding (assimp counts face corners)
   long long max_faces = 4'000'000;
   double max_abs_coordinate = 1e6;     ///< every |x|, |y|, |z| must be below this
-  double max_import_seconds = 300;     ///< wall time for assimp's reader, and again for a --repair (each runs in a child process)
+  double max_import_seconds = 300;     ///< wall time for assimp's reader (it runs in a child process)
 };
 
 /// Read the model at `path` and return it as one welded triangle surface (#V x 3 positions,

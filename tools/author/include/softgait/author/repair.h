@@ -25,6 +25,7 @@ struct RepairOptions {
   /// The most the repaired surface may lie from what was read (two-sided Hausdorff distance /
   /// bounding-box diagonal); a negative value: 0.01 for Fix, 0.05 for Wrap.
   double max_deviation = -1;
+  double max_seconds = 1800;    ///< wall time for the repair, which runs in a child process
 };
 
 /// What a repair did, and how far it moved the surface.
