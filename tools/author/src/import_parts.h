@@ -32,6 +32,13 @@ inline std::string one_line(std::string s) {
 
 inline std::string count_str(long long n) { return std::to_string(n); }
 
+/// "2.5%" for 0.025 (three significant digits), as the import's and repair's messages give fractions.
+inline std::string fmt_percent(double fraction) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g%%", 100 * fraction);
+  return buf;
+}
+
 inline std::string fmt_seconds(double s) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%g", s);

@@ -40,11 +40,7 @@ namespace pmp = CGAL::Polygon_mesh_processing;
 // fraction of the bounding-box diagonal (the shape check's spacing), and its corners and centre.
 constexpr double kSampleSpacing = 1.0 / 400;
 
-std::string percent(double fraction) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.3g%%", 100 * fraction);
-  return b;
-}
+using import_detail::fmt_percent;
 
 std::vector<Triangle> triangles_of(const SurfaceMesh& s) {
   std::vector<Triangle> out;
@@ -177,8 +173,8 @@ SurfaceMesh wrap(const SurfaceMesh& read, const RepairOptions& o, double diagona
   CGAL::alpha_wrap_3(points, faces, o.wrap_alpha * diagonal, o.wrap_offset * diagonal, mesh);
   char b[200];
   std::snprintf(b, sizeof b, "wrapped with alpha %.4g m (%s of the diagonal) and offset %.4g m (%s): %zu vertices, %zu faces",
-                o.wrap_alpha * diagonal, percent(o.wrap_alpha).c_str(), o.wrap_offset * diagonal,
-                percent(o.wrap_offset).c_str(), std::size_t(mesh.number_of_vertices()), std::size_t(mesh.number_of_faces()));
+                o.wrap_alpha * diagonal, fmt_percent(o.wrap_alpha).c_str(), o.wrap_offset * diagonal,
+                fmt_percent(o.wrap_offset).c_str(), std::size_t(mesh.number_of_vertices()), std::size_t(mesh.number_of_faces()));
   actions.push_back(b);
   if (CGAL::is_closed(mesh) && !pmp::is_outward_oriented(mesh)) pmp::reverse_face_orientations(mesh);
   return to_surface(mesh);
@@ -195,9 +191,9 @@ void refuse_shell(const SurfaceMesh& wrapped, const RepairOptions& o, double dia
     area += 0.5 * norm(cross(wrapped.vertices[f[1]] - wrapped.vertices[f[0]], wrapped.vertices[f[2]] - wrapped.vertices[f[0]]));
   const double thickness = area > 0 ? 2 * volume(wrapped) / area : 0;
   if (thickness < kShellOffsets * o.wrap_offset * diagonal)
-    throw Error(name, 0, "--repair wrap made a shell " + percent(thickness / diagonal) +
+    throw Error(name, 0, "--repair wrap made a shell " + fmt_percent(thickness / diagonal) +
                              " of the diagonal thick on average (2 x volume / area; --wrap-offset is " +
-                             percent(o.wrap_offset) + ") around an open or flat surface, with nothing inside to mesh "
+                             fmt_percent(o.wrap_offset) + ") around an open or flat surface, with nothing inside to mesh "
                              "(expected a wrap that encloses the model; a --wrap-alpha wider than its openings closes them)");
 }
 
@@ -257,9 +253,9 @@ SurfaceMesh repair_surface(const SurfaceMesh& read, const RepairOptions& o, cons
   r.volume_change = volume(out) / enclosed_volume(read, name) - 1.0;
   const double bound = o.max_deviation >= 0 ? o.max_deviation : o.mode == RepairMode::Fix ? 0.01 : 0.05;
   if (r.hausdorff_ratio > bound)
-    throw Error(name, 0, "--repair " + r.mode + " moved the surface by " + percent(r.hausdorff_ratio) +
+    throw Error(name, 0, "--repair " + r.mode + " moved the surface by " + fmt_percent(r.hausdorff_ratio) +
                              " of the bounding-box diagonal (two-sided Hausdorff distance), expected at most " +
-                             percent(bound) + " (--max-repair-deviation)");
+                             fmt_percent(bound) + " (--max-repair-deviation)");
   if (report) *report = r;
   return out;
 }

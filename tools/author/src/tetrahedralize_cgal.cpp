@@ -34,6 +34,7 @@
 #include <CGAL/Mesh_3/Sliver_perturber.h>
 #include <CGAL/Mesh_3/sliver_criteria.h>
 
+#include "import_parts.h"
 #include "softgait/author/import.h"
 #include "softgait/error.h"
 
@@ -67,12 +68,7 @@ struct BudgetReached : Error {
   std::size_t vertices;
 };
 
-// "2.5%" for 0.025.
-std::string percent(double fraction) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.3g%%", 100 * fraction);
-  return text;
-}
+using import_detail::fmt_percent;
 
 // The first line of a CGAL failure's explanation (or its expression).
 std::string cgal_reason(const CGAL::Failure_exception& e) {
@@ -434,7 +430,7 @@ class Mesher {
         };
         c3t3 = m_quality.protect_features ? mesh(p::features()) : mesh(p::no_features());
         if (code == CGAL::CGAL_MESH_3_MAXIMAL_NUMBER_OF_VERTICES_REACHED)
-          throw BudgetReached(std::string(kWhere) + ": at cell size " + percent(cell_size / m_diagonal) +
+          throw BudgetReached(std::string(kWhere) + ": at cell size " + fmt_percent(cell_size / m_diagonal) +
                                      " of the diagonal the refinement passed " + std::to_string(max_vertices) +
                                      " vertices and was stopped (expected a model without parts much thinner "
                                      "than the cells)", max_vertices);
@@ -444,7 +440,7 @@ class Mesher {
       // An assertion of CGAL's refinement on a surface it cannot handle (a wrap's "point already
       // inserted on surface"): this mesher fails at this size, and the search goes on to the next.
       m_domain.set_random_generator(nullptr);
-      throw Error(kWhere, 0, "CGAL's refinement failed at cell size " + percent(cell_size / m_diagonal) +
+      throw Error(kWhere, 0, "CGAL's refinement failed at cell size " + fmt_percent(cell_size / m_diagonal) +
                                  " of the diagonal: " + cgal_reason(e));
     } catch (...) {
       m_domain.set_random_generator(nullptr);
