@@ -1,6 +1,7 @@
 #include "bullet_forces.h"
 
 #include "simd.h"
+#include "softgait/neo_hookean.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,14 +9,11 @@
 namespace softgait::evolve::detail {
 namespace {
 
-struct V3 {
-  double x, y, z;
-};
+using V3 = Vec3Of<double>;
 inline V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 inline V3 operator*(double s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
 inline double dot3(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline V3 cross3(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 inline V3 from_bt(const btVector3& v) { return {v.getX(), v.getY(), v.getZ()}; }
 inline void add_to(btVector3& out, double s, V3 v) {
   out.setValue(out.getX() + s * v.x, out.getY() + s * v.y, out.getZ() + s * v.z);
@@ -41,48 +39,11 @@ inline void rest_gradients(const std::array<double, 9>& B, V3 g[4]) {
 // P g for P given by its columns p[0..2].
 inline V3 apply_columns(const V3 p[3], V3 g) { return g.x * p[0] + g.y * p[1] + g.z * p[2]; }
 
-// Elasticity::NodalBlend's terms: s Psi(F) + v kappa/2 (J - 1)^2, Psi the stable Neo-Hookean energy
-// (mu, lambda: NeoHookeanForce's). A tet's term has s = 1 - a, v = -(1 - a) ((1 - a) Psi_dev), a
-// node's s = a, v = 1 - a (a Psi_dev + Psi_vol), a the nodal deviatoric fraction.
-struct BlendTerms {
-  double mu, lambda, kappa, s, v;
-};
 inline void load_columns(const std::array<double, 9>& a, V3 c[3]) {
   for (int j = 0; j < 3; ++j) c[j] = {a[3 * j], a[3 * j + 1], a[3 * j + 2]};
 }
 inline void store_columns(const V3 c[3], std::array<double, 9>& a) {
   for (int j = 0; j < 3; ++j) a[3 * j] = c[j].x, a[3 * j + 1] = c[j].y, a[3 * j + 2] = c[j].z;
-}
-double blend_energy(const BlendTerms& m, const V3 f[3]) {
-  const double J = dot3(f[0], cross3(f[1], f[2]));
-  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-  const double a = J - 1.0 - 0.75 * m.mu / m.lambda;
-  const double psi = 0.5 * m.mu * (ic - 3.0) + 0.5 * m.lambda * a * a - 0.5 * m.mu * std::log(ic + 1.0);
-  return m.s * psi + m.v * 0.5 * m.kappa * (J - 1.0) * (J - 1.0);
-}
-// First Piola stress of blend_energy, by columns.
-void blend_stress(const BlendTerms& m, const V3 f[3], V3 p[3]) {
-  const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};
-  const double J = dot3(f[0], c[0]);
-  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-  const double c1 = m.s * m.mu * (1.0 - 1.0 / (ic + 1.0));
-  const double c2 = m.s * (m.lambda * (J - 1.0) - 0.75 * m.mu) + m.v * m.kappa * (J - 1.0);
-  for (int j = 0; j < 3; ++j) p[j] = c1 * f[j] + c2 * c[j];
-}
-// Its differential dP along dF.
-void blend_stress_differential(const BlendTerms& m, const V3 f[3], const V3 df[3], V3 dp[3]) {
-  const V3 c[3] = {cross3(f[1], f[2]), cross3(f[2], f[0]), cross3(f[0], f[1])};
-  const V3 dc[3] = {cross3(df[1], f[2]) + cross3(f[1], df[2]), cross3(df[2], f[0]) + cross3(f[2], df[0]),
-                    cross3(df[0], f[1]) + cross3(f[0], df[1])};
-  const double J = dot3(f[0], c[0]);
-  const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-  const double fdf = dot3(f[0], df[0]) + dot3(f[1], df[1]) + dot3(f[2], df[2]);
-  const double cdf = dot3(c[0], df[0]) + dot3(c[1], df[1]) + dot3(c[2], df[2]);
-  const double k1 = m.s * m.mu * (1.0 - 1.0 / (ic + 1.0));
-  const double k2 = m.s * 2.0 * m.mu * fdf / ((ic + 1.0) * (ic + 1.0));
-  const double k3 = (m.s * m.lambda + m.v * m.kappa) * cdf;
-  const double k4 = m.s * (m.lambda * (J - 1.0) - 0.75 * m.mu) + m.v * m.kappa * (J - 1.0);
-  for (int j = 0; j < 3; ++j) dp[j] = k1 * df[j] + k2 * f[j] + k3 * c[j] + k4 * dc[j];
 }
 
 // The damping blocks of one tet, written once for a scalar (double) and for four tets in the lanes
@@ -91,9 +52,7 @@ void blend_stress_differential(const BlendTerms& m, const V3 f[3], const V3 df[3
 //   x: the tet's node positions; rest: Dm^-1 row-major; vol0: rest volume; out k[p][9]: pair p of
 //   (0,0) (0,1) .. (3,3), K_ab = v [mu_d (g_a . g_b) I + mu_d g_b g_a^T + lambda_d g_a g_b^T].
 template <class T>
-struct P3 {
-  T x, y, z;
-};
+using P3 = Vec3Of<T>;
 template <class T>
 __attribute__((always_inline)) inline P3<T> sub(P3<T> a, P3<T> b) {
   return {a.x - b.x, a.y - b.y, a.z - b.z};
@@ -149,15 +108,8 @@ __attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], 
     f[j] = {(rest[j] * e[0].x + rest[3 + j] * e[1].x) + rest[6 + j] * e[2].x,
             (rest[j] * e[0].y + rest[3 + j] * e[1].y) + rest[6 + j] * e[2].y,
             (rest[j] * e[0].z + rest[3 + j] * e[1].z) + rest[6 + j] * e[2].z};
-  const P3<T> c[3] = {cross(f[1], f[2]), cross(f[2], f[0]), cross(f[0], f[1])};  // cofactor columns
-  const T J = f[0].x * c[0].x + f[0].y * c[0].y + f[0].z * c[0].z;
-  const T ic = (f[0].x * f[0].x + f[0].y * f[0].y + f[0].z * f[0].z) +
-               (f[1].x * f[1].x + f[1].y * f[1].y + f[1].z * f[1].z) +
-               (f[2].x * f[2].x + f[2].y * f[2].y + f[2].z * f[2].z);
-  const T c1 = mu * (1.0 - 1.0 / (ic + 1.0));
-  const T c2 = lambda * (J - 1.0) - 0.75 * mu;
   P3<T> p[3];
-  for (int j = 0; j < 3; ++j) p[j] = {c1 * f[j].x + c2 * c[j].x, c1 * f[j].y + c2 * c[j].y, c1 * f[j].z + c2 * c[j].z};
+  neo_hookean_stress(NeoHookeanTerm::whole({mu, lambda}), f, p);
   T g[4][3];
   for (int a = 0; a < 3; ++a)
     for (int q = 0; q < 3; ++q) g[a + 1][q] = rest[3 * a + q];
@@ -256,7 +208,6 @@ NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double l
       m_mu_damp(damping * mu),
       m_lambda_damp(damping * lambda),
       m_elasticity(elasticity),
-      m_kappa(lambda - mu / 8.0),
       m_damp(model.adjacency().size()) {
   if (elasticity == Elasticity::NodalBlend) {
     m_node_volume.assign(model.vertex_count(), 0.0);
@@ -314,13 +265,14 @@ void NeoHookeanForce::nodal_deformation() const {
 }
 
 void NeoHookeanForce::nodal_stresses() const {
-  const double a = kNodalDeviatoricFraction;
-  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  const NeoHookeanModuli moduli{m_mu, m_lambda};
+  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
+                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   m_node_p.resize(m_node_f.size());
   for (size_t n = 0; n < m_node_f.size(); ++n) {
     V3 f[3], p[3];
     load_columns(m_node_f[n], f);
-    blend_stress(per_node, f, p);
+    neo_hookean_stress(per_node, f, p);
     store_columns(p, m_node_p[n]);
   }
   // E_n = V_n Psi_n(F_n) with dF_n / dF_t = V_t / (4 V_n): the node's stress acts on each of its
@@ -330,7 +282,7 @@ void NeoHookeanForce::nodal_stresses() const {
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3], p[3];
     load_columns(m_tet_f[t], f);
-    blend_stress(per_tet, f, p);
+    neo_hookean_stress(per_tet, f, p);
     store_columns(p, m_tet_p[t]);
     for (int k = 0; k < 4; ++k)
       for (int q = 0; q < 9; ++q) m_tet_p[t][q] += 0.25 * m_node_p[tets[t][k]][q];
@@ -354,26 +306,28 @@ void NeoHookeanForce::add_elastic_nodal(double scale, TVStack& force) const {
 
 double NeoHookeanForce::nodal_energy() const {
   nodal_deformation();
-  const double a = kNodalDeviatoricFraction;
-  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  const NeoHookeanModuli moduli{m_mu, m_lambda};
+  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
+                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   double energy = 0;
   for (size_t t = 0; t < m_tet_f.size(); ++t) {
     V3 f[3];
     load_columns(m_tet_f[t], f);
-    energy += m_model.tet_rest_volumes()[t] * blend_energy(per_tet, f);
+    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(per_tet, f);
   }
   for (size_t n = 0; n < m_node_f.size(); ++n) {
     V3 f[3];
     load_columns(m_node_f[n], f);
-    if (m_node_volume[n] > 0) energy += m_node_volume[n] * blend_energy(per_node, f);
+    if (m_node_volume[n] > 0) energy += m_node_volume[n] * neo_hookean_energy(per_node, f);
   }
   return energy;
 }
 
 void NeoHookeanForce::add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const {
   nodal_deformation();
-  const double a = kNodalDeviatoricFraction;
-  const BlendTerms per_tet{m_mu, m_lambda, m_kappa, 1.0 - a, -(1.0 - a)}, per_node{m_mu, m_lambda, m_kappa, a, 1.0 - a};
+  const NeoHookeanModuli moduli{m_mu, m_lambda};
+  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
+                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
   const auto& vol = m_model.tet_rest_volumes();
@@ -394,14 +348,14 @@ void NeoHookeanForce::add_nodal_differential(double scale, const TVStack& dx, TV
     V3 f[3], d[3], dp[3];
     load_columns(m_node_f[n], f);
     load_columns(dfn[n], d);
-    blend_stress_differential(per_node, f, d, dp);
+    neo_hookean_stress_differential(per_node, f, d, dp);
     store_columns(dp, dpn[n]);
   }
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3], d[3], dp[3], g[4];
     load_columns(m_tet_f[t], f);
     load_columns(dft[t], d);
-    blend_stress_differential(per_tet, f, d, dp);
+    neo_hookean_stress_differential(per_tet, f, d, dp);
     std::array<double, 9> sum;
     store_columns(dp, sum);
     for (int k = 0; k < 4; ++k)
@@ -457,11 +411,7 @@ double NeoHookeanForce::totalElasticEnergy(btScalar) {
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3];
     current_deformation(psb, tets[t], m_model.tet_rest_inverse()[t], f);
-    const double J = dot3(f[0], cross3(f[1], f[2]));
-    const double ic = dot3(f[0], f[0]) + dot3(f[1], f[1]) + dot3(f[2], f[2]);
-    const double a = J - 1.0 - 0.75 * m_mu / m_lambda;
-    energy += m_model.tet_rest_volumes()[t] *
-              (0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * a * a - 0.5 * m_mu * std::log(ic + 1.0));
+    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(NeoHookeanTerm::whole({m_mu, m_lambda}), f);
   }
   return energy;
 }
@@ -482,7 +432,7 @@ void NeoHookeanForce::addScaledElasticForceDifferential(btScalar scale, const TV
     current_deformation(psb, tet, inv[t], f);
     deformation_columns(de, inv[t], dfm);
     V3 dp[3];
-    blend_stress_differential(BlendTerms{m_mu, m_lambda, 0.0, 1.0, 0.0}, f, dfm, dp);  // the whole energy per tet
+    neo_hookean_stress_differential(NeoHookeanTerm::whole({m_mu, m_lambda}), f, dfm, dp);
     V3 g[4];
     rest_gradients(inv[t], g);
     const double s = -scale * m_model.tet_rest_volumes()[t];

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "block_matvec.h"
+#include "softgait/neo_hookean.h"
 #include "softgait/evolve/simulate.h"
 #include "softgait/evolve/soft_body_model.h"
 
@@ -30,13 +31,12 @@ struct DampingPairSlots {
 /// The damping matrix is assembled once per Bullet step (reinitialize) as 3x3 blocks on the model's
 /// node adjacency; elasticity is explicit (the deformable world's explicit scheme).
 ///
-/// Elasticity::Tet integrates the energy Psi(F) = mu/2 (I_C - 3) - mu/2 log(I_C + 1) +
-/// lambda/2 (J - 1 - 3 mu / (4 lambda))^2 per tet. Elasticity::NodalBlend splits it as
-/// Psi = Psi_dev(F) + Psi_vol(J), Psi_vol = kappa/2 (J - 1)^2 with kappa = lambda - mu/8 (the small-
-/// strain bulk modulus, so that Psi_dev is deviatoric at small strain), and integrates
-///   E = sum_t (1 - a) V_t Psi_dev(F_t) + sum_n V_n [a Psi_dev(F_n) + Psi_vol(J(F_n))],
-/// a = kNodalDeviatoricFraction (softgait/elasticity.h), V_n = sum_{t ∋ n} V_t / 4, F_n = sum_{t ∋ n} V_t F_t / (4 V_n);
-/// forces and differentials are its exact derivatives (portable code only).
+/// The material is softgait/neo_hookean.h's (also the author's muscle calibration's), integrated
+/// as `elasticity` says: Elasticity::Tet, NeoHookeanTerm::whole per tet; Elasticity::NodalBlend,
+///   E = sum_t V_t blend_per_tet(F_t) + sum_n V_n blend_per_node(F_n),
+/// V_n = sum_{t ∋ n} V_t / 4, F_n = sum_{t ∋ n} V_t F_t / (4 V_n), a = kNodalDeviatoricFraction
+/// (softgait/elasticity.h); forces and differentials are its exact derivatives (portable code only).
+/// totalElasticEnergy is E, zero at rest.
 class NeoHookeanForce : public btDeformableLagrangianForce {
  public:
   /// mu, lambda: Pa (Bullet's stable-Neo-Hookean parameters); damping: s (mu_d = damping mu, ...).
@@ -80,7 +80,6 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   const SoftBodyModel& m_model;
   double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
   Elasticity m_elasticity;
-  double m_kappa;                     ///< Pa, Psi_vol's modulus (NodalBlend)
   std::vector<double> m_node_volume;  ///< #V, V_n (NodalBlend)
   mutable std::vector<std::array<double, 9>> m_tet_f, m_node_f, m_node_p, m_tet_p;  ///< column-major 3x3 (NodalBlend)
   std::vector<PaddedBlock> m_damp;

@@ -26,6 +26,7 @@
 #include "bullet_forces.h"
 #include "deformable_solvers.h"
 #include "softgait/error.h"
+#include "softgait/neo_hookean.h"
 
 namespace softgait::evolve {
 
@@ -211,12 +212,9 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   const int n = model.vertex_count();
   const double h = s.dt / s.substeps;
 
-  // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them
-  // (Smith et al. 2018: mu' = 4/3 mu, lambda' = lambda + 5/6 mu).
-  const double mu = material.shear_modulus;
-  const double lambda = lame_lambda(material);
-  const double nh_mu = 4.0 / 3.0 * mu;
-  const double nh_lambda = lambda + 5.0 / 6.0 * mu;
+  // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them.
+  const NeoHookeanModuli moduli = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
+  const double nh_mu = moduli.mu, nh_lambda = moduli.lambda;
 
   World w;
   w.config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();

@@ -55,12 +55,12 @@ Material material_at(double nu) {
   return m;
 }
 
-// The force with the material's parameters mapped as the simulation maps them (simulate.cpp:
-// Smith et al. 2018, mu' = 4/3 mu, lambda' = lambda + 5/6 mu, so that small strains have E and nu).
+// The force with the material's parameters mapped as the simulation maps them (simulate.cpp), so
+// that small strains have E and nu.
 std::unique_ptr<NeoHookeanForce> make_force(const SoftBodyModel& model, const Material& m,
                                             Elasticity elasticity = Elasticity::Tet) {
-  const double mu = m.shear_modulus, lambda = lame_lambda(m);
-  return std::make_unique<NeoHookeanForce>(model, 4.0 / 3.0 * mu, lambda + 5.0 / 6.0 * mu, m.damping, elasticity);
+  const NeoHookeanModuli nh = stable_neo_hookean_moduli(m.shear_modulus, lame_lambda(m));
+  return std::make_unique<NeoHookeanForce>(model, nh.mu, nh.lambda, m.damping, elasticity);
 }
 
 // A soft body whose node i is the model's vertex i, at positions x (#V).
@@ -253,8 +253,8 @@ FdWorst fd_errors(const TetMesh& mesh, double nu, std::mt19937& rng, Elasticity 
   for (int i = 0; i < n; ++i)
     for (int d = 0; d < 3; ++d) b.v(i, d) = u(rng);
   nh->assemble_damping();
-  const double mu_d = mat.damping * 4.0 / 3.0 * mat.shear_modulus;
-  const double lambda_d = mat.damping * (lame_lambda(mat) + 5.0 / 6.0 * mat.shear_modulus);
+  const NeoHookeanModuli moduli = stable_neo_hookean_moduli(mat.shear_modulus, lame_lambda(mat));
+  const double mu_d = mat.damping * moduli.mu, lambda_d = mat.damping * moduli.lambda;
   TV damp = b.zeros(), fdd = b.zeros();
   nh->addScaledDampingForce(1.0, damp);
   const double hv = 1e-6;  // m/s
@@ -841,11 +841,8 @@ TEST(ElasticNodalBlend, UniformDeformationIsThePerTetEnergyAndRigidMotionIsFree)
         EXPECT_NEAR(en, et, 1e-12 * std::abs(et)) << nu;
         EXPECT_LT(max_abs_difference(fn, ft), 1e-10 * max_abs(ft)) << nu;
       } else {
-        Body rest(model, mesh.vertices);
-        auto at_rest = make_force(model, mat, Elasticity::Tet);
-        at_rest->addSoftBody(rest.body.get());
-        // the energy's constant (its value at rest: stable Neo-Hookean's offset) is the same
-        EXPECT_NEAR(en, at_rest->totalElasticEnergy(0), 1e-12 * std::abs(at_rest->totalElasticEnergy(0))) << nu;
+        // zero to rounding, against the mu V of a unit strain
+        EXPECT_NEAR(en, 0.0, 1e-12 * mat.shear_modulus * volume(mesh)) << nu;
         EXPECT_LT(max_abs(fn), 1e-9 * mat.shear_modulus * 0.01) << nu;  // N, against ~mu h^2 = 100 N
       }
     }

@@ -13,6 +13,7 @@
 
 #include "softgait/error.h"
 #include "softgait/formats.h"
+#include "softgait/neo_hookean.h"
 #include "softgait/parallel.h"
 
 namespace softgait::author {
@@ -35,29 +36,25 @@ bool connected(const TetMesh& mesh) {
   return true;
 }
 
-// The stable Neo-Hookean solid of the evolver (Smith et al. 2018, with its parameters mapped so
-// that small strains have Young's modulus 1 and Poisson ratio nu), integrated over the mesh as the
-// evolver integrates it (softgait/elasticity.h), on the free body. A muscle term is added by
-// MuscleStatics; the elastic energy's gradient is the evolver's elastic force.
+// The evolver's stable Neo-Hookean solid (softgait/neo_hookean.h, its moduli those whose small
+// strains have Young's modulus 1 and Poisson ratio nu), integrated over the mesh as the evolver
+// integrates it (softgait/elasticity.h), on the free body. A muscle term is added by MuscleStatics;
+// the elastic energy's gradient is the evolver's elastic force.
 //
 // The energy is a sum over elements: an element is a deformation gradient F = sum_j x_j g_j^T that
-// is linear in the positions of its nodes, with a weight w (a volume) and the energy
-//   w [ s Psi(F) + v kappa/2 (J - 1)^2 ],
-// Psi the stable Neo-Hookean energy less its value at rest. Elasticity::Tet: one element per tet
-// (its volume, s 1, v 0). Elasticity::NodalBlend, a = kNodalDeviatoricFraction: per tet (1 - a) of
-// the deviatoric energy Psi - kappa/2 (J - 1)^2 (s 1 - a, v -(1 - a)); per node n, on its volume-
-// averaged F_n = sum_{t ∋ n} V_t F_t / (4 V_n) and V_n = sum_{t ∋ n} V_t / 4, a of the deviatoric
-// and all of the volumetric energy (s a, v 1 - a). kappa = lambda - mu/8 (Bullet's parameters).
+// is linear in the positions of its nodes, with a weight w (a volume) and a NeoHookeanTerm.
+// Elasticity::Tet: one element per tet (its volume, the whole energy). Elasticity::NodalBlend: per
+// tet its blend_per_tet term; per node n, on its volume-averaged F_n = sum_{t ∋ n} V_t F_t / (4 V_n)
+// and V_n = sum_{t ∋ n} V_t / 4, its blend_per_node term.
 class NeoHookeanStatics {
  public:
   NeoHookeanStatics(const TetMesh& mesh, double nu, Elasticity elasticity) {
-    const double mu = 1.0 / (2.0 * (1.0 + nu)), lambda = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
-    m_mu = 4.0 / 3.0 * mu;
-    m_lambda = lambda + 5.0 / 6.0 * mu;
-    m_alpha = 1.0 + 0.75 * m_mu / m_lambda;
-    m_kappa = m_lambda - m_mu / 8.0;
+    const NeoHookeanModuli moduli =
+        stable_neo_hookean_moduli(1.0 / (2.0 * (1.0 + nu)), nu / ((1.0 + nu) * (1.0 - 2.0 * nu)));
     const bool nodal = elasticity == Elasticity::NodalBlend;
     const double a = kNodalDeviatoricFraction;
+    m_terms[0] = nodal ? NeoHookeanTerm::blend_per_tet(moduli, a) : NeoHookeanTerm::whole(moduli);
+    m_terms[1] = NeoHookeanTerm::blend_per_node(moduli, a);
     std::vector<double> node_volume(mesh.vertices.size(), 0.0);
     std::vector<std::vector<std::pair<int, Eigen::RowVector3d>>> node_terms(nodal ? mesh.vertices.size() : 0);
     for (const auto& tet : mesh.tets) {
@@ -74,8 +71,6 @@ class NeoHookeanStatics {
       const double volume = dm.determinant() / 6.0;
       el.nodes.assign(tet.begin(), tet.end());
       el.weight = volume;
-      el.s = nodal ? 1.0 - a : 1.0;
-      el.v = nodal ? -(1.0 - a) : 0.0;
       if (nodal)
         for (int k = 0; k < 4; ++k) {
           node_volume[tet[k]] += volume / 4.0;
@@ -97,23 +92,20 @@ class NeoHookeanStatics {
         el.grad.row(static_cast<Eigen::Index>(row)) += g / node_volume[n];
       }
       el.weight = node_volume[n];
-      el.s = a;
-      el.v = 1.0 - a;
+      el.at_node = true;
       m_elements.push_back(std::move(el));
     }
   }
 
-  // Energy of the elastic body at x (3 per node), or +inf where an element is inverted.
+  // Energy of the elastic body at x (3 per node), zero at rest, or +inf where an element is inverted.
   double elastic_energy(const Eigen::VectorXd& x) const {
     double e = 0;
     for (const Element& el : m_elements) {
       const Eigen::Matrix3d f = deformation(x, el);
-      const double j = f.determinant(), ic = f.squaredNorm();
-      if (!(j > 0)) return std::numeric_limits<double>::infinity();
-      // psi, less its value at rest, 0.5 lambda (1 - alpha)^2
-      const double psi = 0.5 * m_mu * (ic - 3.0) + 0.5 * m_lambda * (j - 1.0) * (j + 1.0 - 2.0 * m_alpha) -
-                         0.5 * m_mu * std::log((ic + 1.0) / 4.0);
-      e += el.weight * (el.s * psi + el.v * 0.5 * m_kappa * (j - 1.0) * (j - 1.0));
+      if (!(f.determinant() > 0)) return std::numeric_limits<double>::infinity();
+      Vec3Of<double> fc[3];
+      columns(f, fc);
+      e += el.weight * neo_hookean_energy(m_terms[el.at_node], fc);
     }
     return e;
   }
@@ -122,23 +114,21 @@ class NeoHookeanStatics {
   // `entries` (3 dofs per node, node-major).
   void add_derivatives(const Eigen::VectorXd& x, Eigen::VectorXd& gradient, std::vector<Eigen::Triplet<double>>& entries) const {
     for (const Element& el : m_elements) {
+      const NeoHookeanTerm& term = m_terms[el.at_node];
       const auto& g = el.grad;
       const auto m = static_cast<Eigen::Index>(el.nodes.size());
-      const Eigen::Matrix3d f = deformation(x, el);
-      const Eigen::Matrix3d cof = cofactor(f);
-      const double j = f.determinant(), ic = f.squaredNorm();
-      const double c1 = el.s * m_mu * (1.0 - 1.0 / (ic + 1.0));
-      const double c2 = el.s * m_lambda * (j - m_alpha) + el.v * m_kappa * (j - 1.0);
-      const double c3 = el.s * m_lambda + el.v * m_kappa;
-      const Eigen::Matrix3d p = c1 * f + c2 * cof;
+      Vec3Of<double> f[3], pc[3];
+      columns(deformation(x, el), f);
+      neo_hookean_stress(term, f, pc);
+      const Eigen::Matrix3d p = matrix(pc);
       for (Eigen::Index r = 0; r < m; ++r) gradient.segment<3>(3 * el.nodes[r]) += el.weight * p * g.row(r).transpose();
       // Hessian column by column: the change of every node's gradient for a unit move of node b along q.
       for (Eigen::Index b = 0; b < m; ++b)
         for (int q = 0; q < 3; ++q) {
-          const Eigen::Matrix3d df = Eigen::Vector3d::Unit(q) * g.row(b);
-          const Eigen::Matrix3d dcof = cofactor_change(f, df);
-          const Eigen::Matrix3d dp = c1 * df + (2.0 * el.s * m_mu * (f.array() * df.array()).sum() / ((ic + 1.0) * (ic + 1.0))) * f +
-                                     c2 * dcof + c3 * (cof.array() * df.array()).sum() * cof;
+          Vec3Of<double> df[3], dpc[3];
+          columns(Eigen::Vector3d::Unit(q) * g.row(b), df);
+          neo_hookean_stress_differential(term, f, df, dpc);
+          const Eigen::Matrix3d dp = matrix(dpc);
           const int col = 3 * el.nodes[b] + q;
           for (Eigen::Index a = 0; a < m; ++a) {
             if (3 * el.nodes[a] + 2 < col) continue;
@@ -154,7 +144,8 @@ class NeoHookeanStatics {
   struct Element {
     std::vector<int> nodes;
     Eigen::MatrixX3d grad;  // F = sum_r x_{nodes[r]} grad.row(r)
-    double weight = 0, s = 1, v = 0;
+    double weight = 0;
+    bool at_node = false;  // m_terms[at_node] is its term
   };
 
   static Eigen::Matrix3d deformation(const Eigen::VectorXd& x, const Element& el) {
@@ -168,23 +159,16 @@ class NeoHookeanStatics {
       f += x.segment<3>(3 * el.nodes[r]) * el.grad.row(static_cast<Eigen::Index>(r));
     return f;
   }
-  static Eigen::Matrix3d cofactor(const Eigen::Matrix3d& f) {
-    Eigen::Matrix3d c;
-    c.col(0) = f.col(1).cross(f.col(2));
-    c.col(1) = f.col(2).cross(f.col(0));
-    c.col(2) = f.col(0).cross(f.col(1));
-    return c;
+  static void columns(const Eigen::Matrix3d& m, Vec3Of<double> c[3]) {
+    for (int j = 0; j < 3; ++j) c[j] = {m(0, j), m(1, j), m(2, j)};
   }
-  static Eigen::Matrix3d cofactor_change(const Eigen::Matrix3d& f, const Eigen::Matrix3d& df) {
-    Eigen::Matrix3d c;
-    for (int k = 0; k < 3; ++k) {
-      const int i = (k + 1) % 3, j = (k + 2) % 3;
-      c.col(k) = df.col(i).cross(f.col(j)) + f.col(i).cross(df.col(j));
-    }
-    return c;
+  static Eigen::Matrix3d matrix(const Vec3Of<double> c[3]) {
+    Eigen::Matrix3d m;
+    for (int j = 0; j < 3; ++j) m.col(j) << c[j].x, c[j].y, c[j].z;
+    return m;
   }
 
-  double m_mu, m_lambda, m_alpha, m_kappa;
+  NeoHookeanTerm m_terms[2];  // per tet, per node
   std::vector<Element> m_elements;
 };
 
