@@ -12,6 +12,7 @@ set(SOFTGAIT_EVOLVE_LAYERS ${SOFTGAIT_EVOLVE_LAYERS} PARENT_SCOPE)  # cmake/inst
 
 add_library(softgait_evolve_sim STATIC
   sim/material.cpp
+  sim/modes.cpp
   sim/soft_body_model.cpp
   sim/voxel_robot.cpp
   sim/bullet_forces.cpp

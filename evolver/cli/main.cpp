@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
   std::string fidelity_config;
   bool fidelity_json = false;
   CLI::App* fidelity_cmd = app.add_subcommand(
-      "fidelity", "compare a bundle's densities: volume, settled height, each muscle fired alone on the ground and free");
+      "fidelity", "compare a bundle's densities: volume, settled height, each muscle fired alone on the ground and free, vibration modes");
   fidelity_cmd->add_option("bundle", fidelity.bundle, "bundle folder")->required();
   fidelity_cmd->add_option("--densities", fidelity.densities, "densities to compare (default: all of the bundle's)")
       ->delimiter(',');
@@ -161,6 +161,8 @@ int main(int argc, char** argv) {
   fidelity_cmd->add_option("--config", fidelity_config, "simulation settings from an experiment JSON or RUN/config.json");
   fidelity_cmd->add_option("--settle-steps", fidelity.settle_steps, "steps on the ground with muscles off")->capture_default_str();
   fidelity_cmd->add_option("--fire-steps", fidelity.fire_steps, "steps each muscle pulls alone")->capture_default_str();
+  fidelity_cmd->add_option("--modes", fidelity.modes, "lowest vibration modes of the free body to compare (0: none)")
+      ->capture_default_str();
   for (const ev::MaterialProperty& p : ev::kMaterialProperties) {  // --shear-modulus, ...: every simulation's material
     std::string flag = std::string("--") + p.name;
     std::replace(flag.begin(), flag.end(), '_', '-');

@@ -69,6 +69,8 @@ DensityFidelity measure(const SoftBodyModel& model, const std::string& name, con
     d.free_contraction.push_back(f.status == SimStatus::Ok ? (rest - muscle_length(model, k, f.final_positions)) / rest
                                                            : kNaN);
   }
+  if (o.modes > 0 && model.vertex_count() <= kMaxModalVertices)
+    d.modes = rest_modes(model, o.material, o.sim.elasticity, o.modes);
   return d;
 }
 
@@ -114,10 +116,31 @@ std::string percent(double v) {
   return buf;
 }
 
+// Frequency and damping ratio of each mode, and each against the reference's mode of that rank.
+std::string format_modes(const FidelityReport& r, const DensityFidelity& ref) {
+  std::string s = "\nVibration modes of the free body at rest, lowest first: frequency in Hz and damping ratio, each"
+                  " against " + r.reference + "'s (densities above " + std::to_string(kMaxModalVertices) +
+                  " vertices are not computed)\n\n| density |";
+  for (size_t i = 0; i < ref.modes.size(); ++i) s += " mode " + std::to_string(i + 1) + " |";
+  s += "\n|---|";
+  for (size_t i = 0; i < ref.modes.size(); ++i) s += "---|";
+  s += "\n";
+  for (const DensityFidelity& d : r.densities) {
+    if (d.modes.empty()) continue;
+    s += "| " + d.density + " |";
+    for (size_t i = 0; i < ref.modes.size() && i < d.modes.size(); ++i)
+      s += " " + fixed(d.modes[i].frequency_hz, 2) + " Hz (" + percent(d.modes[i].frequency_hz / ref.modes[i].frequency_hz - 1.0) +
+           "), ζ " + fixed(d.modes[i].damping_ratio, 3) + " (" + percent(d.modes[i].damping_ratio / ref.modes[i].damping_ratio - 1.0) + ") |";
+    s += "\n";
+  }
+  return s;
+}
+
 }  // namespace
 
 FidelityReport measure_fidelity(const FidelityOptions& o) {
   if (o.settle_steps < 1 || o.fire_steps < 1) throw Error("fidelity: settle and fire steps must be positive");
+  if (o.modes < 0) throw Error("fidelity: " + std::to_string(o.modes) + " vibration modes (expected 0 or more)");
   const Bundle bundle = read_bundle(o.bundle);
   std::vector<std::string> names = o.densities;
   if (names.empty())
@@ -176,6 +199,7 @@ std::string format_fidelity(const FidelityReport& r) {
     s += "\n" + std::to_string(count_within(rel)) + " of " + std::to_string(r.muscles.size()) +
          " muscles within ±15% of their mean on every density\n";
   }
+  if (!ref.modes.empty()) s += format_modes(r, ref);
   return s;
 }
 
@@ -199,6 +223,14 @@ std::string format_fidelity_json(const FidelityReport& r) {
     for (double v : d.free_contraction) f.push_back(num(v));
     e["ground_contraction"] = g;
     e["free_contraction"] = f;
+    json::Json modes = json::Json::array();
+    for (const RestMode& m : d.modes) {
+      json::Json j = json::Json::object();
+      j["frequency_hz"] = m.frequency_hz;
+      j["damping_ratio"] = m.damping_ratio;
+      modes.push_back(j);
+    }
+    e["modes"] = modes;
     ds.push_back(e);
   }
   o["densities"] = ds;

@@ -10,6 +10,7 @@ softgait_add_test(test_bullet_forces_sim SOURCES test_bullet_forces_sim.cpp LIBS
 target_include_directories(test_bullet_forces_sim PRIVATE ${PROJECT_SOURCE_DIR}/evolver/sim)
 # Convergence of the elastic model under refinement: finite-difference checks and a cantilever
 # against Euler-Bernoulli at five densities (white-box, like test_bullet_forces_sim).
+softgait_add_test(test_modes_sim SOURCES test_modes_sim.cpp LIBS softgait::evolve)
 softgait_add_test(test_elastic_convergence_sim SOURCES test_elastic_convergence_sim.cpp LIBS softgait::evolve PkgConfig::BULLET Eigen3::Eigen)
 target_include_directories(test_elastic_convergence_sim PRIVATE ${PROJECT_SOURCE_DIR}/evolver/sim)
 # Genome, GA, co-evolution and run folder (evolver/ga, evolver/run, the softgait-evolve CLI).

@@ -39,6 +39,10 @@ TEST(Fidelity, ADensityAgainstItselfAgreesExactly) {
     EXPECT_GT(d.settled_height, 0.0);
     EXPECT_GT(d.contact_nodes, 0);
     for (double c : d.free_contraction) EXPECT_GT(c, 0.0);  // every muscle shortens its end distance
+    ASSERT_EQ(d.modes.size(), 6u);
+    for (size_t i = 1; i < d.modes.size(); ++i) EXPECT_GE(d.modes[i].frequency_hz, d.modes[i - 1].frequency_hz);
+    EXPECT_GT(d.modes[0].frequency_hz, 0.0);
+    EXPECT_GT(d.modes[0].damping_ratio, 0.0);
   }
   o.densities = {"low"};
   const FidelityReport one = measure_fidelity(o);
@@ -49,6 +53,11 @@ TEST(Fidelity, ADensityAgainstItselfAgreesExactly) {
             std::string::npos)
       << md;
   EXPECT_NE(format_fidelity_json(one).find("\"ground_within_15_percent\""), std::string::npos);
+  EXPECT_NE(md.find("Vibration modes"), std::string::npos) << md;
+  EXPECT_NE(md.find("(+0.0%), ζ "), std::string::npos) << md;  // low against itself
+  EXPECT_NE(format_fidelity_json(one).find("\"damping_ratio\""), std::string::npos);
+  o.modes = 0;
+  EXPECT_TRUE(measure_fidelity(o).densities[0].modes.empty());
 }
 
 TEST(Fidelity, BadInputIsOneLineNamingTheBundle) {
@@ -77,4 +86,8 @@ TEST(Fidelity, CommandPrintsTheTablesAndRefusesBadInput) {
   EXPECT_EQ(bad, 1) << err;
   EXPECT_EQ(count_lines(err), 1) << err;
   EXPECT_NE(err.find("friction"), std::string::npos) << err;
+  const auto [neg, nerr] = run_cli({"fidelity", bundle, "--densities", "low", "--modes", "-1"});
+  EXPECT_EQ(neg, 1) << nerr;
+  EXPECT_EQ(count_lines(nerr), 1) << nerr;
+  EXPECT_NE(nerr.find("vibration modes (expected 0 or more)"), std::string::npos) << nerr;
 }

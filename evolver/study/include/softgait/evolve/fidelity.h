@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "softgait/evolve/material.h"
+#include "softgait/evolve/modes.h"
 #include "softgait/evolve/simulate.h"
 
 namespace softgait::evolve {
@@ -19,6 +20,7 @@ struct FidelityOptions {
   SimSettings sim;                     ///< settings of every simulation (steps and world are set per measure)
   long settle_steps = 120;             ///< steps on the ground with muscles off before anything is read
   long fire_steps = 90;                ///< steps a muscle pulls alone (after settling, or from rest when free)
+  int modes = 6;                       ///< lowest vibration modes of the free body per density (rest_modes; 0: none)
   std::function<void(const std::string&)> progress;  ///< one line per density measured (optional)
 };
 
@@ -34,6 +36,9 @@ struct DensityFidelity {
   /// ground (from the settled length to the length fire_steps later) and on the free body (no
   /// gravity, no ground, from rest). NaN where that simulation diverged.
   std::vector<double> ground_contraction, free_contraction;
+  /// The free body's lowest FidelityOptions::modes vibration modes at rest under the simulation's
+  /// elasticity (softgait/evolve/modes.h); empty above kMaxModalVertices vertices.
+  std::vector<RestMode> modes;
 };
 
 struct FidelityReport {
@@ -46,9 +51,10 @@ struct FidelityReport {
 /// densities for an unknown density, or when the densities' muscles differ.
 FidelityReport measure_fidelity(const FidelityOptions& options);
 
-/// A markdown report: per density its size, volume and settled height against the reference, and
-/// per muscle its contraction on the ground and on the free body against the densities' mean,
-/// with how many muscles lie within +-15% on every density.
+/// A markdown report: per density its size, volume and settled height against the reference; per
+/// muscle its contraction on the ground and on the free body against the densities' mean, with how
+/// many muscles lie within +-15% on every density; and per density its vibration modes' frequencies
+/// and damping ratios against the reference's, mode by mode in order of frequency.
 std::string format_fidelity(const FidelityReport& report);
 /// The same as JSON.
 std::string format_fidelity_json(const FidelityReport& report);
