@@ -100,8 +100,8 @@ __attribute__((always_inline)) inline void tet_damping_blocks(const P3<T> x[4], 
 // The elastic forces on one tet's nodes (out f[a], already scaled by -scale * rest volume), written
 // once for a scalar and for four tets in AVX lanes, like tet_damping_blocks.
 template <class T>
-__attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], const T rest[9], T vol0, double mu,
-                                                              double lambda, double scale, T f_out[4][3]) {
+__attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], const T rest[9], T vol0,
+                                                              const NeoHookeanTerm& term, double scale, T f_out[4][3]) {
   const P3<T> e[3] = {sub(x[1], x[0]), sub(x[2], x[0]), sub(x[3], x[0])};
   P3<T> f[3];  // columns of F = Ds Dm^-1
   for (int j = 0; j < 3; ++j)
@@ -109,7 +109,7 @@ __attribute__((always_inline)) inline void tet_elastic_forces(const P3<T> x[4], 
             (rest[j] * e[0].y + rest[3 + j] * e[1].y) + rest[6 + j] * e[2].y,
             (rest[j] * e[0].z + rest[3 + j] * e[1].z) + rest[6 + j] * e[2].z};
   P3<T> p[3];
-  neo_hookean_stress(NeoHookeanTerm::whole({mu, lambda}), f, p);
+  neo_hookean_stress(term, f, p);
   T g[4][3];
   for (int a = 0; a < 3; ++a)
     for (int q = 0; q < 3; ++q) g[a + 1][q] = rest[3 * a + q];
@@ -179,7 +179,7 @@ __attribute__((target("avx"))) void assemble_groups_avx(const btSoftBody* psb, c
 
 // add_elastic for tets [0, 4 * groups), four at a time, in order (rest as for assemble_groups_avx).
 __attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
-                                                       const double* rest, size_t groups, double mu, double lambda,
+                                                       const double* rest, size_t groups, const NeoHookeanTerm& term,
                                                        double scale, btVector3* force) {
   for (size_t grp = 0; grp < groups; ++grp) {
     const std::array<int, 4>* tet = tets + 4 * grp;
@@ -187,7 +187,7 @@ __attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, co
     v4d r[10];
     load_group(psb, tet, rest + 40 * grp, x, r);
     v4d f[4][3];
-    tet_elastic_forces(x, r, r[9], mu, lambda, scale, f);
+    tet_elastic_forces(x, r, r[9], term, scale, f);
     for (int l = 0; l < 4; ++l)
       for (int a = 0; a < 4; ++a) {
         btVector3& out = force[tet[l][a]];
@@ -200,14 +200,29 @@ __attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, co
 
 }  // namespace
 
+std::unique_ptr<btSoftBody> make_soft_body(const SoftBodyModel& model, btSoftBodyWorldInfo* info, Vec3 offset) {
+  const int n = model.vertex_count();
+  btAlignedObjectArray<btVector3> x;
+  btAlignedObjectArray<btScalar> m;
+  x.resize(n, btVector3(0, 0, 0));
+  m.resize(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    const Vec3 p = model.rest_positions()[i] + offset;
+    x[i] = btVector3(p.x, p.y, p.z);
+    m[i] = model.node_masses()[i];
+  }
+  return std::make_unique<btSoftBody>(info, n, &x[0], &m[0]);
+}
+
 NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double lambda, double damping,
                                  Elasticity elasticity)
     : m_model(model),
-      m_mu(mu),
-      m_lambda(lambda),
       m_mu_damp(damping * mu),
       m_lambda_damp(damping * lambda),
       m_elasticity(elasticity),
+      m_whole(NeoHookeanTerm::whole({mu, lambda})),
+      m_per_tet(NeoHookeanTerm::blend_per_tet({mu, lambda}, kNodalDeviatoricFraction)),
+      m_per_node(NeoHookeanTerm::blend_per_node({mu, lambda}, kNodalDeviatoricFraction)),
       m_damp(model.adjacency().size()) {
   if (elasticity == Elasticity::NodalBlend) {
     m_node_volume.assign(model.vertex_count(), 0.0);
@@ -265,14 +280,11 @@ void NeoHookeanForce::nodal_deformation() const {
 }
 
 void NeoHookeanForce::nodal_stresses() const {
-  const NeoHookeanModuli moduli{m_mu, m_lambda};
-  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
-                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   m_node_p.resize(m_node_f.size());
   for (size_t n = 0; n < m_node_f.size(); ++n) {
     V3 f[3], p[3];
     load_columns(m_node_f[n], f);
-    neo_hookean_stress(per_node, f, p);
+    neo_hookean_stress(m_per_node, f, p);
     store_columns(p, m_node_p[n]);
   }
   // E_n = V_n Psi_n(F_n) with dF_n / dF_t = V_t / (4 V_n): the node's stress acts on each of its
@@ -282,7 +294,7 @@ void NeoHookeanForce::nodal_stresses() const {
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3], p[3];
     load_columns(m_tet_f[t], f);
-    neo_hookean_stress(per_tet, f, p);
+    neo_hookean_stress(m_per_tet, f, p);
     store_columns(p, m_tet_p[t]);
     for (int k = 0; k < 4; ++k)
       for (int q = 0; q < 9; ++q) m_tet_p[t][q] += 0.25 * m_node_p[tets[t][k]][q];
@@ -306,28 +318,22 @@ void NeoHookeanForce::add_elastic_nodal(double scale, TVStack& force) const {
 
 double NeoHookeanForce::nodal_energy() const {
   nodal_deformation();
-  const NeoHookeanModuli moduli{m_mu, m_lambda};
-  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
-                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   double energy = 0;
   for (size_t t = 0; t < m_tet_f.size(); ++t) {
     V3 f[3];
     load_columns(m_tet_f[t], f);
-    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(per_tet, f);
+    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(m_per_tet, f);
   }
   for (size_t n = 0; n < m_node_f.size(); ++n) {
     V3 f[3];
     load_columns(m_node_f[n], f);
-    if (m_node_volume[n] > 0) energy += m_node_volume[n] * neo_hookean_energy(per_node, f);
+    if (m_node_volume[n] > 0) energy += m_node_volume[n] * neo_hookean_energy(m_per_node, f);
   }
   return energy;
 }
 
 void NeoHookeanForce::add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const {
   nodal_deformation();
-  const NeoHookeanModuli moduli{m_mu, m_lambda};
-  const NeoHookeanTerm per_tet = NeoHookeanTerm::blend_per_tet(moduli, kNodalDeviatoricFraction),
-                       per_node = NeoHookeanTerm::blend_per_node(moduli, kNodalDeviatoricFraction);
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
   const auto& vol = m_model.tet_rest_volumes();
@@ -348,14 +354,14 @@ void NeoHookeanForce::add_nodal_differential(double scale, const TVStack& dx, TV
     V3 f[3], d[3], dp[3];
     load_columns(m_node_f[n], f);
     load_columns(dfn[n], d);
-    neo_hookean_stress_differential(per_node, f, d, dp);
+    neo_hookean_stress_differential(m_per_node, f, d, dp);
     store_columns(dp, dpn[n]);
   }
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3], d[3], dp[3], g[4];
     load_columns(m_tet_f[t], f);
     load_columns(dft[t], d);
-    neo_hookean_stress_differential(per_tet, f, d, dp);
+    neo_hookean_stress_differential(m_per_tet, f, d, dp);
     std::array<double, 9> sum;
     store_columns(dp, sum);
     for (int k = 0; k < 4; ++k)
@@ -380,7 +386,7 @@ void NeoHookeanForce::add_elastic(double scale, TVStack& force) const {
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd && avx_available()) {
     const size_t groups = tets.size() / 4;
-    elastic_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, m_mu, m_lambda, scale, &force[0]);
+    elastic_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, m_whole, scale, &force[0]);
     t = 4 * groups;
   }
 #endif
@@ -388,7 +394,7 @@ void NeoHookeanForce::add_elastic(double scale, TVStack& force) const {
     P3<double> x[4];
     for (int a = 0; a < 4; ++a) x[a] = node_x(psb, tets[t][a]);
     double f[4][3];
-    tet_elastic_forces(x, inv[t].data(), vol[t], m_mu, m_lambda, scale, f);
+    tet_elastic_forces(x, inv[t].data(), vol[t], m_whole, scale, f);
     for (int a = 0; a < 4; ++a) {
       btVector3& out = force[tets[t][a]];
       out.setValue(out.getX() + f[a][0], out.getY() + f[a][1], out.getZ() + f[a][2]);
@@ -411,7 +417,7 @@ double NeoHookeanForce::totalElasticEnergy(btScalar) {
   for (size_t t = 0; t < tets.size(); ++t) {
     V3 f[3];
     current_deformation(psb, tets[t], m_model.tet_rest_inverse()[t], f);
-    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(NeoHookeanTerm::whole({m_mu, m_lambda}), f);
+    energy += m_model.tet_rest_volumes()[t] * neo_hookean_energy(m_whole, f);
   }
   return energy;
 }
@@ -432,7 +438,7 @@ void NeoHookeanForce::addScaledElasticForceDifferential(btScalar scale, const TV
     current_deformation(psb, tet, inv[t], f);
     deformation_columns(de, inv[t], dfm);
     V3 dp[3];
-    neo_hookean_stress_differential(NeoHookeanTerm::whole({m_mu, m_lambda}), f, dfm, dp);
+    neo_hookean_stress_differential(m_whole, f, dfm, dp);
     V3 g[4];
     rest_gradients(inv[t], g);
     const double s = -scale * m_model.tet_rest_volumes()[t];

@@ -4,6 +4,7 @@
 #include <BulletSoftBody/btDeformableLagrangianForce.h>
 
 #include <array>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -24,6 +25,10 @@ inline constexpr int kAxisLockForceType = 102;
 struct DampingPairSlots {
   std::array<int, 10> slot;
 };
+
+/// A soft body whose node i is the model's vertex i, at its rest position plus `offset`, with the
+/// model's lumped mass.
+std::unique_ptr<btSoftBody> make_soft_body(const SoftBodyModel& model, btSoftBodyWorldInfo* info, Vec3 offset = {});
 
 /// Stable Neo-Hookean elasticity (Smith et al. 2018, Bullet's energy) on the model's rest data,
 /// plus a viscous damping stress 2 mu_d sym(L) + lambda_d tr(L) I of the velocity gradient L taken
@@ -78,8 +83,9 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   double nodal_energy() const;
   void add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const;
   const SoftBodyModel& m_model;
-  double m_mu, m_lambda, m_mu_damp, m_lambda_damp;
+  double m_mu_damp, m_lambda_damp;
   Elasticity m_elasticity;
+  NeoHookeanTerm m_whole, m_per_tet, m_per_node;  ///< Elasticity::Tet's term; NodalBlend's two
   std::vector<double> m_node_volume;  ///< #V, V_n (NodalBlend)
   mutable std::vector<std::array<double, 9>> m_tet_f, m_node_f, m_node_p, m_tet_p;  ///< column-major 3x3 (NodalBlend)
   std::vector<PaddedBlock> m_damp;

@@ -24,20 +24,11 @@ std::vector<RestMode> rest_modes(const SoftBodyModel& model, const Material& mat
 
   // The body at rest, its elastic force and damping as the simulation makes them.
   btSoftBodyWorldInfo info;
-  btAlignedObjectArray<btVector3> x;
-  btAlignedObjectArray<btScalar> m;
-  x.resize(nv, btVector3(0, 0, 0));
-  m.resize(nv, 0.0);
-  for (int i = 0; i < nv; ++i) {
-    const Vec3 p = model.rest_positions()[i];
-    x[i] = btVector3(p.x, p.y, p.z);
-    m[i] = model.node_masses()[i];
-  }
-  btSoftBody body(&info, nv, &x[0], &m[0]);
-  for (int i = 0; i < nv; ++i) body.m_nodes[i].index = i;
+  const std::unique_ptr<btSoftBody> body = detail::make_soft_body(model, &info);
+  for (int i = 0; i < nv; ++i) body->m_nodes[i].index = i;
   const NeoHookeanModuli moduli = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
   detail::NeoHookeanForce force(model, moduli.mu, moduli.lambda, material.damping, elasticity);
-  force.addSoftBody(&body);
+  force.addSoftBody(body.get());
   force.assemble_damping();
 
   // Column j of K (elastic force = -K dx) and of C (damping force = -C v), by unit moves.

@@ -213,8 +213,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   const double h = s.dt / s.substeps;
 
   // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them.
-  const NeoHookeanModuli moduli = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
-  const double nh_mu = moduli.mu, nh_lambda = moduli.lambda;
+  const NeoHookeanModuli nh = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
 
   World w;
   w.config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
@@ -223,7 +222,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   std::unique_ptr<detail::NeoHookeanForce> own_elastic;
   const bool coulomb = tuned && s.ground_contact == GroundContact::Coulomb;
   if (tuned) {
-    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh_mu, nh_lambda, material.damping, s.elasticity);
+    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh.mu, nh.lambda, material.damping, s.elasticity);
     w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
                                                      s.solver.linear, s.contact_margin,
                                                      coulomb, s.ground, material.friction);
@@ -265,18 +264,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     world.addRigidBody(w.ground.get());
   }
 
-  {
-    btAlignedObjectArray<btVector3> x;
-    btAlignedObjectArray<btScalar> m;
-    x.resize(n, btVector3(0, 0, 0));
-    m.resize(n, 0.0);
-    for (int i = 0; i < n; ++i) {
-      const Vec3 p = model.rest_positions()[i] + s.start_offset;
-      x[i] = btVector3(p.x, p.y, p.z);
-      m[i] = model.node_masses()[i];
-    }
-    w.body = std::make_unique<btSoftBody>(&world.getWorldInfo(), n, &x[0], &m[0]);
-  }
+  w.body = detail::make_soft_body(model, &world.getWorldInfo(), s.start_offset);
   btSoftBody& body = *w.body;
   // Links are never used by the forces, but Bullet builds its node tree from them (bottom-up over
   // link neighbours; without any it never terminates). One link per unique tet edge.
@@ -319,7 +307,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     world.addForce(&body, own_elastic.get());
     w.forces.push_back(std::move(own_elastic));
   } else {
-    w.forces.push_back(std::make_unique<btDeformableNeoHookeanForce>(nh_mu, nh_lambda, material.damping));
+    w.forces.push_back(std::make_unique<btDeformableNeoHookeanForce>(nh.mu, nh.lambda, material.damping));
     world.addForce(&body, w.forces.back().get());
   }
   auto muscle_owner = std::make_unique<detail::MuscleForce>(model, muscle_pull(s.muscles, material), material.poisson_ratio);

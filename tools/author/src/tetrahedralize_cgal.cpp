@@ -690,19 +690,19 @@ TetMesh search_on(Mesher& mesher, int target, const TargetOptions& options, cons
     Complex c3t3;
     ++runs;
     Sample s{size, 0};
+    bool reached_budget = false;
     try {
       mesher.refine(size, c3t3, refine_budget(target, options));
       s.vertices = mesher.count(c3t3);
     } catch (const BudgetReached& e) {
-      // At least this many: a sample that sends the search to coarser sizes.
+      // At least this many: a sample that sends the search to coarser sizes, not a candidate.
       if (stopped.empty()) stopped = e.what();
       s.vertices = static_cast<int>(std::min<std::size_t>(e.vertices, std::numeric_limits<int>::max()));
-      if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
-        samples.push_back(s);
-      continue;
+      reached_budget = true;
     }
     if (std::none_of(samples.begin(), samples.end(), [&](const Sample& o) { return o.size == s.size; }))
       samples.push_back(s);
+    if (reached_budget) continue;
     if (!have_best_complex || deviation(s.vertices, target) <= deviation(best_sample.vertices, target)) {
       best_sample = s;
       best.swap(c3t3);

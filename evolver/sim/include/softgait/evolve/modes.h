@@ -11,7 +11,7 @@
 namespace softgait::evolve {
 
 /// The largest mesh whose modes rest_modes computes: it solves a dense eigenproblem of 3 #V
-/// unknowns (about 30 s at 1 000 vertices, growing as #V^3).
+/// unknowns (about 15 s at 1 000 vertices, growing as #V^3).
 inline constexpr int kMaxModalVertices = 1500;
 
 struct RestMode {
