@@ -230,6 +230,8 @@ std::string property_names() {
 
 }  // namespace
 
+// The module's bindings, one declaration per class, function and argument as pybind11 spells
+// them (the conversions live in the helpers above): a table more than logic, long by nature.
 PYBIND11_MODULE(_softgait, m) {
   m.doc() = "softgait: soft robots whose gait and material co-evolve (docs/python.md)";
   m.attr("__version__") = kVersion;
@@ -472,7 +474,7 @@ PYBIND11_MODULE(_softgait, m) {
 
   m.def("evaluate", [](const PyBundle& b, const std::vector<Genome>& genomes, const std::optional<std::string>& density,
                        std::optional<long long> steps, const py::object& config, int threads) {
-    if (threads < 0) throw Error("threads: expected 0 (one per usable CPU) or a positive count, found " + std::to_string(threads));
+    if (const std::string e = thread_request_error(threads); !e.empty()) throw Error("threads: " + e);
     const Prepared p = prepare(b, density, config, steps, std::nullopt);
     std::vector<Genome> checked_genomes;
     for (size_t i = 0; i < genomes.size(); ++i) {

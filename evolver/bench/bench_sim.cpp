@@ -122,7 +122,7 @@ const std::vector<Config>& configs() {
       {"untuned-1e-8", SolverKind::BulletReference, 1e-8, kUntunedSubsteps},
       {"tuned", SolverKind::Tuned, 1e-6, 0},  // the default (factored where that pays, else CG to 1e-6)
       {"tuned-s4", SolverKind::Tuned, 1e-6, kUntunedSubsteps},  // the default, at the untuned substeps
-      {"tuned-cg-1e-6", SolverKind::Tuned, 1e-6, 0, LinearSolve::Cg},  // the default before 2026-12-18
+      {"tuned-cg-1e-6", SolverKind::Tuned, 1e-6, 0, LinearSolve::Cg},  // iterated everywhere, at the default tolerance
       {"tuned-cg-1e-4", SolverKind::Tuned, 1e-4, 0, LinearSolve::Cg},
   };
   return c;

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "softgait/error.h"
+#include "softgait/parallel.h"
 #include "softgait/version.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/experiment_table.h"
@@ -75,8 +76,59 @@ int report_stop(const std::string& folder, int signal, long long next_generation
   return 128 + signal;
 }
 
+// --threads of run, resume, transfer and experiment, held to the library's rule with its message
+// (thread_request_error) once CLI11 has read the number.
+CLI::Option* add_threads_option(CLI::App* command, int& threads) {
+  return command->add_option_function<int>(
+      "--threads",
+      [&threads](const int& requested) {
+        if (const std::string e = softgait::thread_request_error(requested); !e.empty())
+          throw CLI::ValidationError("--threads", e);
+        threads = requested;
+      },
+      "evaluation threads (0: one per usable CPU)");
+}
+
+// The experiment command once parsed: its plan, its list of runs, or the table itself (stopped by
+// a signal with every finished generation kept, or one run of it). Returns the exit status.
+int experiment_command(softgait::evolve::TableOptions& table, bool print_plan, bool list_runs) {
+  namespace ev = softgait::evolve;
+  if (print_plan) {
+    std::cout << ev::format_table_plan(ev::plan_table(table));
+    return 0;
+  }
+  if (list_runs) {
+    std::cout << ev::format_run_list(ev::plan_table(table));
+    return 0;
+  }
+  if (table.out.empty()) throw softgait::Error("-o: a table folder is required");
+  table.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+  const std::string continue_with = "softgait-evolve experiment " + table.spec + " -o " + table.out +
+                                    (table.bundle.empty() ? "" : " --bundle " + table.bundle);
+  handle_stop_signals(table.out, continue_with);
+  const ev::TableResult r = ev::run_table(table);
+  if (r.stopped_by) {
+    std::fprintf(stderr, "softgait-evolve: %s: stopped by %s; every finished generation is kept: continue with `%s`\n",
+                 table.out.c_str(), signal_name(r.stopped_by), continue_with.c_str());
+    return 128 + r.stopped_by;
+  }
+  if (table.only_run) {
+    std::fprintf(stderr, "softgait-evolve: %s: run %lld of %zu %s; once every run is, `softgait-evolve experiment %s -o %s` writes the table\n",
+                 table.out.c_str(), *table.only_run, r.plan.runs.size(),
+                 !r.runs.empty() && r.runs.front().finished ? "finished" : "not finished", table.spec.c_str(),
+                 table.out.c_str());
+    return 0;
+  }
+  for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
+    std::printf("wrote %s/%s\n", table.out.c_str(), f);
+  return 0;
+}
+
 }  // namespace
 
+// Declares each subcommand's options beside the variables they fill (CLI11 binds options by
+// reference, so they live here) and hands the parsed command to the library: a table of options
+// more than logic, long by nature.
 int main(int argc, char** argv) {
   namespace ev = softgait::evolve;
   CLI::App app{"softgait-evolve: co-evolve the gait and material properties of a soft robot"};
@@ -95,7 +147,7 @@ int main(int argc, char** argv) {
   auto* seed_opt = run_cmd->add_option("--seed", seed, "random seed");
   auto* gen_opt = run_cmd->add_option("--generations", generations, "generation budget");
   auto* hours_opt = run_cmd->add_option("--hours", hours, "wall-time budget in hours (0: none)");
-  run_cmd->add_option("--threads", run.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  add_threads_option(run_cmd, run.threads);
   auto* steps_opt = run_cmd->add_option("--steps", steps, "simulation steps per evaluation");
   run_cmd->add_flag("--print-config", print_config, "print the resolved settings as JSON and exit");
 
@@ -103,7 +155,7 @@ int main(int argc, char** argv) {
   int resume_threads = 0;
   CLI::App* resume_cmd = app.add_subcommand("resume", "continue an interrupted run");
   resume_cmd->add_option("run", resume_dir, "run folder")->required();
-  resume_cmd->add_option("--threads", resume_threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  add_threads_option(resume_cmd, resume_threads);
   ev::ResumeChanges resume_changes;
   resume_cmd->add_option("--bundle", resume_changes.bundle, "the run's bundle in a new place (checked against its hash)");
   resume_cmd->add_option("--generations", resume_changes.generations, "a larger generation budget (recorded in events.jsonl)");
@@ -144,7 +196,7 @@ int main(int argc, char** argv) {
       transfer_cmd->add_option("--steps", transfer_steps, "simulation steps (overrides the config's)");
   transfer_cmd->add_option("--nudge", transfer.nudge, "m, start shift along x of the chaos runs (0: an unshifted repeat)")
       ->capture_default_str();
-  transfer_cmd->add_option("--threads", transfer.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  add_threads_option(transfer_cmd, transfer.threads);
   transfer_cmd->add_option("-o,--out", transfer.out,
                            "per-evaluation CSV to write; OUT.checkpoint keeps every evaluation, which a run with the same settings reuses");
   transfer_cmd->add_flag("--json", transfer_json, "print JSON instead of a markdown table");
@@ -179,9 +231,10 @@ int main(int argc, char** argv) {
   replay_cmd->add_option("--config", replay.config, "settings: experiment JSON or RUN/config.json (default: the run's)");
   replay_cmd->add_option("--steps", replay.steps, "simulation steps (default: the settings')");
   replay_cmd->add_option("-o,--out", replay.options.out_dir, "output folder (default with a run folder: RUN/replay)");
-  replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second")->capture_default_str()->check(CLI::Range(0.1, 60.0));
-  replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
-  replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->capture_default_str()->check(CLI::Range(16, 4096));
+  replay_cmd->add_option("--fps", replay.options.fps, "video frames per simulated second (at most 1 / dt)")->capture_default_str();
+  // Frame size: checked by replay() (16 to 4096 pixels each way).
+  replay_cmd->add_option("--width", replay.options.width, "frame width in pixels")->capture_default_str();
+  replay_cmd->add_option("--height", replay.options.height, "frame height in pixels")->capture_default_str();
   replay_cmd->add_option("--view", replay.options.view, "side, top, front or iso")->capture_default_str()
       ->check(CLI::IsMember({"side", "top", "front", "iso"}));
   bool no_mp4 = false, no_frames = false;
@@ -215,7 +268,7 @@ int main(int argc, char** argv) {
   table_cmd->add_option("table", table.spec, "table spec (softgait-table JSON)")->required();
   table_cmd->add_option("-o,--out", table.out, "table folder (new, empty, or this table's to continue it)");
   table_cmd->add_option("--bundle", table.bundle, "bundle folder (default: the spec's \"bundle\")");
-  table_cmd->add_option("--threads", table.threads, "evaluation threads (0: one per usable CPU)")->check(CLI::Range(0, 4096));
+  add_threads_option(table_cmd, table.threads);
   auto* table_steps_opt =
       table_cmd->add_option("--steps", table_steps, "simulation steps (overrides the base experiment's)");
   table_cmd->add_flag("--print-plan", print_plan, "print the resolved runs as JSON and exit");
@@ -305,34 +358,7 @@ int main(int argc, char** argv) {
       std::printf("wrote %s\n", plot.out.c_str());
     } else if (table_cmd->parsed()) {
       if (*table_steps_opt) table.steps = table_steps;
-      if (print_plan) {
-        std::cout << ev::format_table_plan(ev::plan_table(table));
-        return 0;
-      }
-      if (list_runs) {
-        std::cout << ev::format_run_list(ev::plan_table(table));
-        return 0;
-      }
-      if (table.out.empty()) throw softgait::Error("-o: a table folder is required");
-      table.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
-      const std::string continue_with = "softgait-evolve experiment " + table.spec + " -o " + table.out +
-                                        (table.bundle.empty() ? "" : " --bundle " + table.bundle);
-      handle_stop_signals(table.out, continue_with);
-      const ev::TableResult r = ev::run_table(table);
-      if (r.stopped_by) {
-        std::fprintf(stderr, "softgait-evolve: %s: stopped by %s; every finished generation is kept: continue with `%s`\n",
-                     table.out.c_str(), signal_name(r.stopped_by), continue_with.c_str());
-        return 128 + r.stopped_by;
-      }
-      if (table.only_run) {
-        std::fprintf(stderr, "softgait-evolve: %s: run %lld of %zu %s; once every run is, `softgait-evolve experiment %s -o %s` writes the table\n",
-                     table.out.c_str(), *table.only_run, r.plan.runs.size(),
-                     !r.runs.empty() && r.runs.front().finished ? "finished" : "not finished", table.spec.c_str(),
-                     table.out.c_str());
-        return 0;
-      }
-      for (const char* f : {"table.md", "table.csv", "runs.csv", "fitness.png"})
-        std::printf("wrote %s/%s\n", table.out.c_str(), f);
+      return experiment_command(table, print_plan, list_runs);
     } else if (report_cmd->parsed()) {
       if (report_bundle.empty()) report_bundle = ev::RunFolder(report_run).config().bundle;
       ev::write_report(report_run, report_bundle, report_out, report);

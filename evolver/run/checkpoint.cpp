@@ -12,6 +12,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/evolve/run_folder.h"
 
 namespace softgait::evolve {
 
@@ -301,8 +302,8 @@ EvolutionState parse_checkpoint(const std::string& text, const std::string& file
 }
 
 void write_checkpoint(const std::string& dir, const EvolutionState& state, const std::string& bundle_hash) {
-  const std::string current = (fs::path(dir) / kCheckpointFile).string();
-  const std::string prev = (fs::path(dir) / kPrevCheckpointFile).string();
+  const RunFolder folder(dir);
+  const std::string current = folder.checkpoint_file(), prev = folder.previous_checkpoint_file();
   const std::string next = current + ".new", prev_link = prev + ".new";
   // 1. The new checkpoint, complete and fsynced, beside the current one: a full disk or a kill
   //    here leaves checkpoint.json and checkpoint.prev.json as they were.
@@ -321,7 +322,7 @@ void write_checkpoint(const std::string& dir, const EvolutionState& state, const
       if (::rename(prev_link.c_str(), prev.c_str()) != 0)
         throw Error(prev, 0, std::string("cannot rename into place: ") + std::strerror(errno));
     } else if (::rename(current.c_str(), prev.c_str()) != 0) {  // no hard links on this file system
-      throw Error(current, 0, std::string("cannot keep it as checkpoint.prev.json: ") + std::strerror(errno));
+      throw Error(current, 0, "cannot keep it as " + fs::path(prev).filename().string() + ": " + std::strerror(errno));
     }
   }
   if (::rename(next.c_str(), current.c_str()) != 0)
@@ -330,8 +331,8 @@ void write_checkpoint(const std::string& dir, const EvolutionState& state, const
 }
 
 LoadedCheckpoint load_checkpoint(const std::string& dir, const std::string& bundle_hash) {
-  const std::string current = (fs::path(dir) / kCheckpointFile).string();
-  const std::string prev = (fs::path(dir) / kPrevCheckpointFile).string();
+  const RunFolder folder(dir);
+  const std::string current = folder.checkpoint_file(), prev = folder.previous_checkpoint_file();
   std::error_code ec;
   const bool have_current = fs::exists(current, ec), have_prev = fs::exists(prev, ec);
   LoadedCheckpoint out;
@@ -355,11 +356,9 @@ LoadedCheckpoint load_checkpoint(const std::string& dir, const std::string& bund
     try {
       out.state = parse_checkpoint(read_file(prev), prev, bundle_hash);
       out.file = prev;
-      out.warning = current_error == "missing"
-                        ? current + ": missing, resuming from checkpoint.prev.json (generation " +
-                              std::to_string(out.state.generation) + ")"
-                        : current_error + "; resuming from checkpoint.prev.json (generation " +
-                              std::to_string(out.state.generation) + ")";
+      const std::string resuming = "resuming from " + fs::path(prev).filename().string() + " (generation " +
+                                   std::to_string(out.state.generation) + ")";
+      out.warning = current_error == "missing" ? current + ": missing, " + resuming : current_error + "; " + resuming;
       return out;
     } catch (const std::exception& e) {
       prev_error = describe(e);
@@ -371,13 +370,17 @@ LoadedCheckpoint load_checkpoint(const std::string& dir, const std::string& bund
 }
 
 void remove_stale_temporaries(const std::string& dir) {
+  // write_checkpoint's temporaries: the file names of RunFolder's checkpoints with ".new".
+  const RunFolder folder(dir);
+  const std::string new_checkpoint = fs::path(folder.checkpoint_file()).filename().string() + ".new";
+  const std::string new_prev_link = fs::path(folder.previous_checkpoint_file()).filename().string() + ".new";
   std::error_code ec;
   for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
     const size_t tmp = name.rfind(".tmp-");
     const bool pid_tmp = tmp != std::string::npos && tmp + 5 < name.size() &&
                          name.find_first_not_of("0123456789", tmp + 5) == std::string::npos;
-    const bool new_file = name == std::string(kCheckpointFile) + ".new" || name == std::string(kPrevCheckpointFile) + ".new";
+    const bool new_file = name == new_checkpoint || name == new_prev_link;
     if ((pid_tmp || new_file) && e.is_regular_file(ec)) fs::remove(e.path(), ec);
   }
 }

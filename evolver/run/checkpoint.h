@@ -1,14 +1,12 @@
 #pragma once
 // Internal to softgait::evolve (not installed): the run folder's checkpoint file, its integrity
-// check and the fall-back to checkpoint.prev.json. Format: docs/evolution.md, "Checkpoints".
+// check and the fall-back to checkpoint.prev.json. Format: docs/evolution.md, "Checkpoints". The
+// files' names are RunFolder's (checkpoint_file, previous_checkpoint_file).
 #include <string>
 
 #include "softgait/evolve/coevolution.h"
 
 namespace softgait::evolve {
-
-inline constexpr const char* kCheckpointFile = "checkpoint.json";
-inline constexpr const char* kPrevCheckpointFile = "checkpoint.prev.json";
 
 /// Checkpoint text (version 2): one line of JSON, `{"format":"softgait-checkpoint","version":2,
 /// "generation":G,"length":L,"fnv1a64":"<16 hex>","state":<L bytes>}` and a newline, where the

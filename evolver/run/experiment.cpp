@@ -104,7 +104,7 @@ ExperimentSettings parse_experiment(const std::string& text, const std::string& 
       e.schedule.push_back(se);
     }
   }
-  sim.steps = o.integer("steps", 1, 100000000, sim.steps);
+  sim.steps = o.integer("steps", kMinSteps, kMaxSteps, sim.steps);
   sim.dt = o.number_in("dt", 1e-5, 1.0, sim.dt);
   sim.substeps = static_cast<int>(o.integer("substeps", 1, 1000, sim.substeps));
   // Absent, the retry limit is the default or, for configs that raise substeps above it, substeps

@@ -407,8 +407,7 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
 
   // The stop rule's scale: max(|b|, |r0|), the start being the contact solve's dv (b ~ 0 for a
   // resting body, so |b| alone could make the rule unreachable). No warm start from the previous
-  // solve: measured, it saves no iterations (the stiff modes that dominate dv flip sign between
-  // substeps).
+  // solve: it saves no iterations (the stiff modes that dominate dv flip sign between substeps).
   NodeVectors b = b_in;
   project(b);
   apply_system(x, m_w);
@@ -432,8 +431,8 @@ int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {
 }
 
 void TunedSolver::build_jacobi_preconditioner() {
-  // Jacobi preconditioner of M + dt C. (A 3x3 block-Jacobi one saved 2-3% of the iterations,
-  // measured at 261 and 712 nodes, and cost 3x more per application: not kept.)
+  // Jacobi preconditioner of M + dt C. Not 3x3 block-Jacobi: that saves 2-3% of the iterations (at
+  // 261 and 712 nodes) and costs 3x more per application.
   const int n = m_model.vertex_count();
   const auto& mass = m_model.node_masses();
   m_inv_diag.resize(n);

@@ -67,7 +67,9 @@ void validate(const SimSettings& s, const std::vector<MuscleWave>& waves, const 
   if (s.substeps < 1 || s.substeps > 1000) fail("substeps must be in 1..1000, got " + std::to_string(s.substeps));
   if (s.max_substeps < 0 || s.max_substeps > 1000)
     fail("max_substeps must be in 0..1000, got " + std::to_string(s.max_substeps));
-  if (s.steps < 0) fail("steps must be >= 0, got " + std::to_string(s.steps));
+  if (s.steps < kMinSteps || s.steps > kMaxSteps)  // the experiment reader's words (Object::integer)
+    fail("steps: expected an integer in [" + std::to_string(kMinSteps) + ", " + std::to_string(kMaxSteps) +
+         "], found " + std::to_string(s.steps));
   if (!(s.gravity_accel >= 0) || !std::isfinite(s.gravity_accel)) fail("gravity_accel must be a non-negative number");
   if (!(std::abs(s.slope_deg) <= 90.0)) fail("slope_deg must be in [-90, 90]");
   if (!(s.slope_ramp >= 0) || !std::isfinite(s.slope_ramp)) fail("slope_ramp must be a non-negative number");
@@ -204,26 +206,27 @@ Vec3 centre_of_mass(const SoftBodyModel& model, const btSoftBody& body) {
 
 namespace {
 
-// One run at s.substeps; `collapsed` as check_state's.
-SimResult simulate_once(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
-                        const SimSettings& s, const StepCallback& on_step, bool& collapsed) {
-  collapsed = false;
-  const bool tuned = s.solver.kind == SolverKind::Tuned;
-  const int n = model.vertex_count();
-  const double h = s.dt / s.substeps;
+// Gravity in the ground's frame at slope angle a (SimSettings::slope_deg, slope_ramp).
+btVector3 tilted_gravity(const SimSettings& s, double a) {
+  const double g = s.gravity ? s.gravity_accel : 0.0;
+  return btVector3(-g * std::sin(a), -g * std::cos(a), 0);
+}
 
-  // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them.
-  const NeoHookeanModuli nh = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
+double slope_radians(const SimSettings& s) { return s.slope_deg * (3.14159265358979323846 / 180.0); }
 
-  World w;
+// Bullet's deformable world of one run: its solver (ours, with `elastic` as its elastic force,
+// or Bullet's own) and the ground (a box, unless the Coulomb contact is the solver's), at the
+// start's gravity.
+void make_dynamics(World& w, const SoftBodyModel& model, const Material& material, const SimSettings& s,
+                   detail::NeoHookeanForce* elastic) {
+  const bool tuned = elastic != nullptr;
+  const bool coulomb = tuned && s.ground_contact == GroundContact::Coulomb;
+  const btVector3 gravity = tilted_gravity(s, s.slope_ramp > 0 ? 0.0 : slope_radians(s));
   w.config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
   w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
   w.broadphase = std::make_unique<btDbvtBroadphase>();
-  std::unique_ptr<detail::NeoHookeanForce> own_elastic;
-  const bool coulomb = tuned && s.ground_contact == GroundContact::Coulomb;
   if (tuned) {
-    own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh.mu, nh.lambda, material.damping, s.elasticity);
-    w.solver = std::make_unique<detail::TunedSolver>(model, *own_elastic, s.solver.tolerance, s.solver.max_iterations,
+    w.solver = std::make_unique<detail::TunedSolver>(model, *elastic, s.solver.tolerance, s.solver.max_iterations,
                                                      s.solver.linear, s.contact_margin,
                                                      coulomb, s.ground, material.friction);
   } else {
@@ -234,11 +237,6 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   w.world = std::make_unique<btDeformableMultiBodyDynamicsWorld>(w.dispatcher.get(), w.broadphase.get(),
                                                                  w.constraint_solver.get(), w.config.get(), w.solver.get());
   btDeformableMultiBodyDynamicsWorld& world = *w.world;
-  const double g = s.gravity ? s.gravity_accel : 0.0;
-  // Gravity in the ground's frame at slope angle a (SimSettings::slope, slope_ramp).
-  auto tilted = [g](double a) { return btVector3(-g * std::sin(a), -g * std::cos(a), 0); };
-  const double slope = s.slope_deg * (3.14159265358979323846 / 180.0);
-  const btVector3 gravity = tilted(s.slope_ramp > 0 ? 0.0 : slope);
   world.setGravity(gravity);
   world.getWorldInfo().m_gravity = gravity;
   world.getWorldInfo().m_sparsesdf.setDefaultVoxelsz(s.sdf_voxel);
@@ -263,7 +261,13 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     w.ground = std::make_unique<btRigidBody>(info);
     world.addRigidBody(w.ground.get());
   }
+}
 
+// The soft body of `model` in the world, with the collision settings of a node-against-ground
+// contact and the material's friction.
+void add_body(World& w, const SoftBodyModel& model, const Material& material, const SimSettings& s, bool tuned) {
+  btDeformableMultiBodyDynamicsWorld& world = *w.world;
+  const int n = model.vertex_count();
   w.body = detail::make_soft_body(model, &world.getWorldInfo(), s.start_offset);
   btSoftBody& body = *w.body;
   // Links are never used by the forces, but Bullet builds its node tree from them (bottom-up over
@@ -295,7 +299,22 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   body.setActivationState(DISABLE_DEACTIVATION);
   body.setSelfCollision(false);
   world.addSoftBody(w.body.get());
+}
 
+// The forces the run drives: gravity (none without it) and the muscles.
+struct Drivers {
+  btDeformableGravityForce* gravity = nullptr;
+  detail::MuscleForce* muscles = nullptr;
+};
+
+// Gravity, the elastic force (ours, `own_elastic`, moved into the world, or Bullet's), the
+// muscles and the axis lock on the world's body.
+Drivers add_forces(World& w, const SoftBodyModel& model, const Material& material, const SimSettings& s,
+                   std::unique_ptr<detail::NeoHookeanForce> own_elastic, const NeoHookeanModuli& nh) {
+  btDeformableMultiBodyDynamicsWorld& world = *w.world;
+  btSoftBody& body = *w.body;
+  const bool tuned = own_elastic != nullptr;
+  const btVector3 gravity = tilted_gravity(s, s.slope_ramp > 0 ? 0.0 : slope_radians(s));
   btDeformableGravityForce* gravity_force = nullptr;
   if (s.gravity) {
     auto owner = std::make_unique<btDeformableGravityForce>(gravity);
@@ -318,6 +337,53 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     w.forces.push_back(std::make_unique<detail::AxisLockForce>(model, model.rest_com().z + s.start_offset.z, s.axis_lock_rate));
     world.addForce(&body, w.forces.back().get());
   }
+  return {gravity_force, muscles};
+}
+
+// The result's end state, the solver's statistics and the fitness, after the last step.
+void finish_result(SimResult& result, const World& w, const SimSettings& s, bool tuned, const Vec3& com) {
+  const btSoftBody& body = *w.body;
+  const int n = body.m_nodes.size();
+  result.com_end = com;
+  result.final_positions.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const btVector3& p = body.m_nodes[i].m_x;
+    result.final_positions[i] = {p.getX(), p.getY(), p.getZ()};
+  }
+  const detail::SolveStats stats = tuned ? static_cast<detail::TunedSolver&>(*w.solver).stats()
+                                         : static_cast<detail::ReferenceSolver&>(*w.solver).stats();
+  result.solves = stats.solves;
+  result.direct = tuned && static_cast<detail::TunedSolver&>(*w.solver).direct();
+  result.cap_fraction = stats.solves ? double(stats.capped) / double(stats.solves) : 0.0;
+  result.mean_iterations = stats.solves ? double(stats.iterations) / double(stats.solves) : 0.0;
+  const double dx = result.com_end.x - result.com_start.x, dz = result.com_end.z - result.com_start.z;
+  result.distance = std::hypot(dx, dz);
+  result.heading = std::atan2(dz, dx);
+  result.fitness = result.status == SimStatus::Ok ? result.distance : kDivergedFitness;
+  result.substeps = s.substeps;
+}
+
+// One run at s.substeps; `collapsed` as check_state's.
+SimResult simulate_once(const SoftBodyModel& model, const Material& material, const std::vector<MuscleWave>& waves,
+                        const SimSettings& s, const StepCallback& on_step, bool& collapsed) {
+  collapsed = false;
+  const bool tuned = s.solver.kind == SolverKind::Tuned;
+  const int n = model.vertex_count();
+  const double h = s.dt / s.substeps;
+
+  // Lame parameters, mapped to the stable Neo-Hookean's so that small strains match them.
+  const NeoHookeanModuli nh = stable_neo_hookean_moduli(material.shear_modulus, lame_lambda(material));
+  World w;
+  std::unique_ptr<detail::NeoHookeanForce> own_elastic;
+  if (tuned) own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh.mu, nh.lambda, material.damping, s.elasticity);
+  make_dynamics(w, model, material, s, own_elastic.get());
+  add_body(w, model, material, s, tuned);
+  const Drivers drivers = add_forces(w, model, material, s, std::move(own_elastic), nh);
+  btDeformableMultiBodyDynamicsWorld& world = *w.world;
+  btSoftBody& body = *w.body;
+  btDeformableGravityForce* gravity_force = drivers.gravity;
+  detail::MuscleForce* muscles = drivers.muscles;
+  const double slope = slope_radians(s);
 
   const Checks checks{model.rest_box().diagonal(), model.rest_box().size().y,
                       model.rest_com().y - model.rest_box().lo.y};
@@ -336,7 +402,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
       for (size_t k = 0; k < waves.size(); ++k) active[k] = muscle_active(waves[k], t) ? 1 : 0;
       muscles->set_active(active);
       if (gravity_force && s.slope_ramp > 0 && t <= s.slope_ramp + h) {
-        gravity_force->m_gravity = tilted(slope * std::min(1.0, t / s.slope_ramp));
+        gravity_force->m_gravity = tilted_gravity(s, slope * std::min(1.0, t / s.slope_ramp));
         world.setGravity(gravity_force->m_gravity);
         world.getWorldInfo().m_gravity = gravity_force->m_gravity;
       }
@@ -367,23 +433,7 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
     }
   }
 
-  result.com_end = com;
-  result.final_positions.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const btVector3& p = body.m_nodes[i].m_x;
-    result.final_positions[i] = {p.getX(), p.getY(), p.getZ()};
-  }
-  const detail::SolveStats stats = tuned ? static_cast<detail::TunedSolver&>(*w.solver).stats()
-                                         : static_cast<detail::ReferenceSolver&>(*w.solver).stats();
-  result.solves = stats.solves;
-  result.direct = tuned && static_cast<detail::TunedSolver&>(*w.solver).direct();
-  result.cap_fraction = stats.solves ? double(stats.capped) / double(stats.solves) : 0.0;
-  result.mean_iterations = stats.solves ? double(stats.iterations) / double(stats.solves) : 0.0;
-  const double dx = result.com_end.x - result.com_start.x, dz = result.com_end.z - result.com_start.z;
-  result.distance = std::hypot(dx, dz);
-  result.heading = std::atan2(dz, dx);
-  result.fitness = result.status == SimStatus::Ok ? result.distance : kDivergedFitness;
-  result.substeps = s.substeps;
+  finish_result(result, w, s, tuned, com);
   return result;
 }
 

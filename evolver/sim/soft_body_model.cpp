@@ -40,6 +40,14 @@ SoftBodyModel::SoftBodyModel(const TetMesh& mesh, const std::vector<Muscle>& mus
   for (int i = 0; i < nv; ++i)
     if (!is_finite(m_rest[i])) throw Error("soft body model: " + where("vertex", i) + " is not finite");
 
+  measure_tets();
+  build_adjacency();
+  place_muscles(muscles);
+}
+
+void SoftBodyModel::measure_tets() {
+  const int nv = vertex_count();
+  const int nt = tet_count();
   m_mass.assign(nv, 0.0);
   m_tet_volume.resize(nt);
   m_dm_inverse.resize(nt);
@@ -63,7 +71,7 @@ SoftBodyModel::SoftBodyModel(const TetMesh& mesh, const std::vector<Muscle>& mus
     const double vol = v6 / 6.0;
     m_tet_volume[t] = vol;
     m_rest_volume += vol;
-    for (int a = 0; a < 4; ++a) m_mass[tet[a]] += settings.mass_density * vol / 4.0;
+    for (int a = 0; a < 4; ++a) m_mass[tet[a]] += m_settings.mass_density * vol / 4.0;
     // Altitude over each face: 3 V / face area.
     const Vec3 p[4] = {x0, x1, x2, x3};
     for (int a = 0; a < 4; ++a) {
@@ -83,6 +91,11 @@ SoftBodyModel::SoftBodyModel(const TetMesh& mesh, const std::vector<Muscle>& mus
   m_rest_com = com / m_total_mass;
   m_rest_box = bounding_box(m_rest);
 
+}
+
+void SoftBodyModel::build_adjacency() {
+  const int nv = vertex_count();
+  const int nt = tet_count();
   // Node adjacency and per-tet block slots.
   std::vector<std::vector<int>> nbr(nv);
   for (int i = 0; i < nv; ++i) nbr[i].push_back(i);
@@ -128,9 +141,13 @@ SoftBodyModel::SoftBodyModel(const TetMesh& mesh, const std::vector<Muscle>& mus
         m_tet_blocks[t][4 * a + b] = static_cast<int>(std::lower_bound(first, last, j) - m_adj.begin());
       }
 
+}
+
+void SoftBodyModel::place_muscles(const std::vector<Muscle>& muscles) {
+  const int nv = vertex_count();
   // Muscle ends: nodes within the radius of each anchor; a node near both ends goes to the nearer
   // one (its own vertex always stays with its end), weights proportional to mass.
-  const double r = settings.muscle_radius;
+  const double r = m_settings.muscle_radius;
   m_muscles.reserve(muscles.size());
   for (size_t k = 0; k < muscles.size(); ++k) {
     const Muscle& m = muscles[k];

@@ -18,6 +18,7 @@
 #include "softgait/error.h"
 #include "softgait/file_io.h"
 #include "softgait/json_reader.h"
+#include "softgait/parallel.h"
 #include "softgait/evolve/evaluator.h"
 #include "softgait/evolve/ga.h"
 #include "softgait/evolve/genome.h"
@@ -287,20 +288,144 @@ std::vector<Candidate> measured_genomes(const TransferOptions& o, const std::vec
   return batch;
 }
 
-}  // namespace
-
-TransferReport run_transfer(const TransferOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
+// The options checked before anything is read: fail now, not after the evaluations.
+void check_options(const TransferOptions& o) {
   if (o.seeds.empty() && o.genomes.empty()) throw Error("transfer: no genomes, expected --seeds or --genome");
-  if (o.threads < 0) throw Error("--threads " + std::to_string(o.threads) + ": expected 0 (one per usable CPU) or more");
+  if (const std::string e = thread_request_error(o.threads); !e.empty()) throw Error("--threads: " + e);
   if (!std::isfinite(o.nudge) || std::fabs(o.nudge) > 1)
     throw Error("--nudge " + fmt("%g", o.nudge) + ": expected a shift in m within [-1, 1]");
-
-  if (!o.out.empty()) {  // fail now, not after the evaluations
+  if (!o.out.empty()) {
     const std::filesystem::path dir = std::filesystem::path(o.out).parent_path();
     if (!dir.empty() && !std::filesystem::is_directory(dir))
       throw Error("-o " + o.out + ": folder " + dir.string() + " does not exist, expected an existing folder");
   }
+}
+
+// A SerialEvaluator for 1 thread, else a ThreadEvaluator (0: one per usable CPU); never MPI.
+std::unique_ptr<Evaluator> local_evaluator(int threads) {
+  if (threads == 1) return std::make_unique<SerialEvaluator>();
+  return std::make_unique<ThreadEvaluator>(threads);
+}
+
+// The checkpoint beside `out` as loaded (none without `out`); its key names the bundle, the
+// simulation settings and the nudge.
+Checkpoint open_checkpoint(const TransferOptions& o, const Bundle& bundle, const SimSettings& sim) {
+  Checkpoint checkpoint;
+  if (o.out.empty()) return checkpoint;
+  checkpoint.path = o.out + ".checkpoint";
+  ExperimentSettings identity;
+  identity.sim = sim;
+  std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
+  if (sim.ground_contact == GroundContact::Coulomb)  // its results changed at each revision
+    key += "\ncoulomb contact revision " + std::to_string(kCoulombContactRevision);
+  checkpoint.key = content_hash(key);
+  checkpoint.load();
+  return checkpoint;
+}
+
+// The genomes measured and where their evaluations run and are kept.
+struct Work {
+  const std::vector<Candidate>& batch;
+  const std::vector<std::string>& identities;  // per genome, its checkpoint entries' name
+  Evaluator& evaluator;
+  Checkpoint& checkpoint;
+};
+
+// Every genome on `density` (the ones the checkpoint lacks in batches of one per worker, each
+// batch checkpointed), and the process CPU time (every thread's) per evaluation.
+std::vector<Evaluation> run_batch(Work& w, const Problem& p, const std::string& density, bool is_nudged,
+                                  double* cpu_seconds) {
+  std::vector<size_t> missing;
+  for (size_t g = 0; g < w.batch.size(); ++g)
+    if (!w.checkpoint.find(w.identities[g], density, is_nudged)) missing.push_back(g);
+  const size_t chunk = static_cast<size_t>(std::max(1, w.evaluator.workers()));
+  for (size_t a = 0; a < missing.size(); a += chunk) {
+    std::vector<Candidate> part;
+    for (size_t k = a; k < std::min(missing.size(), a + chunk); ++k) part.push_back(w.batch[missing[k]]);
+    const std::clock_t c0 = std::clock();
+    const std::vector<Evaluation> out = w.evaluator.evaluate(p, density, part);
+    const double each = double(std::clock() - c0) / CLOCKS_PER_SEC / double(part.size());
+    for (size_t k = 0; k < part.size(); ++k)
+      w.checkpoint.add(w.identities[missing[a + k]], density, is_nudged, {out[k], each});
+    w.checkpoint.save();
+  }
+  std::vector<Evaluation> out;
+  double cpu = 0;
+  for (size_t g = 0; g < w.batch.size(); ++g) {
+    const Checkpoint::Entry* e = w.checkpoint.find(w.identities[g], density, is_nudged);
+    out.push_back(e->result);
+    cpu += e->cpu_seconds;
+  }
+  *cpu_seconds = cpu / double(w.batch.size());
+  return out;
+}
+
+// The progress line of a row done, the `index`th of `total`.
+void tell(const TransferOptions& o, const TransferRow& row, size_t index, size_t total) {
+  if (!o.progress) return;
+  char b[256];
+  std::snprintf(b, sizeof b, ": %ld runs, %.3g CPU s each, %ld diverged (%zu/%zu)", row.genomes, row.cpu_seconds,
+                row.diverged, index + 1, total);
+  o.progress("transfer: " + row.density + (row.chaos ? " nudged " + fmt("%g", o.nudge) + " m" : "") + b);
+}
+
+// Appends each genome's run on `density` to the report's evaluations.
+void record(TransferReport& report, const std::string& density, bool is_nudged, const std::vector<Evaluation>& runs,
+            const SimSettings& sim) {
+  for (size_t g = 0; g < runs.size(); ++g) {
+    TransferEvaluation e;
+    e.genome = report.genomes[g];
+    e.density = density;
+    e.nudged = is_nudged;
+    e.result = runs[g];
+    e.steps_done = steps_done(runs[g], sim.steps);
+    e.sim_seconds = double(e.steps_done) * sim.dt;
+    report.evaluations.push_back(e);
+  }
+}
+
+// Every density on `problem`, then the reference on `chaos_problem`, each compared to the
+// reference: fills the report's rows, chaos row and evaluations.
+void measure(Work& w, const Problem& problem, const Problem& chaos_problem, const std::vector<std::string>& densities,
+             const SimSettings& sim, const TransferOptions& o, TransferReport& report) {
+  const std::string& reference = report.reference;
+  const size_t total = densities.size() + 1;
+  // The reference first, so that every other density can be compared as soon as it is done.
+  std::vector<std::vector<Evaluation>> runs(densities.size());
+  const size_t ref_index =
+      static_cast<size_t>(std::find(densities.begin(), densities.end(), reference) - densities.begin());
+  std::vector<size_t> order{ref_index};
+  for (size_t i = 0; i < densities.size(); ++i)
+    if (i != ref_index) order.push_back(i);
+  report.rows.resize(densities.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t i = order[k];
+    double cpu = 0;
+    runs[i] = run_batch(w, problem, densities[i], false, &cpu);
+    TransferRow& row = report.rows[i];
+    row = compare_to_reference(runs[i], runs[ref_index], false);
+    row.density = densities[i];
+    row.vertices = problem.model(densities[i]).vertex_count();
+    row.cpu_seconds = cpu;
+    tell(o, row, k, total);
+  }
+  double chaos_cpu = 0;
+  const std::vector<Evaluation> chaos_runs = run_batch(w, chaos_problem, reference, true, &chaos_cpu);
+  report.chaos = compare_to_reference(chaos_runs, runs[ref_index], true);
+  report.chaos.density = reference;
+  report.chaos.vertices = chaos_problem.model(reference).vertex_count();
+  report.chaos.cpu_seconds = chaos_cpu;
+  tell(o, report.chaos, total - 1, total);
+
+  for (size_t i = 0; i < densities.size(); ++i) record(report, densities[i], false, runs[i], sim);
+  record(report, reference, true, chaos_runs, sim);
+}
+
+}  // namespace
+
+TransferReport run_transfer(const TransferOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_options(o);
   const Bundle bundle = read_bundle(o.bundle);
   std::string reference;
   const std::vector<std::string> densities = measured_densities(bundle, o, &reference);
@@ -321,100 +446,11 @@ TransferReport run_transfer(const TransferOptions& o) {
   SimSettings nudged = sim;
   nudged.start_offset = Vec3{o.nudge, 0, 0};
   const Problem chaos_problem(bundle, {reference}, nudged);
+  const std::unique_ptr<Evaluator> evaluator = local_evaluator(o.threads);
+  Checkpoint checkpoint = open_checkpoint(o, bundle, sim);
+  Work work{batch, identities, *evaluator, checkpoint};
+  measure(work, problem, chaos_problem, densities, sim, o, report);
 
-  std::unique_ptr<Evaluator> evaluator;
-  if (o.threads == 1)
-    evaluator = std::make_unique<SerialEvaluator>();
-  else
-    evaluator = std::make_unique<ThreadEvaluator>(o.threads);
-  const size_t total = densities.size() + 1;
-
-  Checkpoint checkpoint;
-  if (!o.out.empty()) {
-    checkpoint.path = o.out + ".checkpoint";
-    ExperimentSettings identity;
-    identity.sim = sim;
-    std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
-    if (sim.ground_contact == GroundContact::Coulomb)  // its results changed at each revision
-      key += "\ncoulomb contact revision " + std::to_string(kCoulombContactRevision);
-    checkpoint.key = content_hash(key);
-    checkpoint.load();
-  }
-  // Every genome on `density` (the ones the checkpoint lacks in batches of one per worker, each
-  // batch checkpointed), and the process CPU time (every thread's) per evaluation.
-  auto run_batch = [&](const Problem& p, const std::string& density, bool is_nudged, double* cpu_seconds) {
-    std::vector<size_t> missing;
-    for (size_t g = 0; g < batch.size(); ++g)
-      if (!checkpoint.find(identities[g], density, is_nudged)) missing.push_back(g);
-    const size_t chunk = static_cast<size_t>(std::max(1, evaluator->workers()));
-    for (size_t a = 0; a < missing.size(); a += chunk) {
-      std::vector<Candidate> part;
-      for (size_t k = a; k < std::min(missing.size(), a + chunk); ++k) part.push_back(batch[missing[k]]);
-      const std::clock_t c0 = std::clock();
-      const std::vector<Evaluation> out = evaluator->evaluate(p, density, part);
-      const double each = double(std::clock() - c0) / CLOCKS_PER_SEC / double(part.size());
-      for (size_t k = 0; k < part.size(); ++k) checkpoint.add(identities[missing[a + k]], density, is_nudged, {out[k], each});
-      checkpoint.save();
-    }
-    std::vector<Evaluation> out;
-    double cpu = 0;
-    for (size_t g = 0; g < batch.size(); ++g) {
-      const Checkpoint::Entry* e = checkpoint.find(identities[g], density, is_nudged);
-      out.push_back(e->result);
-      cpu += e->cpu_seconds;
-    }
-    *cpu_seconds = cpu / double(batch.size());
-    return out;
-  };
-  auto tell = [&](const TransferRow& row, size_t index) {
-    if (!o.progress) return;
-    char b[256];
-    std::snprintf(b, sizeof b, ": %ld runs, %.3g CPU s each, %ld diverged (%zu/%zu)", row.genomes, row.cpu_seconds,
-                  row.diverged, index + 1, total);
-    o.progress("transfer: " + row.density + (row.chaos ? " nudged " + fmt("%g", o.nudge) + " m" : "") + b);
-  };
-  auto record = [&](const std::string& density, bool is_nudged, const std::vector<Evaluation>& runs) {
-    for (size_t g = 0; g < runs.size(); ++g) {
-      TransferEvaluation e;
-      e.genome = report.genomes[g];
-      e.density = density;
-      e.nudged = is_nudged;
-      e.result = runs[g];
-      e.steps_done = steps_done(runs[g], sim.steps);
-      e.sim_seconds = double(e.steps_done) * sim.dt;
-      report.evaluations.push_back(e);
-    }
-  };
-
-  // The reference first, so that every other density can be compared as soon as it is done.
-  std::vector<std::vector<Evaluation>> runs(densities.size());
-  std::vector<double> cpu(densities.size());
-  const size_t ref_index =
-      static_cast<size_t>(std::find(densities.begin(), densities.end(), reference) - densities.begin());
-  std::vector<size_t> order{ref_index};
-  for (size_t i = 0; i < densities.size(); ++i)
-    if (i != ref_index) order.push_back(i);
-  report.rows.resize(densities.size());
-  for (size_t k = 0; k < order.size(); ++k) {
-    const size_t i = order[k];
-    runs[i] = run_batch(problem, densities[i], false, &cpu[i]);
-    TransferRow& row = report.rows[i];
-    row = compare_to_reference(runs[i], runs[ref_index], false);
-    row.density = densities[i];
-    row.vertices = problem.model(densities[i]).vertex_count();
-    row.cpu_seconds = cpu[i];
-    tell(row, k);
-  }
-  double chaos_cpu = 0;
-  const std::vector<Evaluation> chaos_runs = run_batch(chaos_problem, reference, true, &chaos_cpu);
-  report.chaos = compare_to_reference(chaos_runs, runs[ref_index], true);
-  report.chaos.density = reference;
-  report.chaos.vertices = chaos_problem.model(reference).vertex_count();
-  report.chaos.cpu_seconds = chaos_cpu;
-  tell(report.chaos, total - 1);
-
-  for (size_t i = 0; i < densities.size(); ++i) record(densities[i], false, runs[i]);
-  record(reference, true, chaos_runs);
   report.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!o.out.empty()) {
     write_file_atomic(o.out, format_transfer_csv(report));

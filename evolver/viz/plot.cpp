@@ -144,9 +144,8 @@ std::string panel(const std::vector<RunData>& runs, const std::vector<RunStyle>&
   return s.str();
 }
 
-}  // namespace
-
-void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
+// Checks the options that need no run folder; returns the figure format (the output's extension).
+std::string check_options(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   if (run_dirs.empty()) throw Error("plot: no run folders given");
   if (o.out.empty()) throw Error("plot: no output file given");
   const std::string format = fs::path(o.out).extension().string();
@@ -158,6 +157,11 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
                 " outside [200, 8000]");
   if (!o.labels.empty() && o.labels.size() != run_dirs.size())
     throw Error("plot: " + std::to_string(o.labels.size()) + " labels for " + std::to_string(run_dirs.size()) + " runs");
+  return format;
+}
+
+// The runs, each with at least one generation (and the wall-clock column for the hours axis).
+std::vector<RunData> read_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   std::vector<RunData> runs;
   for (const std::string& d : run_dirs) {
     const RunFolder folder(d);
@@ -166,63 +170,58 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
     if (o.by_hours && runs.back().log.front().wall_seconds < 0)
       throw Error(folder.log_file(), 1, "no wall-clock seconds column, needed for the hours axis");
   }
+  return runs;
+}
+
+// Colours: one per run, or one per group (in order of first appearance), whose first run carries
+// the group's legend entry.
+std::vector<RunStyle> run_styles(const std::vector<RunData>& runs, const PlotOptions& o) {
+  if (!o.groups.empty() && o.groups.size() != runs.size())
+    throw Error("plot: " + std::to_string(o.groups.size()) + " groups for " + std::to_string(runs.size()) + " runs");
   const std::vector<std::string> labels = o.labels.empty() ? [&] {
     std::vector<std::string> l;
     for (const RunData& r : runs) l.push_back(r.name);
     return l;
   }() : o.labels;
-  if (!o.groups.empty() && o.groups.size() != run_dirs.size())
-    throw Error("plot: " + std::to_string(o.groups.size()) + " groups for " + std::to_string(run_dirs.size()) + " runs");
-  // Colours: one per run, or one per group (in order of first appearance), whose first run carries
-  // the group's legend entry.
   std::vector<RunStyle> styles;
-  {
-    const size_t palette = sizeof kRunColours / sizeof *kRunColours;
-    std::map<std::string, size_t> group_index;
-    for (size_t r = 0; r < runs.size(); ++r) {
-      if (o.groups.empty()) {
-        styles.push_back({kRunColours[r % palette], true, runs.size() > 1 ? labels[r] : std::string()});
-        continue;
-      }
-      const auto [it, first] = group_index.emplace(o.groups[r], group_index.size());
-      styles.push_back({kRunColours[it->second % palette], first, o.groups[r]});
-    }
-  }
-
-  std::unique_ptr<detail::TempDir> tmp;
-  std::string work = o.work_dir;
-  if (work.empty()) {
-    tmp = std::make_unique<detail::TempDir>("softgait-plot");
-    work = tmp->path();
-  } else {
-    detail::make_dirs(work);
-  }
-  work = fs::absolute(work).string();
-  const TimeUnit unit = time_unit(runs);
-  std::vector<std::string> data_files;
+  const size_t palette = sizeof kRunColours / sizeof *kRunColours;
+  std::map<std::string, size_t> group_index;
   for (size_t r = 0; r < runs.size(); ++r) {
-    std::ostringstream d;
-    d << "# " << RunFolder(runs[r].dir).log_file() << "\n# generation\t" << unit.label << "\tbest\tmean\n";
-    // A blank line breaks the curves at a mesh switch: fitness on two meshes is not one series.
-    size_t next_switch = 0;
-    const std::vector<SwitchEvent>& sw = runs[r].mesh_switches;
-    for (size_t i = 0; i < runs[r].log.size(); ++i) {
-      const LogRow& row = runs[r].log[i];
-      bool gap = false;
-      while (next_switch < sw.size() && sw[next_switch].generation <= row.generation) {
-        gap = i > 0;
-        ++next_switch;
-      }
-      if (gap) d << '\n';
-      d << row.generation << '\t' << (row.wall_seconds >= 0 ? num(row.wall_seconds / unit.seconds) : "?") << '\t'
-        << (std::isnan(row.best) ? "?" : num(row.best)) << '\t' << (std::isnan(row.mean) ? "?" : num(row.mean)) << '\n';
+    if (o.groups.empty()) {
+      styles.push_back({kRunColours[r % palette], true, runs.size() > 1 ? labels[r] : std::string()});
+      continue;
     }
-    data_files.push_back(work + "/run" + std::to_string(r) + ".dat");
-    write_file_atomic(data_files.back(), d.str());
+    const auto [it, first] = group_index.emplace(o.groups[r], group_index.size());
+    styles.push_back({kRunColours[it->second % palette], first, o.groups[r]});
   }
+  return styles;
+}
 
-  const std::string out_abs = fs::absolute(o.out).string();
-  const std::string tmp_png = out_abs + ".tmp-" + std::to_string(::getpid());
+// A run's gnuplot data: generation, time in `unit`, best, mean ('?' when missing).
+std::string data_text(const RunData& run, const TimeUnit& unit) {
+  std::ostringstream d;
+  d << "# " << RunFolder(run.dir).log_file() << "\n# generation\t" << unit.label << "\tbest\tmean\n";
+  // A blank line breaks the curves at a mesh switch: fitness on two meshes is not one series.
+  size_t next_switch = 0;
+  const std::vector<SwitchEvent>& sw = run.mesh_switches;
+  for (size_t i = 0; i < run.log.size(); ++i) {
+    const LogRow& row = run.log[i];
+    bool gap = false;
+    while (next_switch < sw.size() && sw[next_switch].generation <= row.generation) {
+      gap = i > 0;
+      ++next_switch;
+    }
+    if (gap) d << '\n';
+    d << row.generation << '\t' << (row.wall_seconds >= 0 ? num(row.wall_seconds / unit.seconds) : "?") << '\t'
+      << (std::isnan(row.best) ? "?" : num(row.best)) << '\t' << (std::isnan(row.mean) ? "?" : num(row.mean)) << '\n';
+  }
+  return d.str();
+}
+
+// The gnuplot script drawing the figure into `tmp_out`.
+std::string script_text(const std::vector<RunData>& runs, const std::vector<RunStyle>& styles,
+                        const std::vector<std::string>& data_files, const TimeUnit& unit, const PlotOptions& o,
+                        const std::string& format, const std::string& tmp_out) {
   const int panels = (o.by_generation ? 1 : 0) + (o.by_hours ? 1 : 0);
   std::ostringstream s;
   s << "# softgait fitness plot: re-run with `gnuplot plot.gp`\n";
@@ -238,7 +237,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
       << " noenhanced font 'DejaVu Sans,11' linewidth 1.2 background '#ffffff'\n"
       << "} else {\n  set terminal png size " << o.width << "," << o.height << " noenhanced\n}\n";
   }
-  s << "set output " << gq(tmp_png) << "\n";
+  s << "set output " << gq(tmp_out) << "\n";
   s << "set datafile separator '\\t'\nset datafile missing '?'\n";
   s << "set border 3 lw 1.2\nset xtics nomirror out\nset ytics nomirror out\n";
   s << "set grid xtics ytics lw 0.8 lc rgb '#e4e4e4' dt 1\n";
@@ -253,27 +252,61 @@ void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
   if (o.by_hours) s << panel(runs, styles, data_files, &unit, o.mean);
   if (panels > 1 || !o.title.empty()) s << "unset multiplot\n";
   s << "set output\n";
-  const std::string script = work + "/plot.gp";
-  write_file_atomic(script, s.str());
+  return s.str();
+}
 
+// Runs gnuplot on `script`, which writes `tmp_out`, and renames that to `out_abs` (`out` as given,
+// for the messages).
+void run_gnuplot(const std::string& script, const std::string& tmp_out, const std::string& out_abs,
+                 const std::string& out) {
   detail::ProcessResult r;
   try {
     r = detail::run_process({"gnuplot", script});
   } catch (const Error& e) {
-    throw Error(o.out, 0, std::string("cannot plot: ") + e.what() + " (install gnuplot-nox)");
+    throw Error(out, 0, std::string("cannot plot: ") + e.what() + " (install gnuplot-nox)");
   }
   std::error_code ec;
-  if (!r.ok() || !fs::exists(tmp_png, ec) || fs::file_size(tmp_png, ec) == 0) {
-    fs::remove(tmp_png, ec);
+  if (!r.ok() || !fs::exists(tmp_out, ec) || fs::file_size(tmp_out, ec) == 0) {
+    fs::remove(tmp_out, ec);
     const std::string how = r.signal ? "killed by signal " + std::to_string(r.signal) : "exit " + std::to_string(r.exit_code);
-    throw Error(o.out, 0, "gnuplot failed (" + how + "): " + detail::last_line(r.err));
+    throw Error(out, 0, "gnuplot failed (" + how + "): " + detail::last_line(r.err));
   }
-  fs::rename(tmp_png, out_abs, ec);
+  fs::rename(tmp_out, out_abs, ec);
   if (ec) {
     std::error_code ignore;
-    fs::remove(tmp_png, ignore);
-    throw Error(o.out, 0, "cannot rename the plot into place: " + ec.message());
+    fs::remove(tmp_out, ignore);
+    throw Error(out, 0, "cannot rename the plot into place: " + ec.message());
   }
+}
+
+}  // namespace
+
+void plot_runs(const std::vector<std::string>& run_dirs, const PlotOptions& o) {
+  const std::string format = check_options(run_dirs, o);
+  const std::vector<RunData> runs = read_runs(run_dirs, o);
+  const std::vector<RunStyle> styles = run_styles(runs, o);
+
+  std::unique_ptr<detail::TempDir> tmp;
+  std::string work = o.work_dir;
+  if (work.empty()) {
+    tmp = std::make_unique<detail::TempDir>("softgait-plot");
+    work = tmp->path();
+  } else {
+    detail::make_dirs(work);
+  }
+  work = fs::absolute(work).string();
+  const TimeUnit unit = time_unit(runs);
+  std::vector<std::string> data_files;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    data_files.push_back(work + "/run" + std::to_string(r) + ".dat");
+    write_file_atomic(data_files.back(), data_text(runs[r], unit));
+  }
+
+  const std::string out_abs = fs::absolute(o.out).string();
+  const std::string tmp_out = out_abs + ".tmp-" + std::to_string(::getpid());
+  const std::string script = work + "/plot.gp";
+  write_file_atomic(script, script_text(runs, styles, data_files, unit, o, format, tmp_out));
+  run_gnuplot(script, tmp_out, out_abs, o.out);
 }
 
 }  // namespace softgait::evolve

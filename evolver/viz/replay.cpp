@@ -322,6 +322,221 @@ class VtkSeries {
   std::vector<std::pair<double, std::string>> m_frames;
 };
 
+// replay()'s arguments, handed to its stages together.
+struct Inputs {
+  const SoftBodyModel& model;
+  const std::vector<Muscle>& muscles;
+  const Material& material;
+  const std::vector<MuscleWave>& waves;
+  const SimSettings& settings;
+  const SurfaceMesh& rest_surface;
+  const std::vector<int>& surface_to_tet;
+  const ReplayOptions& options;
+};
+
+std::vector<Vec3> start_positions(const SoftBodyModel& model, const SimSettings& settings) {
+  std::vector<Vec3> start = model.rest_positions();
+  for (Vec3& p : start) p += settings.start_offset;
+  return start;
+}
+
+// What the first, silent pass found: where the body goes and how the run went.
+struct FirstPass {
+  Box3 framing{};  // every node of every shown frame
+  SimResult sim;
+};
+
+FirstPass frame_the_run(const Inputs& in, const std::vector<Vec3>& start, const std::vector<long>& wanted) {
+  FirstPass first;
+  bool empty = true;
+  for (const Vec3& p : start) grow(first.framing, empty, p);
+  size_t next = 1;
+  first.sim = simulate(in.model, in.material, in.waves, in.settings, [&](long step, const std::vector<Vec3>& x) {
+    if (step == 1) {  // the start, or a retry with more substeps starting over
+      first.framing = Box3{};
+      empty = true;
+      for (const Vec3& p : start) grow(first.framing, empty, p);
+      next = 1;
+    }
+    if (next < wanted.size() && step == wanted[next]) {
+      for (const Vec3& p : x) grow(first.framing, empty, p);
+      ++next;
+    }
+  });
+  return first;
+}
+
+// Where the frames go: out_dir/frames when they are kept, a scratch folder (owned by `scratch`)
+// when only the encoder needs them, nowhere otherwise.
+std::string frames_folder(const ReplayOptions& o, std::unique_ptr<detail::TempDir>& scratch) {
+  if (o.frames) {
+    const std::string dir = o.out_dir + "/frames";
+    detail::make_dirs(dir);
+    remove_stale_frames(dir);
+    return dir;
+  }
+  if (o.mp4) {
+    scratch = std::make_unique<detail::TempDir>("softgait-replay");
+    return scratch->path();
+  }
+  return {};
+}
+
+render::Camera scene_camera(const ReplayOptions& o, const Box3& framing, const Header& header) {
+  render::Camera camera;
+  camera.view = parse_view(o.view);
+  camera.framing = framing;
+  camera.width = o.width;
+  camera.height = o.height - header.height;
+  camera.supersample = o.supersample;
+  camera.margin = 0.05;
+  return camera;
+}
+
+render::Camera filmstrip_camera(render::Camera camera, const ReplayOptions& o) {
+  camera.width = o.filmstrip_width;
+  camera.height = std::max(16, static_cast<int>(std::lround(double(o.filmstrip_width) * o.height / o.width)));
+  return camera;
+}
+
+// Filmstrip panels: evenly spaced over the frames that will exist (all of them if the run completes).
+std::vector<size_t> filmstrip_indices(int panels, size_t frames) {
+  std::vector<size_t> out;
+  if (panels > 0) {
+    const size_t n = std::min<size_t>(static_cast<size_t>(panels), frames);
+    for (size_t i = 0; i < n; ++i) out.push_back(n == 1 ? 0 : (i * (frames - 1) + (n - 1) / 2) / (n - 1));
+  }
+  return out;
+}
+
+// The rendering pass: a second simulation that draws each shown frame as it reaches it, writes the
+// frames and VTK files, and keeps the filmstrip's panels.
+class RenderPass {
+ public:
+  RenderPass(const Inputs& in, const std::vector<long>& wanted, const Box3& framing, std::string frames_dir,
+             const std::vector<Vec3>& start)
+      : m_in(in),
+        m_wanted(wanted),
+        m_frames_dir(std::move(frames_dir)),
+        m_keep_frames(in.options.frames || in.options.mp4),
+        m_vtk(in.options.vtk ? in.options.out_dir : std::string(), in.model, in.muscles),
+        m_header(make_header(in.options.height)),
+        m_camera(scene_camera(in.options, framing, m_header)),
+        m_strip_camera(filmstrip_camera(m_camera, in.options)),
+        m_strip_frames(filmstrip_indices(in.options.filmstrip_frames, wanted.size())),
+        m_trail{centre_of_mass(in.model, start)},
+        m_surface(in.rest_surface),
+        m_previous(start) {
+    if (in.settings.ground) m_trail.back().y = kGroundY + 0.002;
+  }
+
+  // Renders the start, then simulates again and renders every shown frame; returns that run.
+  SimResult run(const std::vector<Vec3>& start, int first_substeps) {
+    render_frame(0, 0, start);
+    size_t next = 1;
+    // The rendering pass runs at the substeps the first pass ended with, so it never retries.
+    SimSettings final_settings = m_in.settings;
+    final_settings.substeps = first_substeps;
+    final_settings.max_substeps = 0;
+    return simulate(m_in.model, m_in.material, m_in.waves, final_settings, [&](long step, const std::vector<Vec3>& x) {
+      if (m_in.settings.ground || step > 0) {
+        Vec3 c = centre_of_mass(m_in.model, x);
+        if (m_in.settings.ground) c.y = kGroundY + 0.002;  // the trail is drawn on the floor
+        m_trail.push_back(c);
+      }
+      if (next < m_wanted.size() && step == m_wanted[next]) {
+        render_frame(next, step, x);
+        ++next;
+      }
+      if (m_in.options.vtk) m_previous = x;
+    });
+  }
+
+  const std::vector<long>& frame_steps() const { return m_frame_steps; }
+
+  // Writes filmstrip.png and returns its path, or nothing when there are no panels.
+  std::string write_filmstrip() const {
+    if (m_strip_panels.empty()) return {};
+    const std::string path = m_in.options.out_dir + "/filmstrip.png";
+    render::SheetStyle style;
+    style.gap = 12;
+    style.label_scale = 3;
+    render::write_png(path, render::contact_sheet(m_strip_panels, m_strip_labels,
+                                                  static_cast<int>(m_strip_panels.size()), style));
+    return path;
+  }
+
+  std::string finish_vtk() { return m_vtk.finish(); }
+
+ private:
+  static constexpr double kGroundY = 0.0;  // simulate() puts the ground's top face at y = 0
+
+  // The activation that drove the step just finished (its last substep), or t = 0 at the start.
+  double activation_time(long step) const {
+    const SimSettings& s = m_in.settings;
+    return step == 0 ? 0.0 : (double(step) * s.substeps - 1.0) * s.dt / s.substeps;
+  }
+
+  render::Scene scene_at(const std::vector<Vec3>& x, double t_act) {
+    for (size_t i = 0; i < m_surface.vertices.size(); ++i)
+      m_surface.vertices[i] = x[static_cast<size_t>(m_in.surface_to_tet[i])];
+    render::Scene scene;
+    scene.add_mesh(m_surface, render::palette::kBody);
+    if (m_in.settings.ground) scene.ground = render::Ground{};
+    if (m_trail.size() > 1) {
+      scene.add_polyline(m_trail, render::palette::kTrail, 3.0f);
+      for (render::Line& l : scene.lines) l.hidden_opacity = 0.55f;  // the trail runs under the body
+    }
+    for (size_t m = 0; m < m_in.muscles.size(); ++m) {
+      const auto& v = m_in.muscles[m].vertices;
+      const Vec3 a = x[static_cast<size_t>(v[0])], b = x[static_cast<size_t>(v[1])];
+      const bool firing = muscle_active(m_in.waves[m], t_act);
+      scene.add_line(a, b, firing ? render::palette::kMuscleActive : render::palette::kMuscle, 5.0f);
+      scene.add_marker(a, render::palette::kMarker, 7.0f);
+      scene.add_marker(b, render::palette::kMarker, 7.0f);
+    }
+    return scene;
+  }
+
+  void render_frame(size_t k, long step, const std::vector<Vec3>& x) {
+    const ReplayOptions& o = m_in.options;
+    const double t_act = activation_time(step);
+    const render::Scene scene = scene_at(x, t_act);
+    const double t = double(step) * m_in.settings.dt;
+    if (o.vtk) {
+      std::vector<bool> firing(m_in.muscles.size());
+      for (size_t m = 0; m < m_in.muscles.size(); ++m) firing[m] = muscle_active(m_in.waves[m], t_act);
+      m_vtk.add(k, t, x, m_previous, step == 0 ? 0.0 : m_in.settings.dt, firing);
+    }
+    if (o.progress && (k + 1) % std::max<size_t>(1, m_wanted.size() / 10) == 0)
+      o.progress("frame " + std::to_string(k + 1) + "/" + std::to_string(m_wanted.size()));
+    if (m_keep_frames)
+      render::write_png(m_frames_dir + "/" + frame_name(k),
+                        compose_frame(m_renderer.render(scene, m_camera), m_header, seconds_label(t), o.title));
+    if (std::find(m_strip_frames.begin(), m_strip_frames.end(), k) != m_strip_frames.end()) {
+      m_strip_panels.push_back(m_renderer.render(scene, m_strip_camera));
+      m_strip_labels.push_back(seconds_label(t));
+    }
+    m_frame_steps.push_back(step);
+  }
+
+  const Inputs& m_in;
+  const std::vector<long>& m_wanted;
+  const std::string m_frames_dir;
+  const bool m_keep_frames;
+  VtkSeries m_vtk;
+  render::Renderer m_renderer;
+  const Header m_header;
+  const render::Camera m_camera, m_strip_camera;
+  const std::vector<size_t> m_strip_frames;
+  std::vector<render::Image> m_strip_panels;
+  std::vector<std::string> m_strip_labels;
+  std::vector<Vec3> m_trail;
+  SurfaceMesh m_surface;
+  std::vector<Vec3> m_previous;  // the positions a step before, for the velocities
+  std::vector<long> m_frame_steps;
+};
+
 }  // namespace
 
 std::vector<long> replay_frame_steps(const SimSettings& settings, double fps) {
@@ -341,147 +556,34 @@ ReplayResult replay(const SoftBodyModel& model, const std::vector<Muscle>& muscl
                     const SurfaceMesh& rest_surface, const std::vector<int>& surface_to_tet,
                     const ReplayOptions& options) {
   check_inputs(model, muscles, waves, settings, rest_surface, surface_to_tet, options);
+  const Inputs in{model, muscles, material, waves, settings, rest_surface, surface_to_tet, options};
   std::vector<long> wanted = replay_frame_steps(settings, options.fps);
   if (wanted.size() > 99999) throw Error("replay: more than 99999 frames; lower fps or steps");
 
   // Pass 1: where does the body go? Every node of every shown frame goes into the camera's box.
-  std::vector<Vec3> start = model.rest_positions();
-  for (Vec3& p : start) p += settings.start_offset;
-  Box3 framing{};
-  bool empty = true;
-  for (const Vec3& p : start) grow(framing, empty, p);
-  size_t next = 1;
-  const SimResult first = simulate(model, material, waves, settings, [&](long step, const std::vector<Vec3>& x) {
-    if (step == 1) {  // the start, or a retry with more substeps starting over
-      framing = Box3{};
-      empty = true;
-      for (const Vec3& p : start) grow(framing, empty, p);
-      next = 1;
-    }
-    if (next < wanted.size() && step == wanted[next]) {
-      for (const Vec3& p : x) grow(framing, empty, p);
-      ++next;
-    }
-  });
-
+  const std::vector<Vec3> start = start_positions(model, settings);
+  const FirstPass first = frame_the_run(in, start, wanted);
   // A diverged run stops early: show (and spread the filmstrip over) the steps it did.
-  while (wanted.size() > 1 && wanted.back() > first.steps_done) wanted.pop_back();
+  while (wanted.size() > 1 && wanted.back() > first.sim.steps_done) wanted.pop_back();
 
   // Pass 2: render.
   std::string encoder;
   if (options.mp4) encoder = pick_encoder();  // before anything is written: a missing ffmpeg fails fast
   ReplayResult result;
-  result.framing = framing;
+  result.framing = first.framing;
   detail::make_dirs(options.out_dir);
-  const bool keep_frames = options.frames || options.mp4;
   std::unique_ptr<detail::TempDir> scratch;  // frames only the encoder needs
-  std::string frames_dir;
-  if (options.frames) {
-    frames_dir = result.frames_dir = options.out_dir + "/frames";
-    detail::make_dirs(frames_dir);
-    remove_stale_frames(frames_dir);
-  } else if (options.mp4) {
-    scratch = std::make_unique<detail::TempDir>("softgait-replay");
-    frames_dir = scratch->path();
-  }
-  VtkSeries vtk(options.vtk ? options.out_dir : std::string(), model, muscles);
-
-  render::Renderer renderer;
-  render::Camera camera;
-  camera.view = parse_view(options.view);
-  camera.framing = framing;
-  camera.width = options.width;
-  const Header header = make_header(options.height);
-  camera.height = options.height - header.height;
-  camera.supersample = options.supersample;
-  camera.margin = 0.05;
-
-  // Filmstrip panels: evenly spaced over the frames that will exist (all of them if the run completes).
-  std::vector<size_t> strip_frames;
-  if (options.filmstrip_frames > 0) {
-    const size_t n = std::min<size_t>(static_cast<size_t>(options.filmstrip_frames), wanted.size());
-    for (size_t i = 0; i < n; ++i)
-      strip_frames.push_back(n == 1 ? 0 : (i * (wanted.size() - 1) + (n - 1) / 2) / (n - 1));
-  }
-  render::Camera strip_camera = camera;
-  strip_camera.width = options.filmstrip_width;
-  strip_camera.height = std::max(16, static_cast<int>(std::lround(double(options.filmstrip_width) * options.height / options.width)));
-  std::vector<render::Image> strip_panels;
-  std::vector<std::string> strip_labels;
-
-  const double ground_y = 0.0;  // simulate() puts the ground's top face at y = 0
-  std::vector<Vec3> trail{centre_of_mass(model, start)};
-  if (settings.ground) trail.back().y = ground_y + 0.002;
-  SurfaceMesh surface = rest_surface;
-
-  std::vector<Vec3> previous = start;  // the positions a step before, for the velocities
-  auto render_frame = [&](size_t k, long step, const std::vector<Vec3>& x) {
-    for (size_t i = 0; i < surface.vertices.size(); ++i) surface.vertices[i] = x[static_cast<size_t>(surface_to_tet[i])];
-    render::Scene scene;
-    scene.add_mesh(surface, render::palette::kBody);
-    if (settings.ground) scene.ground = render::Ground{};
-    if (trail.size() > 1) {
-      scene.add_polyline(trail, render::palette::kTrail, 3.0f);
-      for (render::Line& l : scene.lines) l.hidden_opacity = 0.55f;  // the trail runs under the body
-    }
-    // The activation that drove the step just finished (its last substep), or t = 0 at the start.
-    const double t_act = step == 0 ? 0.0 : (double(step) * settings.substeps - 1.0) * settings.dt / settings.substeps;
-    for (size_t m = 0; m < muscles.size(); ++m) {
-      const Vec3 a = x[static_cast<size_t>(muscles[m].vertices[0])], b = x[static_cast<size_t>(muscles[m].vertices[1])];
-      const bool firing = muscle_active(waves[m], t_act);
-      scene.add_line(a, b, firing ? render::palette::kMuscleActive : render::palette::kMuscle, 5.0f);
-      scene.add_marker(a, render::palette::kMarker, 7.0f);
-      scene.add_marker(b, render::palette::kMarker, 7.0f);
-    }
-    const double t = double(step) * settings.dt;
-    if (options.vtk) {
-      std::vector<bool> firing(muscles.size());
-      for (size_t m = 0; m < muscles.size(); ++m) firing[m] = muscle_active(waves[m], t_act);
-      vtk.add(k, t, x, previous, step == 0 ? 0.0 : settings.dt, firing);
-    }
-    if (options.progress && (k + 1) % std::max<size_t>(1, wanted.size() / 10) == 0)
-      options.progress("frame " + std::to_string(k + 1) + "/" + std::to_string(wanted.size()));
-    if (keep_frames)
-      render::write_png(frames_dir + "/" + frame_name(k),
-                        compose_frame(renderer.render(scene, camera), header, seconds_label(t), options.title));
-    if (std::find(strip_frames.begin(), strip_frames.end(), k) != strip_frames.end()) {
-      strip_panels.push_back(renderer.render(scene, strip_camera));
-      strip_labels.push_back(seconds_label(t));
-    }
-    result.frame_steps.push_back(step);
-  };
-
-  render_frame(0, 0, start);
-  next = 1;
-  // The rendering pass runs at the substeps the first pass ended with, so it never retries.
-  SimSettings final_settings = settings;
-  final_settings.substeps = first.substeps;
-  final_settings.max_substeps = 0;
-  result.sim = simulate(model, material, waves, final_settings, [&](long step, const std::vector<Vec3>& x) {
-    if (settings.ground || step > 0) {
-      Vec3 c = centre_of_mass(model, x);
-      if (settings.ground) c.y = ground_y + 0.002;  // the trail is drawn on the floor
-      trail.push_back(c);
-    }
-    if (next < wanted.size() && step == wanted[next]) {
-      render_frame(next, step, x);
-      ++next;
-    }
-    if (options.vtk) previous = x;
-  });
-  if (!same_result(first, result.sim))
+  const std::string frames_dir = frames_folder(options, scratch);
+  if (options.frames) result.frames_dir = frames_dir;
+  RenderPass pass(in, wanted, first.framing, frames_dir, start);
+  result.sim = pass.run(start, first.sim.substeps);
+  if (!same_result(first.sim, result.sim))
     throw Error("replay: the rendering pass's simulation differs from the first pass: simulate() is not "
                 "deterministic for these inputs");
+  result.frame_steps = pass.frame_steps();
 
-  if (!strip_panels.empty()) {
-    result.filmstrip_path = options.out_dir + "/filmstrip.png";
-    render::SheetStyle style;
-    style.gap = 12;
-    style.label_scale = 3;
-    render::write_png(result.filmstrip_path,
-                      render::contact_sheet(strip_panels, strip_labels, static_cast<int>(strip_panels.size()), style));
-  }
-  if (options.vtk) result.pvd_path = vtk.finish();
+  result.filmstrip_path = pass.write_filmstrip();
+  if (options.vtk) result.pvd_path = pass.finish_vtk();
   if (options.mp4) {
     if (options.progress) options.progress("encoding " + std::to_string(result.frame_steps.size()) + " frames");
     result.encoder = encoder;

@@ -177,17 +177,8 @@ figcaption { text-align: center; color: #444; font-size: 0.9em; }
 .note { color: #777; font-style: italic; }
 )";
 
-}  // namespace
-
-void write_report(const std::string& run_dir, const std::string& bundle_dir, const std::string& out_html,
-                  const ReportOptions& options) {
-  if (out_html.empty()) throw Error("report: no output file given");
-  const RunFolder folder(run_dir);
-  const RunData run = folder.data();
-  detail::TempDir tmp("softgait-report");
-
-  std::ostringstream h;
-  const std::string title = options.title.empty() ? "softgait run " + run.name : options.title;
+// The page's head, its heading and the line under it (folder, generations, evaluations, hours).
+void write_heading(std::ostream& h, const std::string& title, const std::string& run_dir, const RunData& run) {
   h << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>" << html_escape(title)
     << "</title>\n<style>" << kStyle << "</style>\n</head>\n<body>\n";
   h << "<h1>" << html_escape(title) << "</h1>\n<p class=\"sub\">" << html_escape(fs::absolute(run_dir).string());
@@ -198,47 +189,54 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
     if (last.wall_seconds >= 0) h << " &middot; " << fmt(last.wall_seconds / 3600.0, "%.2f") << " h";
   }
   h << "</p>\n";
+}
 
-  // Fitness.
+void write_fitness(std::ostream& h, const RunData& run, const std::string& run_dir, const std::string& tmp_dir) {
   h << "<h2>Fitness</h2>\n";
   if (run.log.empty()) {
     h << "<p class=\"note\">log.csv has no generations yet.</p>\n";
-  } else {
-    PlotOptions po;
-    po.out = tmp.path() + "/fitness.png";
-    po.by_hours = run.log.front().wall_seconds >= 0;
-    po.width = 1400;
-    po.height = 500;
-    plot_runs({run_dir}, po);
-    h << png_img(read_file(po.out), "best and mean fitness against generations and hours", "plot") << "\n";
+    return;
   }
+  PlotOptions po;
+  po.out = tmp_dir + "/fitness.png";
+  po.by_hours = run.log.front().wall_seconds >= 0;
+  po.width = 1400;
+  po.height = 500;
+  plot_runs({run_dir}, po);
+  h << png_img(read_file(po.out), "best and mean fitness against generations and hours", "plot") << "\n";
+}
 
-  // Best gait.
+// The <video> source for `video`: a data URI up to `embed_limit_bytes`, else the name of a copy
+// beside `out_html`.
+std::string video_source(const std::string& video, const std::string& out_html, long long embed_limit_bytes) {
+  std::error_code ec;
+  const auto size = static_cast<long long>(fs::file_size(video, ec));
+  if (!ec && size <= embed_limit_bytes)
+    return "data:video/mp4;base64," + base64(read_file(video, embed_limit_bytes + 1));
+  // Too large to embed: a copy beside the page, referenced by its relative name.
+  const fs::path page(out_html);
+  const std::string name = page.stem().string() + ".mp4";
+  const fs::path beside = page.parent_path().empty() ? fs::path(name) : page.parent_path() / name;
+  const std::string part = beside.string() + ".tmp-" + std::to_string(::getpid());
+  fs::copy_file(video, part, fs::copy_options::overwrite_existing, ec);
+  if (!ec) fs::rename(part, beside, ec);
+  if (ec) {
+    std::error_code ignore;
+    fs::remove(part, ignore);
+    throw Error(beside.string(), 0, "cannot copy the replay video here: " + ec.message());
+  }
+  return name;
+}
+
+// The replay's filmstrip and video, then best.json with its properties table.
+void write_best_gait(std::ostream& h, const RunFolder& folder, const ReportOptions& options,
+                     const std::string& out_html) {
   h << "<h2>Best gait</h2>\n";
   const std::string replay_dir = options.replay_dir.empty() ? folder.replay_dir() : options.replay_dir;
   const std::string strip = replay_dir + "/filmstrip.png", video = replay_dir + "/replay.mp4";
   if (exists(strip)) h << png_img(read_file(strip), "filmstrip of the best gait", "filmstrip") << "\n";
   if (exists(video)) {
-    std::error_code ec;
-    const auto size = static_cast<long long>(fs::file_size(video, ec));
-    std::string src;
-    if (!ec && size <= options.embed_limit_bytes) {
-      src = "data:video/mp4;base64," + base64(read_file(video, options.embed_limit_bytes + 1));
-    } else {
-      // Too large to embed: a copy beside the page, referenced by its relative name.
-      const fs::path page(out_html);
-      const std::string name = page.stem().string() + ".mp4";
-      const fs::path beside = page.parent_path().empty() ? fs::path(name) : page.parent_path() / name;
-      const std::string part = beside.string() + ".tmp-" + std::to_string(::getpid());
-      fs::copy_file(video, part, fs::copy_options::overwrite_existing, ec);
-      if (!ec) fs::rename(part, beside, ec);
-      if (ec) {
-        std::error_code ignore;
-        fs::remove(part, ignore);
-        throw Error(beside.string(), 0, "cannot copy the replay video here: " + ec.message());
-      }
-      src = name;
-    }
+    const std::string src = video_source(video, out_html, options.embed_limit_bytes);
     h << "<p><video controls loop muted playsinline preload=\"metadata\" src=\"" << html_escape(src)
       << "\">the best gait's replay (your browser cannot play MP4)</video></p>\n";
   }
@@ -250,38 +248,42 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
     h << properties_table(best.value);
     h << "<p>best.json:</p>\n<pre>" << html_escape(pretty(best)) << "</pre>\n";
   }
+}
 
-  // Densities.
+// One figure per density used: the bundle's preview (or one rendered from the bundle) with its
+// size, or only the name without a bundle.
+void write_densities(std::ostream& h, const RunData& run, const std::string& bundle_dir, const std::string& tmp_dir) {
   const std::vector<std::string> densities = densities_used(run);
   h << "<h2>Mesh densities used</h2>\n";
   if (densities.empty()) {
     h << "<p class=\"note\">log.csv names no density.</p>\n";
-  } else {
-    std::optional<Bundle> bundle;
-    std::unique_ptr<render::Renderer> renderer;
-    h << "<div class=\"densities\">\n";
-    for (const std::string& d : densities) {
-      std::string png, caption = d;
-      if (!bundle_dir.empty()) {
-        const std::string preview = bundle_dir + "/previews/" + d + "-iso.png";
-        if (exists(preview)) png = read_file(preview);
-        if (!bundle) bundle = read_bundle(bundle_dir);
-        const Density& den = bundle->density(d);
-        caption += " (" + std::to_string(den.tet.vertices.size()) + " vertices, " + std::to_string(den.tet.tets.size()) +
-                   " tets, " + std::to_string(den.muscles.size()) + " muscles)";
-        if (png.empty()) {
-          if (!renderer) renderer = std::make_unique<render::Renderer>();
-          png = render_density_png(den, *renderer, tmp.path());
-        }
-      }
-      h << "<figure>" << (png.empty() ? std::string() : png_img(png, "density " + d, "density")) << "<figcaption>"
-        << html_escape(caption) << "</figcaption></figure>\n";
-    }
-    h << "</div>\n";
-    if (bundle_dir.empty()) h << "<p class=\"note\">No bundle given: densities listed without previews.</p>\n";
+    return;
   }
+  std::optional<Bundle> bundle;
+  std::unique_ptr<render::Renderer> renderer;
+  h << "<div class=\"densities\">\n";
+  for (const std::string& d : densities) {
+    std::string png, caption = d;
+    if (!bundle_dir.empty()) {
+      const std::string preview = bundle_dir + "/previews/" + d + "-iso.png";
+      if (exists(preview)) png = read_file(preview);
+      if (!bundle) bundle = read_bundle(bundle_dir);
+      const Density& den = bundle->density(d);
+      caption += " (" + std::to_string(den.tet.vertices.size()) + " vertices, " + std::to_string(den.tet.tets.size()) +
+                 " tets, " + std::to_string(den.muscles.size()) + " muscles)";
+      if (png.empty()) {
+        if (!renderer) renderer = std::make_unique<render::Renderer>();
+        png = render_density_png(den, *renderer, tmp_dir);
+      }
+    }
+    h << "<figure>" << (png.empty() ? std::string() : png_img(png, "density " + d, "density")) << "<figcaption>"
+      << html_escape(caption) << "</figcaption></figure>\n";
+  }
+  h << "</div>\n";
+  if (bundle_dir.empty()) h << "<p class=\"note\">No bundle given: densities listed without previews.</p>\n";
+}
 
-  // Mesh switches.
+void write_switches(std::ostream& h, const RunData& run) {
   h << "<h2>Mesh switches</h2>\n";
   if (run.mesh_switches.empty()) {
     h << "<p class=\"note\">The run stayed on one mesh.</p>\n";
@@ -302,31 +304,52 @@ void write_report(const std::string& run_dir, const std::string& bundle_dir, con
         << html_escape(s.to) << "</td></tr>\n";
     h << "</table>\n";
   }
+}
 
-  // Config.
+void write_config(std::ostream& h, const RunFolder& folder) {
   h << "<h2>Configuration</h2>\n";
   if (exists(folder.config_file()))
     h << "<pre>" << html_escape(pretty(read_json_file(folder.config_file()))) << "</pre>\n";
   else
     h << "<p class=\"note\">No config.json in the run folder.</p>\n";
+}
 
-  // Events.
+void write_events(std::ostream& h, const RunData& run) {
   h << "<h2>Event log</h2>\n";
   if (run.events.empty()) {
     h << "<p class=\"note\">No events.jsonl, or it is empty.</p>\n";
-  } else {
-    constexpr size_t kMaxEvents = 2000;
-    h << "<table class=\"events\">\n<tr><th>line</th><th>generation</th><th>event</th><th>record</th></tr>\n";
-    for (size_t i = 0; i < run.events.size() && i < kMaxEvents; ++i) {
-      const RunEvent& e = run.events[i];
-      h << "<tr><td class=\"num\">" << e.line << "</td><td class=\"num\">"
-        << (e.generation >= 0 ? std::to_string(e.generation) : std::string("&ndash;")) << "</td><td>"
-        << html_escape(e.type) << "</td><td class=\"json\">" << html_escape(e.json) << "</td></tr>\n";
-    }
-    h << "</table>\n";
-    if (run.events.size() > kMaxEvents)
-      h << "<p class=\"note\">" << run.events.size() - kMaxEvents << " more events in events.jsonl.</p>\n";
+    return;
   }
+  constexpr size_t kMaxEvents = 2000;
+  h << "<table class=\"events\">\n<tr><th>line</th><th>generation</th><th>event</th><th>record</th></tr>\n";
+  for (size_t i = 0; i < run.events.size() && i < kMaxEvents; ++i) {
+    const RunEvent& e = run.events[i];
+    h << "<tr><td class=\"num\">" << e.line << "</td><td class=\"num\">"
+      << (e.generation >= 0 ? std::to_string(e.generation) : std::string("&ndash;")) << "</td><td>"
+      << html_escape(e.type) << "</td><td class=\"json\">" << html_escape(e.json) << "</td></tr>\n";
+  }
+  h << "</table>\n";
+  if (run.events.size() > kMaxEvents)
+    h << "<p class=\"note\">" << run.events.size() - kMaxEvents << " more events in events.jsonl.</p>\n";
+}
+
+}  // namespace
+
+void write_report(const std::string& run_dir, const std::string& bundle_dir, const std::string& out_html,
+                  const ReportOptions& options) {
+  if (out_html.empty()) throw Error("report: no output file given");
+  const RunFolder folder(run_dir);
+  const RunData run = folder.data();
+  detail::TempDir tmp("softgait-report");
+
+  std::ostringstream h;
+  write_heading(h, options.title.empty() ? "softgait run " + run.name : options.title, run_dir, run);
+  write_fitness(h, run, run_dir, tmp.path());
+  write_best_gait(h, folder, options, out_html);
+  write_densities(h, run, bundle_dir, tmp.path());
+  write_switches(h, run);
+  write_config(h, folder);
+  write_events(h, run);
   h << "<p class=\"sub\">written by softgait " << kVersion << " (commit " << build_commit() << ")</p>\n</body>\n</html>\n";
   write_file_atomic(out_html, h.str());
 }

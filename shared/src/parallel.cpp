@@ -18,6 +18,12 @@ int usable_cpus() {
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 
+std::string thread_request_error(long long requested) {
+  if (requested >= 0 && requested <= kMaxThreads) return {};
+  return "expected 0 (one per usable CPU) or a count in [1, " + std::to_string(kMaxThreads) + "], found " +
+         std::to_string(requested);
+}
+
 int thread_count(int requested, std::size_t tasks) {
   const int want = requested > 0 ? requested : usable_cpus();
   return static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(want), tasks)));

@@ -61,9 +61,8 @@ Gait mirrored_gait(const SoftBodyModel& model, const Gait& gait) {
 // Every density is meshed as a half and its mirror image (softgait-author's mesh symmetry), so a
 // gait and its left-right swap move the body alike: the same distance, the path mirrored, within
 // the gait's own chaos (the change a 1e-9 m shift of the start makes; the two runs differ only in
-// rounding). On the meshes made whole (bundles before the mirrored mesh), the two travelled up to
-// 6x apart on low (Spearman 0.77 over 24 random genomes at 8000 steps), as much as low and med
-// differed.
+// rounding). A mesh made whole (mesh_symmetry "whole") has a handedness of its own, and the two
+// can travel several times apart on it.
 TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
   ASSERT_TRUE(quadruped_bundle().manifest.mirrored_mesh);
   for (const char* density : {"low", "medlow", "med"}) {
@@ -91,8 +90,8 @@ TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
                      std::to_string(norm(path_c - path_a) / a.distance));
       EXPECT_NEAR(b.distance, a.distance, chaos);
       EXPECT_LE(norm(path_b - path_a), chaos);
-      // The nudge's change is small (measured: at most 1.2% of the distance), so the bound is tight;
-      // on low the two runs agree to the last digits (measured: equal to 9 digits).
+      // The nudge's change is small (nudge_change, recorded), so the bound is tight; on low the two
+      // runs agree to the last digits.
       EXPECT_LT(norm(path_c - path_a), 0.05 * a.distance);
       if (std::string(density) == "low") {
         EXPECT_NEAR(b.distance, a.distance, 1e-9 * a.distance);
@@ -118,8 +117,8 @@ TEST(QuadrupedSim, NoCreepAtRest) {
 // slides, on every density up to high (Coulomb: it slides once the downhill pull m g sin exceeds
 // mu m g cos), under the Coulomb ground contact. Muscles off, default material but for the
 // friction. Measured over the last second (the body's shear settles within about half a second of
-// the ramp's end). At mu 0.3 the Coulomb contact's former active set held at 1.05 mu on every
-// density. Not at the default mu 0.8: on a slope of 37 degrees the body tumbles forward over its
+// the ramp's end). A contact that lets a held node take any tangential impulse holds past mu: the
+// test is what catches it (deformable_solvers.cpp, the friction solve). Not at the default mu 0.8: on a slope of 37 degrees the body tumbles forward over its
 // front feet on the meshes that bend as the finest do (max, and med and high under the nodal
 // element; docs/journal/2026-12-24-coulomb-friction.md), a fall, not a slide.
 namespace {
@@ -211,10 +210,9 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
 
 // Random genomes (gait and properties drawn uniformly within the evolution's bounds, as in a first
 // generation) are simulable with the default settings: at most one in eight diverges on low and on
-// medlow. Under Bullet's contact test, at 4 substeps without retries, two of the eight blew up on
-// medlow (calibrated muscles pull up to 2.2x harder on coarse meshes) and the default max_substeps
-// (16) retried them. With the defaults since 2026-12-17 (2 substeps, contact on the solved
-// velocity) none of the sixteen blew up even without retries (throwaway program).
+// medlow. Calibrated muscles pull up to 2.2x harder on coarse meshes; the default contact (judged on
+// the solved velocity) holds them at 2 substeps, and max_substeps (16) retries a run that blows up
+// anyway. Bullet's contact test needed those retries even at 4 substeps (commit 5cbe0cf).
 TEST(QuadrupedSim, RandomGenomesWithinBoundsRarelyDiverge) {
   for (const char* density : {"low", "medlow"}) {
     const SoftBodyModel& model = quadruped_model(density);
@@ -289,14 +287,11 @@ TEST(QuadrupedSim, DensityInvarianceOfHeight) {
 // Each muscle, fired alone for 1.5 s on the free body (no gravity, no ground, default material),
 // contracts about the same on low, medlow and med: the bundle's strength calibration
 // (softgait-author) makes a muscle strain each mesh as much as the densest one, and at the default
-// strength matches the coarse meshes to med in the nonlinear material. Measured under the nodal
-// element (the default; its calibration matches at strength 0.05, half the default strength, where
-// every leg muscle has a static equilibrium): all 16 within +-8.4% of their mean (+-8.9% on the meshes
-// made whole). Per tet
-// (2026-12-21, matched at the default strength 0.1): within +-2%. With the linear calibration alone
-// (bundles before 2026-12-21), 15 of 16 were within +-15% and bl_front_r was 15.9% below on low
-// (0.2005 / 0.2415 / 0.2728: at 20-27% strain a coarse mesh stiffens more); uncalibrated, 4 of 16
-// and the worst 2.6x off.
+// strength matches the coarse meshes to med in the nonlinear material. Under the nodal element (the
+// default; its calibration matches at strength 0.05, half the default strength, where every leg
+// muscle has a static equilibrium) every muscle stays within +-10% of its mean, inside the issue's
+// +-15%. The nonlinear calibration is what holds it: the linear one alone (the only one before commit
+// ff0047b) leaves a coarse mesh too stiff at 20-27% strain.
 // On the ground: the next test.
 TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
   const char* densities[] = {"low", "medlow", "med"};
@@ -340,9 +335,8 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameAtEveryDensity) {
 
 // On the ground too (softgait-evolve fidelity's measure: settled with muscles off, then each muscle
 // fired alone, default material, friction 0.8), every muscle contracts within +-15% of its mean
-// across low, medlow and med, and a muscle and its mirror image contract alike. Measured on the
-// mirrored meshes: worst bl_back_l/r, +-14.7%. On the meshes made whole, 13 of 16 (worst belly_l
-// +19.7% on low), a muscle and its mirror image up to 14% apart on one density.
+// across low, medlow and med, and a muscle and its mirror image contract alike (to 0.1%: the meshes
+// are mirrored, see AGaitAndItsMirrorImage...). Each contraction is recorded (RecordProperty).
 TEST(QuadrupedSim, EveryMuscleContractsTheSameOnTheGroundAtEveryDensity) {
   const char* bundle = std::getenv("SOFTGAIT_QUADRUPED_BUNDLE");
   ASSERT_NE(bundle, nullptr) << "SOFTGAIT_QUADRUPED_BUNDLE is not set (run the test through ctest)";
@@ -380,8 +374,7 @@ TEST(QuadrupedSim, EveryMuscleContractsTheSameOnTheGroundAtEveryDensity) {
 // The author's nonlinear calibration rests on its static solve giving the contraction the
 // simulation settles to: each of the two muscles fired alone on the free body (default material) on
 // low and med at the strength the calibration matches at, static against 90 simulated steps, under
-// either elastic formulation. Measured: they agree to 4 digits (tet: bl_front_r on low 0.2668 both
-// at strength 0.1).
+// either elastic formulation: they agree to 0.2% (both recorded).
 TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
   const Material material;
   for (const Elasticity elasticity : {Elasticity::Tet, Elasticity::NodalBlend})
@@ -413,9 +406,8 @@ TEST(QuadrupedSim, CalibrationStaticSolveGivesTheSimulatedContraction) {
   }
 }
 
-// A hand-written gait walks at least half a body length in 8000 steps on the coarse mesh, upright.
-// Measured on the mirrored low: 0.95 m (1.15 m body). On the low made whole (bundles before the
-// mirrored mesh) it walked 2.41 m, and its left-right swap 0.65 m: that mesh's handedness.
+// A hand-written gait walks at least half a body length in 8000 steps on the coarse mesh, upright
+// (the distance is recorded, distance_m).
 TEST(QuadrupedSim, LegWaveWalksHalfABodyLengthOnLow) {
   const SoftBodyModel& model = quadruped_model("low");
   SimSettings s;
@@ -425,8 +417,8 @@ TEST(QuadrupedSim, LegWaveWalksHalfABodyLengthOnLow) {
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
   RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
-  // Upright all the way (Posture): a flattened body cannot pass by sliding. Measured: its centre
-  // of mass never below 0.85 of its rest height, no tet inverted.
+  // Upright all the way (Posture, its lowest centre of mass recorded as min_com_ratio): a flattened
+  // body cannot pass by sliding. 0.6 of the rest height stays clear of a collapse (0.5).
   EXPECT_GT(posture.min_com_ratio, 0.6);
   EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   EXPECT_GE(r.distance, 0.5 * model.rest_box().size().x);

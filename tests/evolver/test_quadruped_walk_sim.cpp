@@ -21,11 +21,9 @@ TEST(QuadrupedSimSlow, LegWaveWalksHalfABodyLengthOnMed) {
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("distance_m", std::to_string(r.distance));
   RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
-  // Upright all the way (Posture): measured on the mirrored med (958 vertices) under the nodal
-  // element and the Coulomb contact, it walks 0.74 m (1.15 m body), its centre of mass dips to 0.71
-  // of its rest height and 4 of 3210 tets invert for a moment, against a collapse at 0.5
-  // (SimSettings limits). On the med made whole (bundles before the mirrored mesh) it walked
-  // 2.94 m, and per tet with Bullet's contact 2.85 m.
+  // Upright all the way (Posture): its centre of mass (min_com_ratio, recorded) stays above 0.6 of
+  // its rest height, clear of a collapse at 0.5 (SimSettings limits), and a few tets may invert for
+  // a moment. The distance is recorded too (distance_m).
   EXPECT_GT(posture.min_com_ratio, 0.6);
   EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   EXPECT_GE(r.distance, 0.5 * model.rest_box().size().x);

@@ -157,7 +157,7 @@ TEST(Replay, SimResultIsBitwiseSimulate) {
 
 // A stiff body with damping below half the substep is unstable (material.h): the simulation retries
 // with more substeps (max_substeps), and the replay shows that run, bitwise, not the attempt that
-// blew up. Measured: this one blows up at the default 2 substeps and runs at 4.
+// blew up. This one blows up at the default 2 substeps and holds at more (both asserted below).
 TEST(Replay, ShowsTheRunARetryEndedWith) {
   const Fixture& f = walk();
   Material stiff;

@@ -213,9 +213,8 @@ TEST(Simulate, DivergenceIsData) {
     EXPECT_LE(r.steps_done, 50);
   }
   {
-    // Stiff and damped below half the substep (material.h): explicit elasticity blows up. (Until
-    // 2026-12-17 this block used 1e10 Pa at the default damping, which no longer blows up at 2
-    // substeps.)
+    // Stiff and damped below half the substep (material.h): explicit elasticity blows up. Stiffness
+    // alone does not: the default damping holds even 1e10 Pa at 2 substeps.
     Material stiff;
     stiff.shear_modulus = 1e6;
     stiff.damping = 0.0015;
@@ -302,7 +301,7 @@ TEST(Simulate, NodalElasticityIsStableAndConservesMomentum) {
     std::printf("%s: max angular momentum / scale %.2e, best-fit rotation up to %.2f deg\n", name.c_str(), max_spin, max_angle);
     EXPECT_EQ(r.substeps, s.substeps);
     EXPECT_LT(norm(r.com_end - r.com_start), 0.01);
-    EXPECT_LT(max_spin, 0.002);  // measured 2.8e-4 (tet) and 2.5e-4 (nodal)
+    EXPECT_LT(max_spin, 0.002);  // several times what either formulation gives (recorded above)
   }
   SimSettings g = voxel_settings();
   g.elasticity = Elasticity::NodalBlend;

@@ -24,7 +24,7 @@ TEST(SimulateSlow, TravellingWaveWalksOneBodyLength) {
   const SimResult r = simulate(model, Material{}, quadruped_travelling_wave(0.5), s, std::ref(posture));
   ASSERT_EQ(r.status, SimStatus::Ok) << r.diverged_reason;
   RecordProperty("min_com_ratio", std::to_string(posture.min_com_ratio));
-  EXPECT_GT(posture.min_com_ratio, 0.6);  // upright all the way (Posture; measured 0.96)
+  EXPECT_GT(posture.min_com_ratio, 0.6);  // upright all the way (Posture; recorded above)
   EXPECT_LE(posture.max_inverted, model.tet_count() / 200);
   const double body_length = model.rest_box().size().x;
   RecordProperty("distance_m", std::to_string(r.distance));

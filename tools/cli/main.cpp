@@ -51,6 +51,9 @@ std::vector<DensitySpec> parse_densities(const std::string& text) {
 
 }  // namespace
 
+// Declares each subcommand's options beside the variables they fill (CLI11 binds options by
+// reference, so they live here) and hands the parsed command to the library: a table of options
+// more than logic, long by nature.
 int main(int argc, char** argv) {
   CLI::App app{"softgait-author: turn a surface model into a softgait bundle (tet meshes at several densities, "
                "muscles, previews)"};
@@ -108,7 +111,8 @@ int main(int argc, char** argv) {
   build->add_flag("--no-previews", no_previews, "Skip rendering previews/");
   build->add_option("--calibration", calibration,
                     "Muscle strength calibration, overriding the spec's muscles.calibration: nonlinear or linear "
-                    "(the only one before 2026-12-21)")
+                    "(the linear-elastic match alone: for a body whose nonlinear solve does not converge, or to rebuild "
+                    "a bundle calibrated so)")
       ->check(CLI::IsMember({"nonlinear", "linear"}));
   const char* const elasticity_help =
       "Elastic formulation the muscles are calibrated for, overriding the spec's muscles.elasticity: tet or nodal "

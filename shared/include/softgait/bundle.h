@@ -31,7 +31,7 @@ struct DensityInfo {
 };
 
 /// How the author set the muscles' strength scales (`bundle.json`'s "muscle_calibration"; absent
-/// in bundles without muscles and in bundles written before 2026-12-22).
+/// in bundles without muscles and in bundles written before commit 4873d2b).
 struct MuscleCalibration {
   std::string method;           ///< "linear" or "nonlinear"
   std::string reference;        ///< the density whose scales are 1 (the one with the most vertices)

@@ -4,12 +4,22 @@
 /// numbers, never on the threads, when every task writes only its own slot.
 #include <cstddef>
 #include <functional>
+#include <string>
 
 namespace softgait {
 
 /// CPUs this process may run on: its affinity mask (taskset, a batch scheduler's cgroup pinning),
 /// at least 1; not the machine's core count.
 int usable_cpus();
+
+/// The most threads a user may ask for: far above the CPUs of any machine softgait runs on, so a
+/// larger count is a typo.
+inline constexpr int kMaxThreads = 4096;
+
+/// Empty when `requested` is a thread count a user may ask for: 0 (one per usable CPU) or 1 to
+/// kMaxThreads; else what is wrong, "expected 0 (one per usable CPU) or a count in [1, 4096], found
+/// -2", for the caller to prefix with the setting's name (the CLI's --threads, Python's threads=).
+std::string thread_request_error(long long requested);
 
 /// Threads to run `tasks` tasks on for a request of `requested` (0: usable_cpus()): at most one
 /// per task, at least 1.

@@ -194,15 +194,9 @@ std::array<Vec3, 8> corners(const Box3& b) {
   return out;
 }
 
-Frame frame_camera(const Scene& scene, const Camera& camera) {
-  Frame fr;
-  fr.ss = std::max(1, std::min(camera.supersample, kMaxInternalSide / std::max(camera.width, camera.height)));
-  fr.width = camera.width * fr.ss;
-  fr.height = camera.height * fr.ss;
-  fr.perspective = camera.projection == Projection::Perspective;
-  basis(camera, &fr);
-
-  const Box3 content = bounds(scene);
+// The box a camera frames: its framing box or the scene's content, the ground's height included,
+// and a unit cube around a single point.
+Box3 framed_box(const Scene& scene, const Camera& camera, const Box3& content) {
   Box3 box = camera.framing ? *camera.framing : content;
   if (scene.ground) {
     box.lo.y = std::min(box.lo.y, scene.ground->height);
@@ -212,30 +206,17 @@ Frame frame_camera(const Scene& scene, const Camera& camera) {
     box.lo -= Vec3{0.5, 0.5, 0.5};
     box.hi += Vec3{0.5, 0.5, 0.5};
   }
-  const Vec3 c = box.centre();
-  const double radius = 0.5 * box.diagonal();
-  const double aspect = static_cast<double>(camera.width) / camera.height;
-  const double fill = 1.0 - 2.0 * camera.margin;
-  const auto box_corners = corners(box);
+  return box;
+}
 
-  // Eye distance: perspective needs every corner inside the field of view; ortho only needs the
-  // eye outside the box.
-  double d = 3.0 * radius;
-  double tan_y = 0, tan_x = 0;
-  if (fr.perspective) {
-    tan_y = std::tan(camera.fov_y_deg * kPi / 360.0);
-    tan_x = tan_y * aspect;
-    d = 1.05 * radius;
-    for (Vec3 p : box_corners) {
-      const Vec3 q = p - c;
-      const double x = dot(q, fr.right), y = dot(q, fr.up), z = dot(q, fr.forward);
-      d = std::max(d, std::max(std::abs(x) / (tan_x * fill), std::abs(y) / (tan_y * fill)) - z);
-    }
-  }
-  fr.eye = c - fr.forward * d;
-  fr.bias = 0.004 * radius;
+// The image window in view coordinates (tangents for perspective): centre (mx, my), size w x h.
+struct Window {
+  double mx, my, w, h;
+};
 
-  // Window: tight around the projected box (off-axis for perspective), then margin and aspect.
+// Window tight around the projected box (off-axis for perspective), then margin and aspect.
+Window frame_window(const Frame& fr, const std::array<Vec3, 8>& box_corners, double radius, double d, double fill,
+                    double aspect) {
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (Vec3 p : box_corners) {
     const Vec3 q = p - fr.eye;
@@ -253,38 +234,31 @@ Frame frame_camera(const Scene& scene, const Camera& camera) {
     w = h * aspect;
   else
     h = w / aspect;
-  const double mx = 0.5 * (x0 + x1), my = 0.5 * (y0 + y1);
+  return {0.5 * (x0 + x1), 0.5 * (y0 + y1), w, h};
+}
 
-  // Ground slab around the framed region, snapped to the grid.
-  std::vector<Vec3> depth_points(box_corners.begin(), box_corners.end());
-  for (Vec3 p : corners(content)) depth_points.push_back(p);
-  if (scene.ground) {
-    const Ground& g = *scene.ground;
-    const Vec3 s = box.size();
-    const double extent = std::max({s.x, s.z, s.y});
-    // A perspective ground reaches further and fades into the background before its edge.
-    const double pad = (fr.perspective ? 1.5 : 0.6) * extent;
-    double spacing = g.grid_spacing > 0 ? g.grid_spacing : nice_step((std::max(s.x, s.z) + 2 * pad) / 14.0);
-    while ((std::max(s.x, s.z) + 2 * pad) / spacing > 400) spacing *= 2;  // keep the grid legible
-    fr.spacing = spacing;
-    fr.gx0 = std::floor((box.lo.x - pad) / spacing) * spacing;
-    fr.gx1 = std::ceil((box.hi.x + pad) / spacing) * spacing;
-    fr.gz0 = std::floor((box.lo.z - pad) / spacing) * spacing;
-    fr.gz1 = std::ceil((box.hi.z + pad) / spacing) * spacing;
-    fr.thickness = 0.25 * extent;
-    const Box3 slab{{fr.gx0, g.height - fr.thickness, fr.gz0}, {fr.gx1, g.height, fr.gz1}};
-    for (Vec3 p : corners(slab)) depth_points.push_back(p);
-  }
-  double box_far = 0;
-  for (Vec3 p : box_corners) box_far = std::max(box_far, norm(p - fr.eye));
-  fr.fog_start = box_far;
-  fr.fog_end = box_far + 1.2 * box.size().x + 0.6 * box.size().z + 0.5 * radius;
-  double dmin = 1e300, dmax = -1e300;
-  for (Vec3 p : depth_points) {
-    const double z = dot(p - fr.eye, fr.forward);
-    dmin = std::min(dmin, z), dmax = std::max(dmax, z);
-  }
+// Ground slab around the framed region, snapped to the grid: sets the frame's grid and adds the
+// slab's corners to `depth_points`.
+void frame_ground(const Ground& g, const Box3& box, Frame& fr, std::vector<Vec3>& depth_points) {
+  const Vec3 s = box.size();
+  const double extent = std::max({s.x, s.z, s.y});
+  // A perspective ground reaches further and fades into the background before its edge.
+  const double pad = (fr.perspective ? 1.5 : 0.6) * extent;
+  double spacing = g.grid_spacing > 0 ? g.grid_spacing : nice_step((std::max(s.x, s.z) + 2 * pad) / 14.0);
+  while ((std::max(s.x, s.z) + 2 * pad) / spacing > 400) spacing *= 2;  // keep the grid legible
+  fr.spacing = spacing;
+  fr.gx0 = std::floor((box.lo.x - pad) / spacing) * spacing;
+  fr.gx1 = std::ceil((box.hi.x + pad) / spacing) * spacing;
+  fr.gz0 = std::floor((box.lo.z - pad) / spacing) * spacing;
+  fr.gz1 = std::ceil((box.hi.z + pad) / spacing) * spacing;
+  fr.thickness = 0.25 * extent;
+  const Box3 slab{{fr.gx0, g.height - fr.thickness, fr.gz0}, {fr.gx1, g.height, fr.gz1}};
+  for (Vec3 p : corners(slab)) depth_points.push_back(p);
+}
 
+// The view matrix from the frame's eye and basis, and the projection of `window` between the
+// depths dmin and dmax of everything drawn (d: the eye's distance from the box centre).
+void frame_matrices(Frame& fr, const Window& window, double d, double radius, double dmin, double dmax) {
   Mat4& v = fr.view;
   const Vec3 r = fr.right, u = fr.up, f = fr.forward, e = fr.eye;
   // clang-format off
@@ -295,6 +269,7 @@ Frame frame_camera(const Scene& scene, const Camera& camera) {
   // clang-format on
 
   Mat4& p = fr.projection;
+  const double mx = window.mx, my = window.my, w = window.w, h = window.h;
   double l = mx - w / 2, rt = mx + w / 2, b = my - h / 2, t = my + h / 2;
   if (fr.perspective) {
     const double far = dmax * 1.02 + 1e-9;
@@ -319,6 +294,54 @@ Frame frame_camera(const Scene& scene, const Camera& camera) {
     // clang-format on
   }
   fr.view_projection = multiply(fr.projection, fr.view);
+}
+
+Frame frame_camera(const Scene& scene, const Camera& camera) {
+  Frame fr;
+  fr.ss = std::max(1, std::min(camera.supersample, kMaxInternalSide / std::max(camera.width, camera.height)));
+  fr.width = camera.width * fr.ss;
+  fr.height = camera.height * fr.ss;
+  fr.perspective = camera.projection == Projection::Perspective;
+  basis(camera, &fr);
+
+  const Box3 content = bounds(scene);
+  const Box3 box = framed_box(scene, camera, content);
+  const Vec3 c = box.centre();
+  const double radius = 0.5 * box.diagonal();
+  const double aspect = static_cast<double>(camera.width) / camera.height;
+  const double fill = 1.0 - 2.0 * camera.margin;
+  const auto box_corners = corners(box);
+
+  // Eye distance: perspective needs every corner inside the field of view; ortho only needs the
+  // eye outside the box.
+  double d = 3.0 * radius;
+  if (fr.perspective) {
+    const double tan_y = std::tan(camera.fov_y_deg * kPi / 360.0);
+    const double tan_x = tan_y * aspect;
+    d = 1.05 * radius;
+    for (Vec3 p : box_corners) {
+      const Vec3 q = p - c;
+      const double x = dot(q, fr.right), y = dot(q, fr.up), z = dot(q, fr.forward);
+      d = std::max(d, std::max(std::abs(x) / (tan_x * fill), std::abs(y) / (tan_y * fill)) - z);
+    }
+  }
+  fr.eye = c - fr.forward * d;
+  fr.bias = 0.004 * radius;
+  const Window window = frame_window(fr, box_corners, radius, d, fill, aspect);
+
+  std::vector<Vec3> depth_points(box_corners.begin(), box_corners.end());
+  for (Vec3 p : corners(content)) depth_points.push_back(p);
+  if (scene.ground) frame_ground(*scene.ground, box, fr, depth_points);
+  double box_far = 0;
+  for (Vec3 p : box_corners) box_far = std::max(box_far, norm(p - fr.eye));
+  fr.fog_start = box_far;
+  fr.fog_end = box_far + 1.2 * box.size().x + 0.6 * box.size().z + 0.5 * radius;
+  double dmin = 1e300, dmax = -1e300;
+  for (Vec3 p : depth_points) {
+    const double z = dot(p - fr.eye, fr.forward);
+    dmin = std::min(dmin, z), dmax = std::max(dmax, z);
+  }
+  frame_matrices(fr, window, d, radius, dmin, dmax);
   return fr;
 }
 
@@ -606,23 +629,11 @@ Renderer& Renderer::operator=(Renderer&& other) noexcept {
   return *this;
 }
 
-Image Renderer::render(const Scene& scene, const Camera& camera) {
-  if (!m_impl) throw Error("render: Renderer was moved from");
-  validate(scene, camera);
-  const Frame fr = frame_camera(scene, camera);
-  Impl& im = *m_impl;
-  const size_t bytes_needed = static_cast<size_t>(fr.width) * fr.height * 4;
-  // A new size gets a new buffer (not a resize), so one huge frame does not pin its memory.
-  if (im.buffer.size() != bytes_needed) std::vector<uint8_t>(bytes_needed).swap(im.buffer);
-  if (!OSMesaMakeCurrent(im.context, im.buffer.data(), GL_UNSIGNED_BYTE, fr.width, fr.height))
-    throw Error("render: OSMesaMakeCurrent failed for a " + std::to_string(fr.width) + " x " +
-                std::to_string(fr.height) + " buffer");
-  if (im.scratch.vbo == 0) glGenBuffers(1, &im.scratch.vbo);  // freed with the context
-  glBindBuffer(GL_ARRAY_BUFFER, im.scratch.vbo);
-  while (glGetError() != GL_NO_ERROR) {
-  }
+namespace {
 
-  // Every piece of state is set here: nothing depends on what an earlier frame left behind.
+// Sets every piece of GL state the frame uses (nothing depends on what an earlier frame left
+// behind) and clears the buffers to the background; returns the background as drawn.
+Colour begin_frame(const Scene& scene, const Frame& fr) {
   glViewport(0, 0, fr.width, fr.height);
   glDisable(GL_LIGHTING);
   glDisable(GL_FOG);
@@ -648,11 +659,15 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
   glClearStencil(0);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
 
+  return bg;
+}
+
+// The ground and the opaque meshes, with their edges.
+void draw_opaque(const Scene& scene, const Frame& fr, const Lights& lights, const Colour& bg, Scratch& scratch) {
   glMatrixMode(GL_PROJECTION);
   glLoadMatrixd(fr.projection.m.data());
   glMatrixMode(GL_MODELVIEW);
   glLoadMatrixd(fr.view.m.data());
-  const Lights lights(fr);
 
   // Filled polygons are pushed back so edges and grid lines drawn at the same depth win.
   glPolygonOffset(1.0f, 1.0f);
@@ -667,30 +682,33 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
       glEnable(GL_FOG);
     }
     glEnable(GL_POLYGON_OFFSET_FILL);
-    draw_ground(scene, fr, im.scratch);
+    draw_ground(scene, fr, scratch);
     glDisable(GL_FOG);
   }
 
   for (const MeshItem& item : scene.meshes) {
     if (item.colour.a < 1) continue;
     glEnable(GL_POLYGON_OFFSET_FILL);
-    draw(im.scratch, GL_TRIANGLES, mesh_triangles(item, fr, lights, im.scratch));
+    draw(scratch, GL_TRIANGLES, mesh_triangles(item, fr, lights, scratch));
     glDisable(GL_POLYGON_OFFSET_FILL);
     if (item.draw_edges && item.edge_width_px > 0) {
       glLineWidth(item.edge_width_px * fr.ss);
-      draw(im.scratch, GL_LINES, mesh_edges(item, 1.0, im.scratch));
+      draw(scratch, GL_LINES, mesh_edges(item, 1.0, scratch));
     }
   }
 
+}
+
+void draw_overlay(const Scene& scene, const Frame& fr, Scratch& scratch) {
   // Lines and markers in window coordinates: glOrtho(0, W, 0, H, 0, -1) maps z to window depth.
   glMatrixMode(GL_PROJECTION);
   glLoadIdentity();
   glOrtho(0, fr.width, 0, fr.height, 0, -1);
   glMatrixMode(GL_MODELVIEW);
   glLoadIdentity();
-  draw(im.scratch, GL_TRIANGLES,
+  draw(scratch, GL_TRIANGLES,
        overlay(
-           scene, fr, [](const Line&) { return 1.0; }, [](const Marker&) { return 1.0; }, im.scratch));
+           scene, fr, [](const Line&) { return 1.0; }, [](const Marker&) { return 1.0; }, scratch));
   // Hidden parts, faint: only where something nearer covers them, each pixel blended once.
   glClear(GL_STENCIL_BUFFER_BIT);
   glEnable(GL_STENCIL_TEST);
@@ -699,15 +717,18 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
   glEnable(GL_BLEND);
   glDepthFunc(GL_GREATER);
   glDepthMask(GL_FALSE);
-  draw(im.scratch, GL_TRIANGLES,
+  draw(scratch, GL_TRIANGLES,
        overlay(
            scene, fr, [](const Line& l) { return std::clamp(l.hidden_opacity, 0.0f, 1.0f); },
-           [](const Marker& m) { return std::clamp(m.hidden_opacity, 0.0f, 1.0f); }, im.scratch));
+           [](const Marker& m) { return std::clamp(m.hidden_opacity, 0.0f, 1.0f); }, scratch));
   glDepthMask(GL_TRUE);
   glDepthFunc(GL_LEQUAL);
   glDisable(GL_STENCIL_TEST);
   glDisable(GL_BLEND);
 
+}
+
+void draw_translucent(const Scene& scene, const Frame& fr, const Lights& lights, Scratch& scratch) {
   // Translucent meshes: only their nearest layer is blended (a depth-only pass first), which
   // reads better than a stack of overlapping shells and needs no sorting.
   glMatrixMode(GL_PROJECTION);
@@ -717,25 +738,29 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
   for (const MeshItem& item : scene.meshes) {
     if (!(item.colour.a < 1)) continue;
     // Copied: the scratch vertices are reused between the two passes below.
-    const std::vector<Vertex> tris = mesh_triangles(item, fr, lights, im.scratch);
+    const std::vector<Vertex> tris = mesh_triangles(item, fr, lights, scratch);
     glEnable(GL_POLYGON_OFFSET_FILL);
     glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
-    draw(im.scratch, GL_TRIANGLES, tris);
+    draw(scratch, GL_TRIANGLES, tris);
     glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
     glEnable(GL_BLEND);
     glDepthMask(GL_FALSE);
     glDepthFunc(GL_EQUAL);
-    draw(im.scratch, GL_TRIANGLES, tris);
+    draw(scratch, GL_TRIANGLES, tris);
     glDepthFunc(GL_LEQUAL);
     glDisable(GL_POLYGON_OFFSET_FILL);
     if (item.draw_edges && item.edge_width_px > 0) {
       glLineWidth(item.edge_width_px * fr.ss);
-      draw(im.scratch, GL_LINES,
-           mesh_edges(item, std::max(0.5, static_cast<double>(item.colour.a)), im.scratch));
+      draw(scratch, GL_LINES,
+           mesh_edges(item, std::max(0.5, static_cast<double>(item.colour.a)), scratch));
     }
     glDepthMask(GL_TRUE);
     glDisable(GL_BLEND);
   }
+}
+
+// Waits for GL and throws Error on any error it recorded.
+void finish_frame() {
   glFinish();
   const GLenum gl_error = glGetError();
   if (gl_error != GL_NO_ERROR)
@@ -745,19 +770,21 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
       return std::string(buf);
     }());
 
+}
+
+Image downsample(const Frame& fr, const Camera& camera, const std::vector<uint8_t>& buffer, std::vector<unsigned>& sum) {
   // Box-filter ss x ss blocks; OSMesa's rows run bottom-up, the image's top-down.
   Image image;
   image.width = camera.width;
   image.height = camera.height;
   image.rgba.resize(static_cast<size_t>(image.width) * image.height * 4);
   const int ss = fr.ss, n = ss * ss;
-  std::vector<unsigned>& sum = im.sums;
   sum.resize(static_cast<size_t>(image.width) * 3);
   for (int y = 0; y < image.height; ++y) {
     std::fill(sum.begin(), sum.end(), 0u);
     for (int j = 0; j < ss; ++j) {
       const uint8_t* row =
-          im.buffer.data() + static_cast<size_t>(fr.height - 1 - (y * ss + j)) * fr.width * 4;
+          buffer.data() + static_cast<size_t>(fr.height - 1 - (y * ss + j)) * fr.width * 4;
       for (int x = 0; x < image.width; ++x)
         for (int i = 0; i < ss; ++i) {
           const uint8_t* px = row + static_cast<size_t>(x * ss + i) * 4;
@@ -770,6 +797,34 @@ Image Renderer::render(const Scene& scene, const Camera& camera) {
       out[3] = 255;
     }
   }
+  return image;
+}
+
+}  // namespace
+
+Image Renderer::render(const Scene& scene, const Camera& camera) {
+  if (!m_impl) throw Error("render: Renderer was moved from");
+  validate(scene, camera);
+  const Frame fr = frame_camera(scene, camera);
+  Impl& im = *m_impl;
+  const size_t bytes_needed = static_cast<size_t>(fr.width) * fr.height * 4;
+  // A new size gets a new buffer (not a resize), so one huge frame does not pin its memory.
+  if (im.buffer.size() != bytes_needed) std::vector<uint8_t>(bytes_needed).swap(im.buffer);
+  if (!OSMesaMakeCurrent(im.context, im.buffer.data(), GL_UNSIGNED_BYTE, fr.width, fr.height))
+    throw Error("render: OSMesaMakeCurrent failed for a " + std::to_string(fr.width) + " x " +
+                std::to_string(fr.height) + " buffer");
+  if (im.scratch.vbo == 0) glGenBuffers(1, &im.scratch.vbo);  // freed with the context
+  glBindBuffer(GL_ARRAY_BUFFER, im.scratch.vbo);
+  while (glGetError() != GL_NO_ERROR) {
+  }
+
+  const Colour bg = begin_frame(scene, fr);
+  const Lights lights(fr);
+  draw_opaque(scene, fr, lights, bg, im.scratch);
+  draw_overlay(scene, fr, im.scratch);
+  draw_translucent(scene, fr, lights, im.scratch);
+  finish_frame();
+  Image image = downsample(fr, camera, im.buffer, im.sums);
   for (const TextLabel& label : scene.labels)
     draw_text(image, label.x, label.y, label.text, label.colour, label.scale);
   return image;

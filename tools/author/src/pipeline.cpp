@@ -334,7 +334,7 @@ std::string format_report(const BuildReport& r) {
       out += ", coarser densities matched to " + c.match + " at strength " + format_double(c.matched_strength);
     out += "\n";
   } else if (r.muscles > 0) {
-    out += "muscle calibration: not recorded (a bundle written before 2026-12-22)\n";
+    out += "muscle calibration: not recorded (a bundle written before commit 4873d2b)\n";
   }
   char line[320];
   std::snprintf(line, sizeof line, "%-10s %8s %8s %8s %8s %10s %10s %9s %12s %12s %9s\n", "density", "target",

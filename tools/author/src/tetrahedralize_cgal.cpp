@@ -831,30 +831,7 @@ class Searcher {
     Mesher* mesher = &m_first;
     std::string failures;  // each mesher's reason, for the error when none passes
     if (m_quality.protect_features) {
-      // The fewest vertices the protected features allow: the count at the coarsest size.
-      // A probe stopped by its budget says only that the floor is above it: probed again, with a
-      // larger budget, once a target may need more vertices.
-      if (m_floor < 0 || (m_floor_stopped && refine_budget(target, options) > m_floor_budget)) {
-        m_floor_budget = refine_budget(target, options);
-        m_floor_stopped = false;
-        ++runs;
-        try {
-          m_first.refine(m_first.diagonal(), m_floor_complex, m_floor_budget);
-          m_floor = m_first.count(m_floor_complex);
-          m_first_samples.push_back({m_first.diagonal(), static_cast<int>(m_floor)});
-          m_floor_exact = std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() -
-                                   1) <= kExactVolume;
-          m_floor_failure.clear();
-        } catch (const Error& e) {
-          // Stopped by the budget (probed again, with a larger one, once a target may need more
-          // vertices) or failed outright (not probed again): the protected mesher is not used.
-          m_floor_stopped = dynamic_cast<const BudgetReached*>(&e) != nullptr;
-          m_floor = std::numeric_limits<long long>::max();
-          m_floor_complex = Complex();
-          m_floor_exact = false;
-          m_floor_failure = "with features: " + reason(e);
-        }
-      }
+      probe_floor(target, options, runs);
       failures = m_floor_failure;
       if (m_floor > target * (1 + options.tolerance)) mesher = &plain();
     }
@@ -951,23 +928,54 @@ class Searcher {
     if (deviation(vertices, target) > options.tolerance)
       throw Error(kWhere, 0, "optimization changed the vertex count to " + std::to_string(vertices) +
                                  " (target " + std::to_string(target) + ")");
-    if (report) {
-      report->target_vertices = target;
-      report->vertices = vertices;
-      report->cell_size = size;
-      report->seed = seed;
-      report->cell_size_fraction = size / mesher->diagonal();
-      report->features_protected = mesher->quality().protect_features;
-      report->manifold = mesher->quality().manifold;
-      report->remesh_edge_length = remesh_length;
-      report->runs = runs;
-      report->exponent = exponent;
-      report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    }
+    if (report) fill_report(*report, target, vertices, size, seed, *mesher, remesh_length, runs, exponent, start);
     return mesh;
   }
 
  private:
+  // The fewest vertices the protected features allow (m_floor): the count at the coarsest size. A
+  // probe stopped by its budget says only that the floor is above it: probed again, with a larger
+  // budget, once a target may need more vertices. Adds its refinements to `runs`.
+  void probe_floor(int target, const TargetOptions& options, int& runs) {
+    if (m_floor < 0 || (m_floor_stopped && refine_budget(target, options) > m_floor_budget)) {
+      m_floor_budget = refine_budget(target, options);
+      m_floor_stopped = false;
+      ++runs;
+      try {
+        m_first.refine(m_first.diagonal(), m_floor_complex, m_floor_budget);
+        m_floor = m_first.count(m_floor_complex);
+        m_first_samples.push_back({m_first.diagonal(), static_cast<int>(m_floor)});
+        m_floor_exact = std::abs(volume(extract(m_floor_complex)) * m_first.copies() / m_first.enclosed_volume() -
+                                 1) <= kExactVolume;
+        m_floor_failure.clear();
+      } catch (const Error& e) {
+        // Stopped by the budget (probed again, with a larger one, once a target may need more
+        // vertices) or failed outright (not probed again): the protected mesher is not used.
+        m_floor_stopped = dynamic_cast<const BudgetReached*>(&e) != nullptr;
+        m_floor = std::numeric_limits<long long>::max();
+        m_floor_complex = Complex();
+        m_floor_exact = false;
+        m_floor_failure = "with features: " + reason(e);
+      }
+    }
+  }
+
+  static void fill_report(TargetReport& report, int target, int vertices, double size, unsigned seed,
+                          const Mesher& mesher, double remesh_length, int runs, double exponent,
+                          std::chrono::steady_clock::time_point start) {
+    report.target_vertices = target;
+    report.vertices = vertices;
+    report.cell_size = size;
+    report.seed = seed;
+    report.cell_size_fraction = size / mesher.diagonal();
+    report.features_protected = mesher.quality().protect_features;
+    report.manifold = mesher.quality().manifold;
+    report.remesh_edge_length = remesh_length;
+    report.runs = runs;
+    report.exponent = exponent;
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+
   // The mesher without feature protection (m_first itself when quality.protect_features is off).
   Mesher& plain() {
     if (!m_quality.protect_features) return m_first;

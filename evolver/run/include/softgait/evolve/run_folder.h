@@ -98,8 +98,7 @@ struct GenomeContext {
 /// Throws Error naming the genome file when it is not JSON.
 GenomeContext genome_context(const std::string& genome_file);
 
-/// The files of the run folder `dir`, the one place they are named (its checkpoints, checkpoint.json
-/// and checkpoint.prev.json, are the run layer's internal checkpoint.h).
+/// The files of the run folder `dir`, the one place they are named.
 class RunFolder {
  public:
   explicit RunFolder(std::string dir) : m_dir(std::move(dir)) {}
@@ -111,6 +110,10 @@ class RunFolder {
   std::string individuals_file() const { return file("individuals.csv"); }  ///< a row a member evaluated
   std::string genomes_file() const { return file("genomes.jsonl"); }  ///< each genome of individuals.csv once
   std::string replay_dir() const { return file("replay"); }       ///< where `replay` renders by default
+  /// The newest checkpoint (format and writer: the run layer's checkpoint.h).
+  std::string checkpoint_file() const { return file("checkpoint.json"); }
+  /// The checkpoint checkpoint_file() replaced, resumed from when the newest is missing or damaged.
+  std::string previous_checkpoint_file() const { return file("checkpoint.prev.json"); }
   /// config.json (read_run_config).
   RunConfig config() const { return read_run_config(config_file()); }
   /// log.csv and events.jsonl (read_run).

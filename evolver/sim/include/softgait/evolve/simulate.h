@@ -122,6 +122,13 @@ inline constexpr int kCoulombContactRevision = 2;
 /// The commit that began recording kCoulombContactRevision, named in the refusal of an older record.
 inline constexpr const char* kCoulombContactRevisionCommit = "b9ba38c";
 
+/// SimSettings::steps' bounds, the one rule for a steps setting: the experiment JSON's reader (and
+/// through it the CLI's --steps and Python's steps=) and simulate() both refuse a count outside
+/// them, with the same words. At least one step; the cap (19 simulated days at the default dt)
+/// refuses a typo's run that would never end.
+inline constexpr long kMinSteps = 1;
+inline constexpr long kMaxSteps = 100000000;
+
 /// Settings of one evaluation; the defaults are the evolver's.
 struct SimSettings {
   double dt = 1.0 / 60.0;  ///< s per step (muscle and record resolution)
@@ -133,7 +140,7 @@ struct SimSettings {
   /// shorter step on a fine mesh than on a coarse one, and a calibrated muscle pulls harder on a
   /// coarse mesh (Muscle::strength_scale).
   int max_substeps = 16;
-  long steps = 8000;
+  long steps = 8000;  ///< in [kMinSteps, kMaxSteps]
   bool gravity = true;
   double gravity_accel = 9.81;  ///< m/s^2, along -y
   /// degrees, in [-90, 90]: the ground rises along +x at this angle, simulated in the ground's

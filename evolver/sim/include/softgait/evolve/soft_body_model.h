@@ -64,6 +64,11 @@ class SoftBodyModel {
   const std::vector<std::array<int, 16>>& tet_blocks() const { return m_tet_blocks; }
 
  private:
+  // The constructor's stages, in order; each throws Error on what it checks.
+  void measure_tets();                                 // masses, volumes, rest shape, altitudes
+  void build_adjacency();                              // node adjacency, connectivity, tet block slots
+  void place_muscles(const std::vector<Muscle>& muscles);  // muscle ends and rest lengths
+
   ModelSettings m_settings;
   std::vector<Vec3> m_rest;
   std::vector<std::array<int, 4>> m_tets;
