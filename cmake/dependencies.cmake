@@ -26,6 +26,12 @@ softgait_require(Eigen3_FOUND libeigen3-dev "Eigen 3")
 pkg_check_modules(OSMESA QUIET IMPORTED_TARGET osmesa)
 softgait_require(OSMESA_FOUND libosmesa6-dev "OSMesa")
 
+# CHOLMOD (SuiteSparse): the supernodal Cholesky factorisation of the author's calibration.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+find_library(CHOLMOD_LIBRARY cholmod)
+softgait_require(CHOLMOD_LIBRARY libsuitesparse-dev "CHOLMOD (SuiteSparse)")
+softgait_require(CHOLMOD_INCLUDE_DIR libsuitesparse-dev "CHOLMOD's headers (SuiteSparse)")
+
 find_package(nlohmann_json CONFIG QUIET)
 softgait_require(nlohmann_json_FOUND nlohmann-json3-dev "nlohmann JSON")
 

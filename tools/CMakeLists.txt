@@ -33,7 +33,9 @@ target_sources(softgait_author PRIVATE
   author/src/pipeline.cpp
   author/src/calibration.cpp
 )
-target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render Eigen3::Eigen Threads::Threads)
+target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render Eigen3::Eigen Threads::Threads
+                                              ${CHOLMOD_LIBRARY})
+target_include_directories(softgait_author SYSTEM PRIVATE ${CHOLMOD_INCLUDE_DIR})
 
 add_executable(softgait-author cli/main.cpp)
 target_link_libraries(softgait-author PRIVATE softgait::author softgait_warnings CLI11::CLI11)

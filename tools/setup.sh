@@ -10,6 +10,7 @@ packages=(
   g++ cmake ninja-build pkg-config
   libassimp-dev libcgal-dev libembree-dev libbullet-dev libbullet-extras-dev libeigen3-dev
   libosmesa6-dev libgtest-dev nlohmann-json3-dev libcli11-dev libstb-dev
+  libsuitesparse-dev   # CHOLMOD: the calibration's factorisations
   libopenmpi-dev openmpi-bin ffmpeg
   gnuplot-nox chromium   # fitness plots; the HTML report's browser test
   # The Python module and its tests, for Debian's /usr/bin/python3 (docs/python.md)

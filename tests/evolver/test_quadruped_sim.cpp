@@ -58,6 +58,24 @@ Gait mirrored_gait(const SoftBodyModel& model, const Gait& gait) {
 
 }  // namespace
 
+// On a mesh that is its own mirror image, a muscle and its mirror image have the same strength
+// scales, bit for bit (the author gives the mirror its original's).
+TEST(QuadrupedSim, AMuscleAndItsMirrorImageHaveTheSameStrengthScales) {
+  ASSERT_TRUE(quadruped_bundle().manifest.mirrored_mesh);
+  for (const Density& d : quadruped_bundle().densities) {
+    int pairs = 0;
+    for (const Muscle& m : d.muscles) {
+      const std::string other = mirror_name(m.name);
+      if (other == m.name) continue;
+      const auto it = std::find_if(d.muscles.begin(), d.muscles.end(), [&](const Muscle& x) { return x.name == other; });
+      ASSERT_NE(it, d.muscles.end()) << d.name << ": " << m.name;
+      EXPECT_EQ(it->strength_scale, m.strength_scale) << d.name << ": " << m.name;
+      ++pairs;
+    }
+    EXPECT_EQ(pairs, 16) << d.name;
+  }
+}
+
 // Every density is meshed as a half and its mirror image (softgait-author's mesh symmetry), so a
 // gait and its left-right swap move the body alike: the same distance, the path mirrored, within
 // the gait's own chaos (the change a 1e-9 m shift of the start makes; the two runs differ only in

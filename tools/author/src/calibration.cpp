@@ -2,11 +2,13 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
+#include <Eigen/CholmodSupport>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <mutex>
 #include <new>
 #include <string>
 #include <utility>
@@ -349,8 +351,30 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
   // In pieces, a load across two of them has no static solution (it would read as a huge strain).
   if (!connected(mesh)) throw Error("muscle calibration: the mesh is not one connected piece (expected one body)");
   const SparseMatrix k = stiffness_lower(mesh, nu, elasticity);
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> ldlt(k);
-  if (ldlt.info() != Eigen::Success)
+  // CHOLMOD's supernodal factorisation: on the densest meshes, whose factor under
+  // Elasticity::NodalBlend holds tens of millions of entries, its dense (BLAS) kernels take about
+  // half the time of a simplicial factorisation with the reference BLAS, and less with a tuned one.
+  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> ldlt;
+  ldlt.cholmod().print = 0;  // a failure is reported below, as an Error
+  // CHOLMOD reports running out of memory in its status (and leaves no factor to use).
+  auto check_memory = [&] {
+    if (ldlt.cholmod().status == CHOLMOD_OUT_OF_MEMORY) throw std::bad_alloc();
+  };
+  {
+    // CHOLMOD's ordering may call METIS, which keeps its random state in a global (reseeded on
+    // each call): one analysis at a time keeps the ordering, and so the bits, independent of the
+    // threads.
+    static std::mutex analysis;
+    const std::lock_guard<std::mutex> lock(analysis);
+    ldlt.analyzePattern(k);
+  }
+  check_memory();
+  const bool analysed = ldlt.cholmod().status >= CHOLMOD_OK;
+  if (analysed) {
+    ldlt.factorize(k);
+    check_memory();
+  }
+  if (!analysed || ldlt.cholmod().status < CHOLMOD_OK || ldlt.info() != Eigen::Success)
     throw Error("muscle calibration: the stiffness matrix at Poisson ratio " + format_double(nu) + " could not be factored");
   const std::vector<double> volumes = lumped_volumes(mesh);
   std::vector<double> out;

@@ -1,5 +1,6 @@
 #include "softgait/author/pipeline.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cmath>
@@ -181,6 +182,19 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   } catch (const Error& e) {
     throw Error(spec_file, 0, std::string("muscles: ") + e.what());  // the spec's muscles are what failed
   }
+  // On a mesh that is its own mirror image a mirrored muscle is its original's exact image, so their
+  // scales are equal but for the solves' rounding (about 1e-13): the mirror takes its original's,
+  // and a gait and its mirror image run on mirrored forces to the last bit.
+  if (manifest.mirrored_mesh)
+    for (Density& d : densities)
+      for (const ResolvedMuscle& m : muscles) {
+        if (m.mirror_of.empty()) continue;
+        const auto named = [&d](const std::string& name) {
+          return std::find_if(d.muscles.begin(), d.muscles.end(), [&](const Muscle& x) { return x.name == name; });
+        };
+        const auto mirror = named(m.name), original = named(m.mirror_of);
+        if (mirror != d.muscles.end() && original != d.muscles.end()) mirror->strength_scale = original->strength_scale;
+      }
   return static_cast<int>(muscles.size());
 }
 

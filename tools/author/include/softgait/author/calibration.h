@@ -15,14 +15,13 @@
 
 namespace softgait::author {
 
-/// The largest mesh calibrated (its sparse factorization grows about as vertices^2.2; at 10 000
-/// vertices one takes about 4 s per tet. Under Elasticity::NodalBlend each node couples to its
-/// neighbours' neighbours, so the factor is larger: the shipped robot's build with a 9 996-vertex
-/// max took about 75 s instead of 17 s).
+/// The largest mesh calibrated. Its sparse factorisation grows about as vertices^2.2, and under
+/// Elasticity::NodalBlend each node couples to its neighbours' neighbours, so the factor holds about
+/// 3 times the entries it has per tet (performance.md has what a build costs).
 inline constexpr int kMaxCalibrationVertices = 60000;
 
-/// The largest mesh calibrated in the nonlinear material (a Newton solve per muscle and Poisson
-/// ratio; the solve's first version took about 0.4 s a muscle at 975 vertices and 10 s at 2977).
+/// The largest mesh calibrated in the nonlinear material: a Newton solve per muscle and Poisson
+/// ratio, each iteration a sparse factorisation, costs far more than the linear solve.
 inline constexpr int kMaxNonlinearCalibrationVertices = 1500;
 
 /// The muscle strength at which the nonlinear calibration matches coarse meshes under `elasticity`
@@ -34,7 +33,7 @@ inline double default_match_strength(Elasticity elasticity) {
 }
 
 enum class CalibrationMethod {
-  Linear,     ///< linear-elastic static strain, densest mesh / this mesh (bundles before 2026-12-21)
+  Linear,     ///< linear-elastic static strain, densest mesh / this mesh
   Nonlinear,  ///< Linear, then coarse meshes matched in the nonlinear material (see calibrate_muscles)
 };
 
