@@ -59,7 +59,7 @@ target_link_libraries(softgait_evolve_viz PUBLIC softgait_evolve_run
 # behave: settled height, each muscle on the ground and free).
 add_library(softgait_evolve_study STATIC
   study/experiment_table_spec.cpp study/experiment_table_plan.cpp study/experiment_table.cpp
-  study/experiment_table_output.cpp study/transfer.cpp study/fidelity.cpp)
+  study/experiment_table_stats.cpp study/experiment_table_output.cpp study/transfer.cpp study/fidelity.cpp)
 target_link_libraries(softgait_evolve_study PUBLIC softgait_evolve_viz PRIVATE softgait_warnings softgait::json)
 
 foreach(layer IN LISTS SOFTGAIT_EVOLVE_LAYERS)

@@ -1,5 +1,5 @@
 #pragma once
-// The experiment table's parts (experiment_table.cpp and its _spec, _plan and _output files): the
+// The experiment table's parts (experiment_table.cpp and its _spec, _plan, _stats and _output files): the
 // parsed spec, the helpers they share, and what one part calls in another. Internal to evolver/study.
 #include <cctype>
 #include <cstdio>
@@ -67,6 +67,11 @@ struct Spec {
 
 /// Read and check TABLE.json; errors name the file and the element.
 Spec parse_spec(const std::string& path);
+
+// ---- the statistics (experiment_table_stats.cpp) -----------------------------------------------
+
+/// One row per configuration of `plan`: each measure's mean and standard deviation over its seeds.
+std::vector<TableRow> summarise(const TablePlan& plan, const std::vector<TableRunResult>& runs);
 
 // ---- the outputs (experiment_table_output.cpp) --------------------------------------------------
 
