@@ -7,7 +7,7 @@ set(SOFTGAIT_PYTHON_DIR ${CMAKE_BINARY_DIR}/python)
 pybind11_add_module(softgait_python MODULE NO_EXTRAS softgait_module.cpp)
 set_target_properties(softgait_python PROPERTIES OUTPUT_NAME _softgait
                       LIBRARY_OUTPUT_DIRECTORY ${SOFTGAIT_PYTHON_DIR}/softgait)
-target_link_libraries(softgait_python PRIVATE softgait_evolve_run softgait_warnings)
+target_link_libraries(softgait_python PRIVATE softgait_evolve_study softgait_warnings)
 
 set(SOFTGAIT_PYTHON_FILES softgait/__init__.py)
 foreach(file IN LISTS SOFTGAIT_PYTHON_FILES)

@@ -21,6 +21,7 @@
 #include "softgait/parallel.h"
 #include "softgait/version.h"
 #include "softgait/evolve/experiment.h"
+#include "softgait/evolve/fidelity.h"
 #include "softgait/evolve/genome.h"
 #include "softgait/evolve/problem.h"
 #include "softgait/evolve/run.h"
@@ -228,6 +229,27 @@ std::string property_names() {
   return names;
 }
 
+// The default material with the properties named in `properties` (a dict name -> number) set;
+// `where` names the argument in errors.
+Material material_from(const py::dict& properties, const std::string& where) {
+  Material m;
+  for (const auto& [key, value] : properties) {
+    const std::string name = py::str(key);
+    const MaterialProperty* p = nullptr;
+    for (const MaterialProperty& q : kMaterialProperties)
+      if (name == q.name) p = &q;
+    if (!p) throw Error(where + "." + name + ": unknown property, expected one of " + property_names());
+    try {
+      if (py::isinstance<py::str>(value)) throw py::cast_error();
+      m.*p->member = value.cast<double>();
+    } catch (const py::cast_error&) {
+      throw Error(where + "." + name + ": expected a number, found " +
+                  py::str(py::type::of(value).attr("__name__")).cast<std::string>());
+    }
+  }
+  return m;
+}
+
 }  // namespace
 
 // The module's bindings, one declaration per class, function and argument as pybind11 spells
@@ -300,20 +322,7 @@ PYBIND11_MODULE(_softgait, m) {
              Genome g;
              g.muscles = std::move(muscles);
              for (py::ssize_t i = 0; i < gait.shape(0); ++i) g.gait.push_back({gait.at(i, 0), gait.at(i, 1), gait.at(i, 2)});
-             for (const auto& [key, value] : properties) {
-               const std::string name = py::str(key);
-               const MaterialProperty* p = nullptr;
-               for (const MaterialProperty& q : kMaterialProperties)
-                 if (name == q.name) p = &q;
-               if (!p) throw Error("properties." + name + ": unknown property, expected one of " + property_names());
-               try {
-                 if (py::isinstance<py::str>(value)) throw py::cast_error();
-                 g.properties.*p->member = value.cast<double>();
-               } catch (const py::cast_error&) {
-                 throw Error("properties." + name + ": expected a number, found " +
-                             py::str(py::type::of(value).attr("__name__")).cast<std::string>());
-               }
-             }
+             g.properties = material_from(properties, "properties");
              return checked(g, {});
            }),
            py::arg("muscles"), py::arg("gait"), py::arg("properties") = py::dict(),
@@ -495,6 +504,31 @@ PYBIND11_MODULE(_softgait, m) {
      "bitwise the same on any number of threads.");
 
   m.def("usable_cpus", &usable_cpus, "CPUs this process may run on (its affinity mask).");
+
+  m.def("fidelity", [](const PyBundle& b, const std::optional<std::vector<std::string>>& densities,
+                       const std::optional<std::string>& reference, const py::dict& material, int modes,
+                       long settle_steps, long fire_steps, const py::object& config) {
+    FidelityOptions o;
+    o.bundle = b.path();
+    if (densities) o.densities = *densities;
+    if (reference) o.reference = *reference;
+    o.material = material_from(material, "material");
+    o.modes = modes;
+    o.settle_steps = settle_steps;
+    o.fire_steps = fire_steps;
+    if (!config.is_none()) o.sim = resolve_settings(config, std::nullopt);
+    std::string text;
+    {
+      py::gil_scoped_release release;
+      text = format_fidelity_json(measure_fidelity(o));
+    }
+    return py::module_::import("json").attr("loads")(text);
+  }, py::arg("bundle"), py::arg("densities") = py::none(), py::arg("reference") = py::none(),
+     py::arg("material") = py::dict(), py::arg("modes") = FidelityOptions{}.modes,
+     py::arg("settle_steps") = FidelityOptions{}.settle_steps, py::arg("fire_steps") = FidelityOptions{}.fire_steps,
+     py::arg("config") = py::none(),
+     "How alike a bundle's densities behave, as `softgait-evolve fidelity --json` reports it (a dict): "
+     "volume, settled height, each muscle fired alone on the ground and free, the free body's vibration modes.");
 
   // ---- run folders (softgait/__init__.py turns them into DataFrames)
   m.def("_run_files", [](const std::string& dir) {

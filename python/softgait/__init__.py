@@ -19,6 +19,7 @@ from softgait._softgait import (  # noqa: F401  (the public API)
     __version__,
     commit,
     evaluate,
+    fidelity,
     gene_layout,
     material_properties,
     random_genome,
@@ -29,7 +30,7 @@ from softgait import _softgait
 
 __all__ = [
     "GAIT_BOUNDS", "Bundle", "Error", "Genome", "Problem", "Result", "Run", "Trajectory", "commit", "evaluate",
-    "gene_bounds", "gene_layout", "material_properties", "random_genome", "read_run", "simulate",
+    "fidelity", "gene_bounds", "gene_layout", "material_properties", "random_genome", "read_run", "simulate",
     "usable_cpus",
 ]
 
