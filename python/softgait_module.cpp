@@ -39,9 +39,12 @@ std::string path_of(const py::object& path, const std::string& what);
 /// A bundle read once, with its densities compiled on first use and shared by every simulation.
 class PyBundle {
  public:
-  explicit PyBundle(const std::string& path) : m_path(path), m_bundle(read_bundle(path)) {}
+  explicit PyBundle(const std::string& path)
+      : m_path(path), m_absolute(std::filesystem::absolute(path).string()), m_bundle(read_bundle(path)) {}
   explicit PyBundle(const py::object& path) : PyBundle(path_of(path, "bundle")) {}
   const std::string& path() const { return m_path; }
+  /// The folder as an absolute path when read, for what reads it again (fidelity) after a chdir.
+  const std::string& absolute_path() const { return m_absolute; }
   const Bundle& bundle() const { return m_bundle; }
   /// `density`, or the first density when empty (as `softgait-evolve eval`).
   std::string resolve(const std::optional<std::string>& density) const {
@@ -62,7 +65,7 @@ class PyBundle {
   }
 
  private:
-  std::string m_path;
+  std::string m_path, m_absolute;
   Bundle m_bundle;
   mutable std::mutex m_mutex;
   mutable std::map<std::string, std::shared_ptr<const SoftBodyModel>> m_models;
@@ -509,7 +512,7 @@ PYBIND11_MODULE(_softgait, m) {
                        const std::optional<std::string>& reference, const py::dict& material, int modes,
                        long settle_steps, long fire_steps, const py::object& config) {
     FidelityOptions o;
-    o.bundle = b.path();
+    o.bundle = b.absolute_path();
     if (densities) o.densities = *densities;
     if (reference) o.reference = *reference;
     o.material = material_from(material, "material");

@@ -396,6 +396,9 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
         f(3 * v + 2) += s * u.z;
       }
     const Eigen::VectorXd x = ldlt.solve(f);
+    check_memory();
+    if (ldlt.info() != Eigen::Success)
+      throw Error("muscle calibration: the static solve of muscle \"" + m.name + "\" failed at Poisson ratio " + format_double(nu));
     double change = 0;
     for (int e = 0; e < 2; ++e)
       for (size_t j = 0; j < ends[e].nodes.size(); ++j) {

@@ -184,7 +184,8 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   }
   // On a mesh that is its own mirror image a mirrored muscle is its original's exact image, so their
   // scales are equal but for the solves' rounding (about 1e-13): the mirror takes its original's,
-  // and a gait and its mirror image run on mirrored forces to the last bit.
+  // and a gait and its mirror image run on mirrored forces to the last bit. Scales further apart
+  // than rounding (a mirror that snapped to a vertex other than the image) are kept as computed.
   if (manifest.mirrored_mesh)
     for (Density& d : densities)
       for (const ResolvedMuscle& m : muscles) {
@@ -193,7 +194,12 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
           return std::find_if(d.muscles.begin(), d.muscles.end(), [&](const Muscle& x) { return x.name == name; });
         };
         const auto mirror = named(m.name), original = named(m.mirror_of);
-        if (mirror != d.muscles.end() && original != d.muscles.end()) mirror->strength_scale = original->strength_scale;
+        if (mirror == d.muscles.end() || original == d.muscles.end()) continue;
+        bool rounding = true;
+        for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n)
+          rounding = rounding && std::abs(mirror->strength_scale[n] - original->strength_scale[n]) <=
+                                     1e-9 * std::abs(original->strength_scale[n]);
+        if (rounding) mirror->strength_scale = original->strength_scale;
       }
   return static_cast<int>(muscles.size());
 }
