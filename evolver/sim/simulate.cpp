@@ -212,16 +212,13 @@ btVector3 tilted_gravity(const SimSettings& s, double a) {
   return btVector3(-g * std::sin(a), -g * std::cos(a), 0);
 }
 
-double slope_radians(const SimSettings& s) { return s.slope_deg * (3.14159265358979323846 / 180.0); }
-
 // Bullet's deformable world of one run: its solver (ours, with `elastic` as its elastic force,
 // or Bullet's own) and the ground (a box, unless the Coulomb contact is the solver's), at the
-// start's gravity.
+// start's `gravity`.
 void make_dynamics(World& w, const SoftBodyModel& model, const Material& material, const SimSettings& s,
-                   detail::NeoHookeanForce* elastic) {
+                   detail::NeoHookeanForce* elastic, const btVector3& gravity) {
   const bool tuned = elastic != nullptr;
   const bool coulomb = tuned && s.ground_contact == GroundContact::Coulomb;
-  const btVector3 gravity = tilted_gravity(s, s.slope_ramp > 0 ? 0.0 : slope_radians(s));
   w.config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
   w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
   w.broadphase = std::make_unique<btDbvtBroadphase>();
@@ -310,11 +307,11 @@ struct Drivers {
 // Gravity, the elastic force (ours, `own_elastic`, moved into the world, or Bullet's), the
 // muscles and the axis lock on the world's body.
 Drivers add_forces(World& w, const SoftBodyModel& model, const Material& material, const SimSettings& s,
-                   std::unique_ptr<detail::NeoHookeanForce> own_elastic, const NeoHookeanModuli& nh) {
+                   std::unique_ptr<detail::NeoHookeanForce> own_elastic, const NeoHookeanModuli& nh,
+                   const btVector3& gravity) {
   btDeformableMultiBodyDynamicsWorld& world = *w.world;
   btSoftBody& body = *w.body;
   const bool tuned = own_elastic != nullptr;
-  const btVector3 gravity = tilted_gravity(s, s.slope_ramp > 0 ? 0.0 : slope_radians(s));
   btDeformableGravityForce* gravity_force = nullptr;
   if (s.gravity) {
     auto owner = std::make_unique<btDeformableGravityForce>(gravity);
@@ -376,14 +373,15 @@ SimResult simulate_once(const SoftBodyModel& model, const Material& material, co
   World w;
   std::unique_ptr<detail::NeoHookeanForce> own_elastic;
   if (tuned) own_elastic = std::make_unique<detail::NeoHookeanForce>(model, nh.mu, nh.lambda, material.damping, s.elasticity);
-  make_dynamics(w, model, material, s, own_elastic.get());
+  const double slope = s.slope_deg * (3.14159265358979323846 / 180.0);
+  const btVector3 start_gravity = tilted_gravity(s, s.slope_ramp > 0 ? 0.0 : slope);  // ramped from level
+  make_dynamics(w, model, material, s, own_elastic.get(), start_gravity);
   add_body(w, model, material, s, tuned);
-  const Drivers drivers = add_forces(w, model, material, s, std::move(own_elastic), nh);
+  const Drivers drivers = add_forces(w, model, material, s, std::move(own_elastic), nh, start_gravity);
   btDeformableMultiBodyDynamicsWorld& world = *w.world;
   btSoftBody& body = *w.body;
   btDeformableGravityForce* gravity_force = drivers.gravity;
   detail::MuscleForce* muscles = drivers.muscles;
-  const double slope = slope_radians(s);
 
   const Checks checks{model.rest_box().diagonal(), model.rest_box().size().y,
                       model.rest_com().y - model.rest_box().lo.y};
