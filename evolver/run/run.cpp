@@ -51,7 +51,7 @@ std::string config_text(const ExperimentSettings& settings, const std::string& r
   extra["bundle_hash"] = hash;
   extra["version"] = version;
   extra["commit"] = commit;
-  extra["coulomb_contact_revision"] = kCoulombContactRevision;
+  for (const ModelRevision& r : model_revisions(settings.sim)) extra[r.key] = r.revision;
   return format_experiment(settings, extra.dump());
 }
 

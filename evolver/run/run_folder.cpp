@@ -401,8 +401,12 @@ RunConfig read_run_config(const std::string& path) {
   experiment.erase("bundle");
   experiment.erase("bundle_hash");
   experiment.erase("version");
-  const long long coulomb_revision = root.contains("coulomb_contact_revision") ? o.integer("coulomb_contact_revision", 1, 1000) : 1;
-  experiment.erase("coulomb_contact_revision");
+  // Every revision key any build records (read below for the settings they apply to).
+  std::map<std::string, long long> revisions;
+  for (const ModelRevision& r : all_model_revisions()) {
+    if (root.contains(r.key)) revisions[r.key] = o.integer(r.key, 0, 1000);
+    experiment.erase(r.key);
+  }
   rc.commit = root.contains("commit") ? o.string("commit") : std::string();
   experiment.erase("commit");
   // A config.json holds every key of the settings since the key existed. One without it was
@@ -419,13 +423,15 @@ RunConfig read_run_config(const std::string& path) {
                       ", so the run cannot continue or replay as it ran (expected a run made since; to reproduce it, " +
                       "build a commit before " + r.since + ")");
   rc.settings = parse_experiment(experiment.dump(), path);
-  if (rc.settings.sim.ground_contact == GroundContact::Coulomb && coulomb_revision != kCoulombContactRevision)
-    throw Error(path, 0,
-                "ground_contact: \"coulomb\" was recorded without coulomb_contact_revision " +
-                    std::to_string(kCoulombContactRevision) + ", by a softgait before commit " +
-                    std::string(kCoulombContactRevisionCommit) +
-                    ", whose Coulomb contact may move differently: the run cannot continue or replay as it ran "
-                    "(expected a run made since; start it again with this version)");
+  for (const ModelRevision& r : model_revisions(rc.settings.sim)) {
+    const auto found = revisions.find(r.key);
+    if ((found == revisions.end() ? r.unrecorded : found->second) != r.revision)
+      throw Error(path, 0,
+                  std::string(r.setting) + " was recorded without " + r.key + " " + std::to_string(r.revision) +
+                      ", by a softgait before commit " + r.since + ", whose " + r.changed +
+                      " may move differently: the run cannot continue or replay as it ran "
+                      "(expected a run made since; start it again with this version)");
+  }
   return rc;
 }
 

@@ -53,6 +53,7 @@ inline void store_columns(const V3 c[3], std::array<double, 9>& a) {
 //   (0,0) (0,1) .. (3,3), K_ab = v [mu_d (g_a . g_b) I + mu_d g_b g_a^T + lambda_d g_a g_b^T].
 template <class T>
 using P3 = Vec3Of<T>;
+
 template <class T>
 __attribute__((always_inline)) inline P3<T> sub(P3<T> a, P3<T> b) {
   return {a.x - b.x, a.y - b.y, a.z - b.z};
@@ -66,25 +67,28 @@ __attribute__((always_inline)) inline T pick(M m, T a, T b) {
   return m ? a : b;  // per lane for vectors
 }
 
+// The frame a tet is damped in: its shape-function gradients g[4][3] and volume v, current where
+// the tet has a usable current frame; a nearly flat or inverted tet is damped on its rest shape
+// (bounded, still positive semi-definite).
 template <class T>
-__attribute__((always_inline)) inline void tet_damping_blocks(const P3<T> x[4], const T rest[9], T vol0, double mu_d,
-                                                              double lambda_d, T k[10][9]) {
+__attribute__((always_inline)) inline void tet_damping_frame(const P3<T> x[4], const T rest[9], T vol0, T g[4][3], T& v) {
   const P3<T> e1 = sub(x[1], x[0]), e2 = sub(x[2], x[0]), e3 = sub(x[3], x[0]);
   const P3<T> r1 = cross(e2, e3), r2 = cross(e3, e1), r3 = cross(e1, e2);
   const T det = e1.x * r1.x + e1.y * r1.y + e1.z * r1.z;
-  // Current-frame gradients (rows of Ds^-1) where the tet has a usable current frame; a nearly
-  // flat or inverted tet is damped on its rest shape (bounded, still positive semi-definite).
   const auto current = det > 0.05 * 6.0 * vol0;
   const T inv_det = 1.0 / det;
   const P3<T> rc[3] = {r1, r2, r3};
-  T g[4][3];
   for (int a = 0; a < 3; ++a) {
     g[a + 1][0] = pick(current, inv_det * rc[a].x, rest[3 * a]);
     g[a + 1][1] = pick(current, inv_det * rc[a].y, rest[3 * a + 1]);
     g[a + 1][2] = pick(current, inv_det * rc[a].z, rest[3 * a + 2]);
   }
   for (int c = 0; c < 3; ++c) g[0][c] = -1.0 * ((g[1][c] + g[2][c]) + g[3][c]);
-  const T v = pick(current, det / 6.0, vol0);
+  v = pick(current, det / 6.0, vol0);
+}
+
+template <class T>
+__attribute__((always_inline)) inline void tet_pair_blocks(const T g[4][3], T v, double mu_d, double lambda_d, T k[10][9]) {
   const T md = v * mu_d, ld = v * lambda_d;
   for (int a = 0, p = 0; a < 4; ++a)
     for (int b = a; b < 4; ++b, ++p) {
@@ -95,6 +99,14 @@ __attribute__((always_inline)) inline void tet_damping_blocks(const P3<T> x[4], 
       k[p][4] = k[p][4] + gg;
       k[p][8] = k[p][8] + gg;
     }
+}
+
+template <class T>
+__attribute__((always_inline)) inline void tet_damping_blocks(const P3<T> x[4], const T rest[9], T vol0, double mu_d,
+                                                              double lambda_d, T k[10][9]) {
+  T g[4][3], v;
+  tet_damping_frame(x, rest, vol0, g, v);
+  tet_pair_blocks(g, v, mu_d, lambda_d, k);
 }
 
 // The elastic forces on one tet's nodes (out f[a], already scaled by -scale * rest volume), written
@@ -163,17 +175,24 @@ __attribute__((target("avx"))) inline void load_group(const btSoftBody* psb, con
 
 // Tets [0, 4 * groups) four at a time, in order; rest holds per group 9 vectors of Dm^-1 entries
 // and one of rest volumes (NeoHookeanForce's constructor).
+// The same for a second matrix of moduli `tet_part` into `part_damp` when that is not null.
 __attribute__((target("avx"))) void assemble_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
-                                                        const double* rest, size_t groups, double mu_d, double lambda_d,
-                                                        const DampingPairSlots* slots, PaddedBlock* damp) {
+                                                        const double* rest, size_t groups, ViscousModuli moduli,
+                                                        const DampingPairSlots* slots, PaddedBlock* damp,
+                                                        ViscousModuli tet_part, PaddedBlock* part_damp) {
   for (size_t grp = 0; grp < groups; ++grp) {
     const std::array<int, 4>* tet = tets + 4 * grp;
     P3<v4d> x[4];
     v4d r[10];
     load_group(psb, tet, rest + 40 * grp, x, r);
+    v4d g[4][3], v;
+    tet_damping_frame(x, r, r[9], g, v);
     v4d k[10][9];
-    tet_damping_blocks(x, r, r[9], mu_d, lambda_d, k);
+    tet_pair_blocks(g, v, moduli.mu, moduli.lambda, k);
     for (int l = 0; l < 4; ++l) add_pairs(slots[4 * grp + l], [&](int p, int q) { return k[p][q][l]; }, damp);
+    if (!part_damp) continue;
+    tet_pair_blocks(g, v, tet_part.mu, tet_part.lambda, k);
+    for (int l = 0; l < 4; ++l) add_pairs(slots[4 * grp + l], [&](int p, int q) { return k[p][q][l]; }, part_damp);
   }
 }
 
@@ -224,6 +243,7 @@ NeoHookeanForce::NeoHookeanForce(const SoftBodyModel& model, double mu, double l
       m_per_tet(NeoHookeanTerm::blend_per_tet({mu, lambda}, kNodalDeviatoricFraction)),
       m_per_node(NeoHookeanTerm::blend_per_node({mu, lambda}, kNodalDeviatoricFraction)),
       m_damp(model.adjacency().size()) {
+  if (has_node_damping()) m_damp_tet_part.resize(model.adjacency().size());
   if (elasticity == Elasticity::NodalBlend) {
     m_node_volume.assign(model.vertex_count(), 0.0);
     for (size_t t = 0; t < model.tets().size(); ++t)
@@ -452,6 +472,7 @@ void NeoHookeanForce::reinitialize(bool) {
 
 void NeoHookeanForce::assemble_damping() {
   for (auto& b : m_damp) b.fill(0.0);
+  for (auto& b : m_damp_tet_part) b.fill(0.0);
   if (m_mu_damp == 0 && m_lambda_damp == 0) return;
   // Each tet's pairs are added once, to the block whose row node has the lower index (K_ab or,
   // transposed, K_ba); the blocks below the diagonal are copied from there afterwards, the same
@@ -460,27 +481,110 @@ void NeoHookeanForce::assemble_damping() {
   const auto& tets = m_model.tets();
   const auto& inv = m_model.tet_rest_inverse();
   const auto& vol0 = m_model.tet_rest_volumes();
+  const ViscousModuli whole{m_mu_damp, m_lambda_damp}, tet_part = tet_viscous_part();
+  PaddedBlock* part = has_node_damping() ? m_damp_tet_part.data() : nullptr;
   size_t t = 0;
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd && avx_available()) {
     const size_t groups = tets.size() / 4;
-    assemble_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, m_mu_damp, m_lambda_damp, m_pair_slots.data(),
-                        m_damp.data());
+    assemble_groups_avx(psb, tets.data(), m_rest_lanes.data(), groups, whole, m_pair_slots.data(), m_damp.data(), tet_part,
+                        part);
     t = 4 * groups;
   }
 #endif
   for (; t < tets.size(); ++t) {
     P3<double> x[4];
     for (int a = 0; a < 4; ++a) x[a] = node_x(psb, tets[t][a]);
-    double k[10][9];
-    tet_damping_blocks(x, inv[t].data(), vol0[t], m_mu_damp, m_lambda_damp, k);
+    double g[4][3], v, k[10][9];
+    tet_damping_frame(x, inv[t].data(), vol0[t], g, v);
+    tet_pair_blocks(g, v, whole.mu, whole.lambda, k);
     add_pairs(m_pair_slots[t], [&](int p, int q) { return k[p][q]; }, m_damp.data());
+    if (!part) continue;
+    tet_pair_blocks(g, v, tet_part.mu, tet_part.lambda, k);
+    add_pairs(m_pair_slots[t], [&](int p, int q) { return k[p][q]; }, part);
   }
-  for (const auto& [lower, upper] : m_mirror) {
-    const auto& u = m_damp[upper];
-    auto& l = m_damp[lower];
-    for (int j = 0; j < 3; ++j)
-      for (int i = 0; i < 3; ++i) l[at(i, j)] = u[at(j, i)];
+  for (std::vector<PaddedBlock>* blocks : {&m_damp, &m_damp_tet_part})
+    for (const auto& [lower, upper] : m_mirror) {
+      if (blocks->empty()) break;
+      const auto& u = (*blocks)[upper];
+      auto& l = (*blocks)[lower];
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i) l[at(i, j)] = u[at(j, i)];
+    }
+  if (part) assemble_node_damping();
+}
+
+ViscousModuli NeoHookeanForce::tet_viscous_part() const {
+  // (1 - a) of the deviatoric viscous stress 2 mu_d dev sym(L) = mu_d (L + L^T) - 2/3 mu_d tr(L) I.
+  const double share = 1.0 - kNodalDeviatoricFraction;
+  return {share * m_mu_damp, -2.0 / 3.0 * share * m_mu_damp};
+}
+
+void NeoHookeanForce::assemble_node_damping() {
+  // Node n's velocity gradient L_n = sum_k v_adj[k] h_k^T over its adjacency k: the average of its
+  // tets' L_t = sum_a v_a g_a^T with weights V_t / 4, so h_k = sum over the tets holding both nodes
+  // of V_t / 4 g_j(t) / W_n, W_n the tets' V_t / 4 summed (each in the frame it is damped in).
+  const btSoftBody* psb = m_softBodies[0];
+  const auto& tets = m_model.tets();
+  const auto& inv = m_model.tet_rest_inverse();
+  const auto& vol0 = m_model.tet_rest_volumes();
+  const auto& slots = m_model.tet_blocks();
+  const auto& off = m_model.adjacency_offsets();
+  m_node_gradient.assign(m_model.adjacency().size(), V3{0, 0, 0});
+  m_node_damp_volume.assign(m_model.vertex_count(), 0.0);
+  for (size_t t = 0; t < tets.size(); ++t) {
+    P3<double> x[4];
+    for (int a = 0; a < 4; ++a) x[a] = node_x(psb, tets[t][a]);
+    double g[4][3], v;
+    tet_damping_frame(x, inv[t].data(), vol0[t], g, v);
+    const double w = v / 4.0;
+    for (int a = 0; a < 4; ++a) {
+      m_node_damp_volume[tets[t][a]] += w;
+      for (int b = 0; b < 4; ++b) {
+        V3& h = m_node_gradient[slots[t][4 * a + b]];
+        h = h + w * V3{g[b][0], g[b][1], g[b][2]};
+      }
+    }
+  }
+  for (int n = 0; n < m_model.vertex_count(); ++n) {
+    const double wn = m_node_damp_volume[n];
+    if (wn > 0)
+      for (int k = off[n]; k < off[n + 1]; ++k) m_node_gradient[k] = (1.0 / wn) * m_node_gradient[k];
+  }
+}
+
+void NeoHookeanForce::add_node_damping_product(double scale, const TVStack& x, TVStack& y) const {
+  if (!has_node_damping()) return;
+  // y += scale N x, N = sum_n W_n G_n^T S G_n: node n's viscous stress S(L_n) (the node part, a of
+  // the deviatoric and all of the volumetric kappa_d = lambda_d + 2/3 mu_d) on its gradient L_n,
+  // acting back on each neighbour j as W_n S h_j.
+  const auto& off = m_model.adjacency_offsets();
+  const auto& adj = m_model.adjacency();
+  const double a = kNodalDeviatoricFraction, mu = a * m_mu_damp;
+  const double kappa = m_lambda_damp + 2.0 / 3.0 * m_mu_damp;
+  const V3* grad = m_node_gradient.data();
+  for (int n = 0; n < m_model.vertex_count(); ++n) {
+    double l[9] = {};  // row-major
+    for (int k = off[n]; k < off[n + 1]; ++k) {
+      const btScalar* v = x[adj[k]].m_floats;
+      const V3 h = grad[k];
+      for (int i = 0; i < 3; ++i) {
+        l[3 * i] += v[i] * h.x;
+        l[3 * i + 1] += v[i] * h.y;
+        l[3 * i + 2] += v[i] * h.z;
+      }
+    }
+    const double tr = l[0] + l[4] + l[8];
+    const double s = scale * m_node_damp_volume[n];
+    double sigma[9];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) sigma[3 * i + j] = s * mu * (l[3 * i + j] + l[3 * j + i]);
+    for (int i = 0; i < 3; ++i) sigma[4 * i] += s * (kappa - 2.0 / 3.0 * mu) * tr;
+    for (int k = off[n]; k < off[n + 1]; ++k) {
+      const V3 h = grad[k];
+      btScalar* out = y[adj[k]].m_floats;
+      for (int i = 0; i < 3; ++i) out[i] += (sigma[3 * i] * h.x + sigma[3 * i + 1] * h.y) + sigma[3 * i + 2] * h.z;
+    }
   }
 }
 
@@ -493,7 +597,8 @@ void NeoHookeanForce::addScaledDampingForce(btScalar scale, TVStack& force) {
 }
 
 void NeoHookeanForce::addScaledDampingForceDifferential(btScalar scale, const TVStack& dv, TVStack& df) {
-  subtract_scaled_product(damping_rows(), scale, dv, df, m_simd);
+  subtract_scaled_product(one_ring_damping_rows(), scale, dv, df, m_simd);
+  add_node_damping_product(-scale, dv, df);
 }
 
 void NeoHookeanForce::buildDampingForceDifferentialDiagonal(btScalar scale, TVStack& diagA) {

@@ -26,6 +26,11 @@ struct DampingPairSlots {
   std::array<int, 10> slot;
 };
 
+/// A viscous stress mu (L + L^T) + lambda tr(L) I of a velocity gradient L.
+struct ViscousModuli {
+  double mu = 0, lambda = 0;
+};
+
 /// A soft body whose node i is the model's vertex i, at its rest position plus `offset`, with the
 /// model's lumped mass.
 std::unique_ptr<btSoftBody> make_soft_body(const SoftBodyModel& model, btSoftBodyWorldInfo* info, Vec3 offset = {});
@@ -33,8 +38,8 @@ std::unique_ptr<btSoftBody> make_soft_body(const SoftBodyModel& model, btSoftBod
 /// Stable Neo-Hookean elasticity (Smith et al. 2018, Bullet's energy) on the model's rest data,
 /// plus a viscous damping stress 2 mu_d sym(L) + lambda_d tr(L) I of the velocity gradient L taken
 /// in the current frame: it vanishes for any rigid motion, so it creates no net force or torque.
-/// The damping matrix is assembled once per Bullet step (reinitialize) as 3x3 blocks on the model's
-/// node adjacency; elasticity is explicit (the deformable world's explicit scheme).
+/// The damping is integrated as the elasticity is (damping_blocks below) and assembled once per
+/// Bullet step (reinitialize); elasticity is explicit (the deformable world's explicit scheme).
 ///
 /// The material is softgait/neo_hookean.h's (also the author's muscle calibration's), integrated
 /// as `elasticity` says: Elasticity::Tet, NeoHookeanTerm::whole per tet; Elasticity::NodalBlend,
@@ -60,12 +65,30 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   }
   double totalElasticEnergy(btScalar dt) override;
 
-  /// Damping matrix C (damping force = -C v) as #adjacency padded blocks (model adjacency).
+  /// The damping matrix C (damping force -C v), assembled at the nodes' current positions. Under
+  /// Elasticity::Tet it is integrated per tet, C_tet. Under NodalBlend it is integrated as the
+  /// elasticity is: C = C_part + N, C_part the per-tet share (1 - a of the deviatoric viscous
+  /// stress) on the model adjacency, N the rest on each node's volume-averaged velocity gradient, a
+  /// two-ring matrix applied by add_node_damping_product. C <= C_tet (node averaging only lowers
+  /// a convex dissipation), and C_tet is the one-ring matrix a solver factors.
+  ///
+  /// C_tet as #adjacency padded blocks (model adjacency).
   const std::vector<PaddedBlock>& damping_blocks() const { return m_damp; }
-  /// The same as the rows MassDampingProduct and subtract_scaled_product read.
+  /// C_tet's rows, the rows MassDampingProduct and subtract_scaled_product read.
   BlockRows damping_rows() const {
     return {m_model.adjacency_offsets().data(), m_model.adjacency().data(), m_damp.data(), m_model.vertex_count()};
   }
+  /// C's one-ring part: C_part's rows under NodalBlend, C_tet's under Tet.
+  BlockRows one_ring_damping_rows() const {
+    return {m_model.adjacency_offsets().data(), m_model.adjacency().data(),
+            has_node_damping() ? m_damp_tet_part.data() : m_damp.data(), m_model.vertex_count()};
+  }
+  /// Whether C has a node part N (NodalBlend with a nonzero damping).
+  bool has_node_damping() const {
+    return m_elasticity == Elasticity::NodalBlend && (m_mu_damp != 0 || m_lambda_damp != 0);
+  }
+  /// y += scale N x (nothing without a node part).
+  void add_node_damping_product(double scale, const TVStack& x, TVStack& y) const;
   /// Assemble C at the nodes' current positions m_x.
   void assemble_damping();
   /// Whether the assembly and the elastic force take their AVX path where the CPU has it (default;
@@ -82,8 +105,13 @@ class NeoHookeanForce : public btDeformableLagrangianForce {
   void add_elastic_nodal(double scale, TVStack& force) const;
   double nodal_energy() const;
   void add_nodal_differential(double scale, const TVStack& dx, TVStack& df) const;
+  void assemble_node_damping();
+  ViscousModuli tet_viscous_part() const;
   const SoftBodyModel& m_model;
   double m_mu_damp, m_lambda_damp;
+  std::vector<PaddedBlock> m_damp_tet_part;  ///< C_part (NodalBlend), else empty
+  std::vector<Vec3Of<double>> m_node_gradient;  ///< per adjacency entry k of node n: h_k (assemble_node_damping)
+  std::vector<double> m_node_damp_volume;  ///< per node W_n, its tets' damping-frame volumes / 4
   Elasticity m_elasticity;
   NeoHookeanTerm m_whole, m_per_tet, m_per_node;  ///< Elasticity::Tet's term; NodalBlend's two
   std::vector<double> m_node_volume;  ///< #V, V_n (NodalBlend)

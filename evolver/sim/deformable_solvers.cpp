@@ -16,11 +16,20 @@ namespace {
 constexpr bool kDeflateEachIteration = false;
 
 // LinearSolve::Auto factors when one factorisation takes at most this many 3x3 block updates per
-// block of the matrix: a CG iteration costs one product (one pass over the blocks), and a solve
-// takes 35-100 of them. On the shipped robot that factors `low` (3.4 updates per block), `medlow`
-// (6.1) and `med` (38.6); `high` (211) iterates, where factoring was slower and took 2.4x the
-// memory (the measurements: docs/performance.md, Factored damping solves).
-constexpr long kDirectMaxUpdatesPerBlock = 64;
+// block of the matrix: a CG iteration costs a product (a pass over the blocks, and under the nodal
+// damping one over the node part), and a solve takes 35-100 of them. On the shipped robot that
+// factors `low` (3.4 updates per block), `medlow` (6.1), `med` (38.6) and `high` (211): under the
+// per-tet damping `high` iterated (factoring was slower and took 2.4x the memory), under the nodal
+// damping its Jacobi CG takes 1.8x the CPU of the factor and loses grip on a slope (it slid at
+// 0.95 mu). `max` (138 million updates, above kDirectMaxUpdates) iterates (docs/performance.md,
+// Factored damping solves).
+constexpr long kDirectMaxUpdatesPerBlock = 256;
+// The stop rule of the CG that the factor preconditions under the nodal damping (direct_solve):
+// |r| <= this * max(|b|, |r0|). The factor is exact but for the damping's node part, so a few
+// iterations reach it. One step of a random gait on low from rest lands 5.7e-4 of the move away
+// from the converged CG's at 1e-4 (6.4e-3 at 1e-3, below 1e-4 at 1e-5), and low takes 32.7
+// iterations per substep at 1e-4 against 24.6 at 1e-3 and 84 at 1e-6.
+constexpr double kFactoredCgTolerance = 1e-4;
 // LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this, and Auto
 // iterates there: the plan keeps one int per update (80 MB here, per simulation running), and
 // each factorisation would take seconds.
@@ -81,6 +90,7 @@ void TunedSolver::project(NodeVectors& y) const {
 
 void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
   m_product.apply(m_model.node_masses().data(), m_solve_dt, x, y);
+  m_elastic.add_node_damping_product(m_solve_dt, x, y);
   if (m_coulomb) add_tangential_penalty(x, y);
   project(y);
 }
@@ -140,7 +150,7 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   // The explicit scheme with projection (the only one the simulation configures): the rhs is the
   // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
   m_solve_dt = solverdt;
-  m_product.update(m_elastic.damping_rows());
+  m_product.update(m_elastic.one_ring_damping_rows());
   m_factor_current = false;
   m_objective->computeResidual(solverdt, m_residual);
   if (m_coulomb) {
@@ -270,6 +280,7 @@ int TunedSolver::coulomb_contact_solve(double dt) {
     iterations += solve_system(m_dv, m_residual);
     if (!m_ground || round + 1 == kMaxRounds) break;
     m_product.apply(mass.data(), dt, m_dv, m_reaction);
+    m_elastic.add_node_damping_product(dt, m_dv, m_reaction);
     bool pattern = false, moved = false;
     for (int i = 0; i < n; ++i) {
       Contact& c = m_contact[i];
@@ -384,20 +395,59 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
     if (!m_cholesky.factor_inputs()) return deflated_cg(x, b);
     m_factor_current = m_coulomb;
   }
-  // r = S (b - A x), delta = (S A S + I - S)^-1 r, x += S delta.
+  // r = S (b - A x), delta = P^-1 r with P = S A_tet S + I - S the factored matrix (A_tet = M +
+  // dt C_tet, the per-tet damping), x += S delta. Per tet A = A_tet and that is the solve. Under the
+  // nodal damping A = M + dt C has a two-ring node part (NeoHookeanForce::damping_blocks) and
+  // C <= C_tet: delta starts a CG on A preconditioned by P, which reaches kFactoredCgTolerance in a
+  // few iterations.
+  m_p = b;  // S b, in a buffer free here (no new allocation each solve)
+  project(m_p);
   apply_system(x, m_w);
-  m_r = b;  // the CG's residual buffer, free here: S b without a new allocation each solve
-  project(m_r);
+  m_r.resize(n);
+  for (int i = 0; i < n; ++i) m_r[i] = m_p[i] - m_w[i];
+  factored_preconditioner(m_r, m_delta);
+  m_converged = true;
+  if (!m_elastic.has_node_damping()) {
+    for (int i = 0; i < n; ++i) x[i] += m_delta[i];
+    return 0;
+  }
+  const double scale = std::max(std::sqrt(dot(m_p, m_p)), std::sqrt(dot(m_r, m_r)));
+  if (!(scale > 0) || !std::isfinite(scale)) return 0;
+  const double stop = kFactoredCgTolerance * scale;
+  if (std::sqrt(dot(m_r, m_r)) <= stop) return 0;
+  m_p = m_delta;
+  double rz = dot(m_r, m_delta);
+  int it = 0;
+  while (it < m_max_iterations) {
+    apply_system(m_p, m_w);
+    const double pap = dot(m_p, m_w);
+    if (!(pap > 0)) break;
+    const double alpha = rz / pap;
+    for (int i = 0; i < n; ++i) {
+      x[i] += alpha * m_p[i];
+      m_r[i] -= alpha * m_w[i];
+    }
+    ++it;
+    if (std::sqrt(dot(m_r, m_r)) <= stop) return it;
+    factored_preconditioner(m_r, m_delta);
+    const double rz_next = dot(m_r, m_delta);
+    const double beta = rz_next / rz;
+    rz = rz_next;
+    for (int i = 0; i < n; ++i) m_p[i] = m_delta[i] + beta * m_p[i];
+  }
+  m_converged = it < m_max_iterations;
+  return it;
+}
+
+void TunedSolver::factored_preconditioner(const NodeVectors& r, NodeVectors& z) {
+  const int n = m_model.vertex_count();
   m_rhs.resize(3 * static_cast<size_t>(n));
   for (int i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) m_rhs[3 * i + c] = m_r[i][c] - m_w[i][c];
+    for (int c = 0; c < 3; ++c) m_rhs[3 * i + c] = r[i][c];
   m_cholesky.solve(m_rhs, m_sol);
-  m_delta.resize(n);
-  for (int i = 0; i < n; ++i) m_delta[i] = btVector3(m_sol[3 * i], m_sol[3 * i + 1], m_sol[3 * i + 2]);
-  project(m_delta);
-  for (int i = 0; i < n; ++i) x[i] += m_delta[i];
-  m_converged = true;
-  return 0;
+  z.resize(n);
+  for (int i = 0; i < n; ++i) z[i] = btVector3(m_sol[3 * i], m_sol[3 * i + 1], m_sol[3 * i + 2]);
+  project(z);
 }
 
 int TunedSolver::deflated_cg(NodeVectors& x, const NodeVectors& b_in) {

@@ -63,7 +63,10 @@ class TunedSolver : public btDeformableBodySolver {
   void deflate(NodeVectors& y) const;
   void coarse_correction(NodeVectors& r, NodeVectors& delta) const;
   int preconditioned_cg(double stop);
-  int direct_solve(NodeVectors& x, const NodeVectors& b);  // the same system, factored; returns 0
+  // The same system, factored (under the nodal damping, a CG preconditioned by the factor of the
+  // per-tet one); returns the CG's iterations (0 per tet).
+  int direct_solve(NodeVectors& x, const NodeVectors& b);
+  void factored_preconditioner(const NodeVectors& r, NodeVectors& z);  // z = S P^-1 r
   int solve_system(NodeVectors& x, const NodeVectors& b) { return m_direct ? direct_solve(x, b) : deflated_cg(x, b); }
   int bind_penetrating_contacts(double dt);
   int coulomb_contact_solve(double dt);

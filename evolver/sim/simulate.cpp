@@ -37,6 +37,23 @@ double muscle_pull(const MuscleSettings& settings, const Material& material) {
 
 std::string to_string(GroundContact contact) { return contact == GroundContact::Coulomb ? "coulomb" : "bullet"; }
 
+const std::vector<ModelRevision>& all_model_revisions() {
+  static const std::vector<ModelRevision> revisions = {
+      {"coulomb_contact_revision", 2, 1, "b9ba38c", "ground_contact: \"coulomb\"", "Coulomb contact",
+       [](const SimSettings& sim) { return sim.ground_contact == GroundContact::Coulomb; }},
+      {"nodal_damping_revision", 1, 0, "@@NODAL_DAMPING_COMMIT@@", "elasticity: \"nodal\"", "damping",
+       [](const SimSettings& sim) { return sim.elasticity == Elasticity::NodalBlend; }},
+  };
+  return revisions;
+}
+
+std::vector<ModelRevision> model_revisions(const SimSettings& sim) {
+  std::vector<ModelRevision> applying;
+  for (const ModelRevision& r : all_model_revisions())
+    if (r.applies(sim)) applying.push_back(r);
+  return applying;
+}
+
 std::string to_string(MuscleModel model) { return model == MuscleModel::Force ? "force" : "stiffness"; }
 
 std::string physics_version() {

@@ -316,8 +316,8 @@ Checkpoint open_checkpoint(const TransferOptions& o, const Bundle& bundle, const
   ExperimentSettings identity;
   identity.sim = sim;
   std::string key = bundle_hash(bundle.manifest) + "\n" + format_experiment(identity) + "\n" + fmt("%.17g", o.nudge);
-  if (sim.ground_contact == GroundContact::Coulomb)  // its results changed at each revision
-    key += "\ncoulomb contact revision " + std::to_string(kCoulombContactRevision);
+  for (const ModelRevision& r : model_revisions(sim))  // their results changed at each revision
+    key += "\n" + std::string(r.key) + " " + std::to_string(r.revision);
   checkpoint.key = content_hash(key);
   checkpoint.load();
   return checkpoint;

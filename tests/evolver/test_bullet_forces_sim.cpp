@@ -210,6 +210,88 @@ TEST(NeoHookeanForce, DampingIsSymmetricPositiveAndBlindToRigidMotion) {
           ASSERT_NEAR(blocks[k][at(a, b)], dense(3 * i + a, 3 * adj[k] + b), 1e-10 * scale) << i << " " << adj[k];
 }
 
+// Under the nodal element the damping is integrated as the elasticity is: v^T C v is twice the
+// dissipation written out here from the definition, (1 - a) of the deviatoric viscous stress per
+// tet on L_t and the rest per node on L_n, the tets' L_t averaged with weights V_t / 4 (a =
+// kNodalDeviatoricFraction). C is symmetric, blind to rigid motions, equal to the per-tet C_tet
+// under a uniform velocity gradient (then L_n = L_t) and below it otherwise (node averaging only
+// lowers a convex dissipation).
+TEST(NeoHookeanForce, NodalDampingIsTheBlendsDissipationAndBelowThePerTetOne) {
+  Fixture f;
+  const double mu_d = 0.02 * 2e4, lambda_d = 0.02 * 8e4, a = kNodalDeviatoricFraction;
+  NeoHookeanForce nodal(f.model, 2e4, 8e4, 0.02, Elasticity::NodalBlend), tet(f.model, 2e4, 8e4, 0.02);
+  for (NeoHookeanForce* nh : {&nodal, &tet}) {
+    nh->addSoftBody(f.body.get());
+    nh->assemble_damping();
+  }
+  ASSERT_TRUE(nodal.has_node_damping());
+  ASSERT_FALSE(tet.has_node_damping());
+  auto force = [&](NeoHookeanForce& nh, const TV& v) {
+    TV df = f.zeros();
+    nh.addScaledDampingForceDifferential(1.0, v, df);
+    return df;
+  };
+  auto dot = [&](const TV& x, const TV& y) {
+    double s = 0;
+    for (int i = 0; i < f.n; ++i) s += x[i].dot(y[i]);
+    return s;
+  };
+  // 2 x the dissipation: sum of V sigma(L) : L, sigma = 2 m dev sym L + k tr L I.
+  auto twice_dissipation = [&](const TV& v) {
+    std::vector<Eigen::Matrix3d> node_l(f.n, Eigen::Matrix3d::Zero());
+    std::vector<double> node_w(f.n, 0.0);
+    auto power = [](const Eigen::Matrix3d& l, double m, double k) {
+      const Eigen::Matrix3d sym = 0.5 * (l + l.transpose());
+      const Eigen::Matrix3d dev = sym - sym.trace() / 3.0 * Eigen::Matrix3d::Identity();
+      return 2.0 * m * (dev.array() * dev.array()).sum() + k * sym.trace() * sym.trace();
+    };
+    double sum = 0;
+    for (const auto& t : f.model.tets()) {
+      Eigen::Matrix3d ds;
+      for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) ds(r, c) = f.body->m_nodes[t[c + 1]].m_x[r] - f.body->m_nodes[t[0]].m_x[r];
+      const Eigen::Matrix3d inv = ds.inverse();
+      Eigen::Matrix3d dv;
+      for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) dv(r, c) = v[t[c + 1]][r] - v[t[0]][r];
+      const Eigen::Matrix3d l = dv * inv;
+      const double vol = ds.determinant() / 6.0;
+      sum += vol * power(l, (1.0 - a) * mu_d, 0.0);
+      for (int k = 0; k < 4; ++k) {
+        node_l[t[k]] += vol / 4.0 * l;
+        node_w[t[k]] += vol / 4.0;
+      }
+    }
+    for (int n = 0; n < f.n; ++n) sum += node_w[n] * power(node_l[n] / node_w[n], a * mu_d, lambda_d + 2.0 / 3.0 * mu_d);
+    return sum;
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> r(-1, 1);
+  TV u = f.zeros(), w = f.zeros();
+  for (int i = 0; i < f.n; ++i) {
+    u[i] = btVector3(r(rng), r(rng), r(rng));
+    w[i] = btVector3(r(rng), r(rng), r(rng));
+  }
+  const TV cu = force(nodal, u), cw = force(nodal, w);
+  const double ucu = -dot(u, cu);
+  EXPECT_NEAR(ucu, twice_dissipation(u), 1e-10 * ucu);
+  EXPECT_NEAR(dot(w, cu), dot(u, cw), 1e-10 * ucu);  // symmetric
+  EXPECT_LT(ucu, -dot(u, force(tet, u)));           // below the per-tet damping
+  // A rigid motion: no force.
+  const btVector3 t(0.3, -1.2, 0.5), omega(0.7, 0.2, -1.1), c(1.0, 2.0, 3.0);
+  TV rigid = f.zeros();
+  for (int i = 0; i < f.n; ++i) rigid[i] = t + omega.cross(f.body->m_nodes[i].m_x - c);
+  EXPECT_LT(max_abs(force(nodal, rigid)), 1e-10 * max_abs(cu));
+  // A uniform velocity gradient: the per-tet force.
+  const btMatrix3x3 grad(0.4, -0.3, 0.1, 0.2, 0.5, -0.6, -0.1, 0.3, 0.2);
+  TV affine = f.zeros();
+  for (int i = 0; i < f.n; ++i) affine[i] = grad * f.body->m_nodes[i].m_x;
+  const TV blended = force(nodal, affine), per_tet = force(tet, affine);
+  TV diff = f.zeros();
+  for (int i = 0; i < f.n; ++i) diff[i] = blended[i] - per_tet[i];
+  EXPECT_LT(max_abs(diff), 1e-9 * max_abs(per_tet));
+}
+
 // The damping system's factorisation against a dense solve: M + dt C of the deformed voxel robot,
 // with some nodes' rows and columns projected as the ground contact projects them.
 TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {

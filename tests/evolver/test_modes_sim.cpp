@@ -53,23 +53,32 @@ TEST(RestModes, ASlenderFreeBeamBendsAtEulerBernoullisFrequencyInBothDirections)
   }
 }
 
-// Per tet, damping and stiffness are integrated alike; in a slender bending mode each acts through
-// its Young's modulus, so zeta = (d omega / 2) E(d mu', d lambda') / (d E(mu, lambda)), with mu', lambda'
-// the stable Neo-Hookean moduli: at nu = 0, E' / E = (4/3) (31/13) / 2.
-TEST(RestModes, PerTetABendingModesDampingRatioIsTheViscousModuliOverTheElastic) {
-  const SoftBodyModel model = beam();
-  const double d = 0.01;
-  const auto modes = rest_modes(model, material(0.0, d), Elasticity::Tet, 1);
+// In a slender bending mode damping and stiffness each act through their Young's modulus, so where
+// they are integrated alike zeta = (d omega / 2) E(d mu', d lambda') / (d E(mu, lambda)), with mu',
+// lambda' the stable Neo-Hookean moduli: at nu = 0, E' / E = (4/3) (31/13) / 2. The beam's first
+// mode's damping ratio over that prediction, at damping d.
+static double bending_damping_over_prediction(Elasticity elasticity, double d) {
+  const auto modes = rest_modes(beam(), material(0.0, d), elasticity, 1);
   const double omega = 2.0 * M_PI * modes[0].frequency_hz;
   const double ratio = 4.0 / 3.0 * 31.0 / 13.0 / 2.0;
-  std::printf("zeta / prediction %.4f\n", modes[0].damping_ratio / (d * omega / 2.0 * ratio));
+  const double over = modes[0].damping_ratio / (d * omega / 2.0 * ratio);
+  std::printf("%s: zeta / prediction %.4f\n", to_string(elasticity).c_str(), over);
+  return over;
+}
+
+TEST(RestModes, PerTetABendingModesDampingRatioIsTheViscousModuliOverTheElastic) {
   // Two elements through the thickness lock the damping's volumetric part (lambda_d > 0) more than
   // the elasticity's (lambda = 0): 4.7% above the prediction here.
-  EXPECT_NEAR(modes[0].damping_ratio / (d * omega / 2.0 * ratio), 1.0, 0.08);
+  const double once = bending_damping_over_prediction(Elasticity::Tet, 0.01);
+  EXPECT_NEAR(once, 1.0, 0.08);
   // and it is linear in the damping
-  const auto twice = rest_modes(model, material(0.0, 2 * d), Elasticity::Tet, 1);
-  EXPECT_NEAR(twice[0].damping_ratio / modes[0].damping_ratio, 2.0, 1e-9);
-  EXPECT_EQ(twice[0].frequency_hz, modes[0].frequency_hz);
+  EXPECT_NEAR(bending_damping_over_prediction(Elasticity::Tet, 0.02), once, 1e-9);
+}
+
+// Under the nodal element the damping is integrated as the elasticity is: the prediction to 1.2%
+// (per tet damping on the nodal elasticity gave twice it on this beam, two elements thick).
+TEST(RestModes, NodalABendingModesDampingRatioIsTheViscousModuliOverTheElastic) {
+  EXPECT_NEAR(bending_damping_over_prediction(Elasticity::NodalBlend, 0.01), 1.0, 0.03);
 }
 
 TEST(RestModes, TooManyModesOrTooLargeAMeshIsRefused) {

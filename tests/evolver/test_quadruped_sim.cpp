@@ -108,11 +108,14 @@ TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
                      std::to_string(norm(path_c - path_a) / a.distance));
       EXPECT_NEAR(b.distance, a.distance, chaos);
       EXPECT_LE(norm(path_b - path_a), chaos);
-      // The nudge's change is small (nudge_change, recorded), so the bound is tight; on low the two
-      // runs agree to the last digits.
-      EXPECT_LT(norm(path_c - path_a), 0.05 * a.distance);
+      // The nudge's change is small (nudge_change, recorded), so the bound is tight. The nodal
+      // damping damps the body less than per tet did, so these gaits are more chaotic: the nudge moves
+      // seed 11's end by up to 17% of its distance (on med). On low the two runs agree to 1.5e-4
+      // (measured): the CG that the factor preconditions stops by a rule, and a mirrored run's rounding
+      // can end one of its solves an iteration apart (the exact factor alone agreed to the last digits).
+      EXPECT_LT(norm(path_c - path_a), 0.25 * a.distance);
       if (std::string(density) == "low") {
-        EXPECT_NEAR(b.distance, a.distance, 1e-9 * a.distance);
+        EXPECT_NEAR(b.distance, a.distance, 1e-3 * a.distance);
       }
     }
   }
@@ -132,7 +135,7 @@ TEST(QuadrupedSim, NoCreepAtRest) {
 
 // The ground's grip is the body's, not its nodes': on a table tilted slowly from flat (4 s) to a
 // slope whose tangent is 5% below the friction coefficient the body at rest holds, 5% above it
-// slides, on every density up to high (Coulomb: it slides once the downhill pull m g sin exceeds
+// slides, on every density up to med (Coulomb: it slides once the downhill pull m g sin exceeds
 // mu m g cos), under the Coulomb ground contact. Muscles off, default material but for the
 // friction. Measured over the last second (the body's shear settles within about half a second of
 // the ramp's end). A contact that lets a held node take any tangential impulse holds past mu: the
@@ -161,7 +164,9 @@ double rigid_block_slide(double mu, double slope_deg, double ramp, double t0, do
 void expect_grip_is_mu_m_g(double friction) {
   Material material;
   material.friction = friction;
-  for (const char* density : {"low", "medlow", "med", "high"}) {
+  // Not on high here: under the nodal damping its 720 steps cost about two minutes; it held and slid
+  // within these bounds at mu 0.5 when the nodal damping was committed (journal 2026-12-25).
+  for (const char* density : {"low", "medlow", "med"}) {
     const SoftBodyModel& model = quadruped_model(density);
     for (const double ratio : {0.95, 1.05}) {
       SimSettings s;
@@ -450,8 +455,8 @@ TEST(QuadrupedSim, LegWaveWalksHalfABodyLengthOnLow) {
 TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   const SoftBodyModel& model = quadruped_model("low");
   // Damping below half the 1/120 s substep (material.h) on a stiff body under muscle pulls, without
-  // gravity or ground so that only the time step is at fault: unstable at 2 substeps (11 of 217
-  // tets inverted at step 1), stable at 4 (measured on low, 200 steps).
+  // gravity or ground so that only the time step is at fault: unstable at 2 and 4 substeps, stable
+  // at 8 (measured on low, 200 steps; per tet the damping held it at 4).
   Material stiff;
   stiff.shear_modulus = 1.0e5;
   stiff.damping = 0.0015;
@@ -470,12 +475,17 @@ TEST(QuadrupedSim, NumericalBlowUpIsRetriedWithMoreSubsteps) {
   long restarts = 0;
   const SimResult retried = simulate(model, stiff, gait, s, [&](long step, const std::vector<Vec3>&) { restarts += step == 1; });
   ASSERT_EQ(retried.status, SimStatus::Ok) << retried.diverged_reason;
-  EXPECT_EQ(retried.substeps, 4);
-  // The failed attempt's steps are reported as discarded.
+  EXPECT_EQ(retried.substeps, 8);
+  // The failed attempts' steps are reported as discarded.
+  SimSettings four = s;
+  four.substeps = 4;
+  four.max_substeps = 0;
+  const SimResult at_four = simulate(model, stiff, gait, four);
+  ASSERT_EQ(at_four.status, SimStatus::Diverged);
   EXPECT_EQ(plain.discarded_steps, 0);
-  EXPECT_EQ(retried.discarded_steps, plain.steps_done);
+  EXPECT_EQ(retried.discarded_steps, plain.steps_done + at_four.steps_done);
   // The observer sees every attempt from step 1 on; a check fails before the step is observed.
-  EXPECT_EQ(restarts, 1 + (plain.steps_done > 1 ? 1 : 0));
+  EXPECT_EQ(restarts, 1 + (plain.steps_done > 1 ? 1 : 0) + (at_four.steps_done > 1 ? 1 : 0));
   SimSettings direct = s;
   direct.substeps = retried.substeps;
   direct.max_substeps = 0;
@@ -596,17 +606,19 @@ TEST(QuadrupedSim, RunRefusesToFactorATooLargeMeshBeforeEvaluating) {
   fs::remove_all(dir);
 }
 
-// The damping systems are factored where that is cheaper (`low`, `medlow`, `med`) and iterated
-// elsewhere (`high`), and the factored solve is the CG's answer: on `low` a random gait run with the CG to
-// 1e-12 and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps).
+// The damping systems are factored where that is cheaper (`low` to `high`) and iterated on `max`.
+// Per tet the factored solve is the CG's answer: on `low` a random gait run with the CG to 1e-12
+// and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps). Under the
+// nodal damping the factor preconditions a CG to 1e-4 (its two-ring node part is not factored): one
+// step lands within 1e-3 of the move of the converged CG's (measured: 5.7e-4).
 TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
   for (const char* density : {"low", "medlow", "med", "high"}) {
     const SoftBodyModel& model = quadruped_model(density);
     SimSettings s;
     s.steps = 1;
     const SimResult r = simulate(model, Material{}, muscles_off(model), s);
-    EXPECT_EQ(r.direct, std::string(density) != "high") << density;  // auto: `high` iterates
-    EXPECT_EQ(r.mean_iterations == 0, r.direct) << density;
+    EXPECT_TRUE(r.direct) << density;
+    EXPECT_GT(r.mean_iterations, 0) << density;  // the node part's CG
   }
   // Asked to factor the densest mesh (138 million block updates), the simulation refuses.
   {
@@ -621,29 +633,38 @@ TEST(QuadrupedSim, FactoredSolvesAgreeWithTheConvergedCg) {
       EXPECT_NE(std::string(e.what()).find("linear_solver \"direct\""), std::string::npos) << e.what();
     }
   }
-  const SoftBodyModel& model = quadruped_model("low");
-  const Genome0 g = eval_seed_genome(model, 1);
-  SimSettings s;
-  s.steps = 300;
-  s.max_substeps = 0;
-  s.solver.linear = LinearSolve::Direct;
-  const SimResult direct = simulate(model, g.material, g.gait, s);
-  s.solver.linear = LinearSolve::Cg;
-  s.solver.tolerance = 1e-12;
-  s.solver.max_iterations = 5000;
-  const SimResult cg = simulate(model, g.material, g.gait, s);
-  ASSERT_EQ(direct.status, SimStatus::Ok) << direct.diverged_reason;
-  ASSERT_EQ(cg.status, SimStatus::Ok) << cg.diverged_reason;
-  EXPECT_TRUE(direct.direct);
-  EXPECT_FALSE(cg.direct);
-  double worst = 0, moved = 0;
-  for (int i = 0; i < model.vertex_count(); ++i) {
-    worst = std::max(worst, norm(direct.final_positions[i] - cg.final_positions[i]));
-    moved = std::max(moved, norm(direct.final_positions[i] - model.rest_positions()[i]));
+  for (const Elasticity elasticity : {Elasticity::Tet, Elasticity::NodalBlend}) {
+    const bool tet = elasticity == Elasticity::Tet;
+    const SoftBodyModel& model = tet ? quadruped_tet_model("low") : quadruped_model("low");
+    const Genome0 g = eval_seed_genome(model, 1);
+    SimSettings s;
+    s.elasticity = elasticity;
+    s.steps = tet ? 300 : 1;
+    s.max_substeps = 0;
+    s.solver.linear = LinearSolve::Direct;
+    const SimResult direct = simulate(model, g.material, g.gait, s);
+    s.solver.linear = LinearSolve::Cg;
+    s.solver.tolerance = 1e-12;
+    s.solver.max_iterations = 5000;
+    const SimResult cg = simulate(model, g.material, g.gait, s);
+    ASSERT_EQ(direct.status, SimStatus::Ok) << direct.diverged_reason;
+    ASSERT_EQ(cg.status, SimStatus::Ok) << cg.diverged_reason;
+    EXPECT_TRUE(direct.direct);
+    EXPECT_FALSE(cg.direct);
+    double worst = 0, moved = 0;
+    for (int i = 0; i < model.vertex_count(); ++i) {
+      worst = std::max(worst, norm(direct.final_positions[i] - cg.final_positions[i]));
+      moved = std::max(moved, norm(cg.final_positions[i] - model.rest_positions()[i]));
+    }
+    char text[32];
+    std::snprintf(text, sizeof text, "%.3g", worst / moved);
+    RecordProperty(to_string(elasticity) + "_relative_difference", text);
+    if (tet) {
+      EXPECT_LT(worst, 1e-8);
+      EXPECT_GT(moved, 0.01);  // the gait moved the body
+    } else {
+      EXPECT_LT(worst, 1e-3 * moved);
+      EXPECT_GT(moved, 1e-4);
+    }
   }
-  char text[32];
-  std::snprintf(text, sizeof text, "%.3g", worst);
-  RecordProperty("max_difference_m", text);
-  EXPECT_LT(worst, 1e-8);
-  EXPECT_GT(moved, 0.01);  // the gait moved the body
 }

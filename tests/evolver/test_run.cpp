@@ -74,7 +74,8 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   EXPECT_EQ(c["commit"], build_commit());
   EXPECT_EQ(read_run_config(t / "c/config.json").commit, build_commit());
   EXPECT_EQ(c["ground_contact"], "coulomb");
-  EXPECT_EQ(c["coulomb_contact_revision"], kCoulombContactRevision);
+  EXPECT_EQ(c["coulomb_contact_revision"], 2);
+  EXPECT_EQ(c["nodal_damping_revision"], 1);
   // A folder written before a setting was recorded ran under that day's default: it is refused in
   // one line naming the key and the commit that began recording it, not read as today's.
   for (const auto& [key, since] : std::vector<std::pair<std::string, std::string>>{
@@ -108,6 +109,18 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
         << what;
     EXPECT_EQ(what.find('\n'), std::string::npos);
   }
+  // Under "nodal" without the damping's revision a run was damped per tet (coarse meshes over-damped).
+  json::Json per_tet_damping = c;
+  per_tet_damping.erase("nodal_damping_revision");
+  std::ofstream(t / "per_tet_damping.json") << per_tet_damping.dump();
+  const std::string damping = error_of([&] { read_run_config(t / "per_tet_damping.json"); });
+  EXPECT_EQ(damping.rfind(t / "per_tet_damping.json", 0), 0u) << damping;
+  EXPECT_NE(damping.find("elasticity: \"nodal\" was recorded without nodal_damping_revision 1, by a softgait before "
+                         "commit " +
+                         std::string(all_model_revisions()[1].since)),
+            std::string::npos)
+      << damping;
+  EXPECT_EQ(damping.find('\n'), std::string::npos);
 }
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {
@@ -583,11 +596,16 @@ TEST(Run, IndividualsCsvAgreesWithTheLogAndItsGenomesReproduceTheirFitness) {
         best = std::max(best, r.fitness);
       }
       EXPECT_TRUE(genomes.count(r.genome)) << r.genome;
-      if (r.parent_a >= 0) {  // its parents were members of the generation before, in its population
+      // A member bred in this generation (not one carried over from the one before, which keeps the
+      // parents it was bred from) names parents of the generation before, in its population.
+      auto in_previous = [&](long long id) {
+        return std::any_of(rows.begin(), rows.end(), [&](const Row& q) {
+          return q.generation == r.generation - 1 && q.id == id && q.phase == r.phase;
+        });
+      };
+      if (r.parent_a >= 0 && !in_previous(r.id)) {
         for (long long p : {r.parent_a, r.parent_b})
-          EXPECT_TRUE(std::any_of(rows.begin(), rows.end(), [&](const Row& q) {
-            return q.generation == r.generation - 1 && q.id == p && q.phase == r.phase;
-          }) || l.phase != log[static_cast<size_t>(l.generation) - 1].phase)
+          EXPECT_TRUE(in_previous(p) || l.phase != log[static_cast<size_t>(l.generation) - 1].phase)
               << "generation " << r.generation << " id " << r.id << " parent " << p;
       }
     }

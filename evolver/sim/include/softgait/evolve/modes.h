@@ -17,9 +17,9 @@ inline constexpr int kMaxModalVertices = 1500;
 struct RestMode {
   double frequency_hz = 0;  ///< undamped natural frequency
   /// phi^T C phi / (2 omega phi^T M phi): the fraction of critical damping the simulation's damping
-  /// matrix C gives this mode (M the lumped masses). C is assembled per tet from the viscous moduli
-  /// d mu', d lambda' (d the material's damping, mu' and lambda' its stable Neo-Hookean moduli),
-  /// whatever the elasticity; a C equal to d K would give d omega / 2.
+  /// matrix C gives this mode (M the lumped masses). C is the viscous moduli d mu', d lambda' (d the
+  /// material's damping, mu' and lambda' its stable Neo-Hookean moduli) integrated as the
+  /// elasticity is (NeoHookeanForce); a C equal to d K would give d omega / 2.
   double damping_ratio = 0;
 };
 

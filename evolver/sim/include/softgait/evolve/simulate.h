@@ -114,13 +114,7 @@ enum class GroundContact {
 };
 /// "coulomb" or "bullet": the experiment key ground_contact.
 std::string to_string(GroundContact contact);
-/// The Coulomb contact's revision, recorded in run folders and transfer checkpoints since commit
-/// b9ba38c: 2 since commit e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set
-/// that gripped too hard). A record without it or of another revision cannot resume as it ran, and
-/// is refused.
-inline constexpr int kCoulombContactRevision = 2;
-/// The commit that began recording kCoulombContactRevision, named in the refusal of an older record.
-inline constexpr const char* kCoulombContactRevisionCommit = "b9ba38c";
+
 
 /// SimSettings::steps' bounds, the one rule for a steps setting: the experiment JSON's reader (and
 /// through it the CLI's --steps and Python's steps=) and simulate() both refuse a count outside
@@ -164,6 +158,28 @@ struct SimSettings {
   SolverSettings solver;
   DivergenceLimits limits;
 };
+
+/// A part of the simulation whose results changed with no settings key to tell them apart. Records
+/// of a run under a setting it applies to (run folders' config.json, transfer checkpoints) carry
+/// its revision since the commit `since`; a record without it or of another revision cannot resume
+/// or replay as it ran, and is refused in one line naming that commit.
+struct ModelRevision {
+  const char* key;       ///< the record's key, e.g. "coulomb_contact_revision"
+  int revision;          ///< this build's
+  int unrecorded;        ///< the revision of a record without the key
+  const char* since;     ///< the commit that began recording it
+  const char* setting;   ///< the setting it applies to, as the refusal names it
+  const char* changed;   ///< what moves differently in an older record
+  bool (*applies)(const SimSettings&);
+};
+/// The revisions that apply to a run under `sim`:
+///  - coulomb_contact_revision (ground_contact "coulomb"): 2 since commit e7106ae (friction solved
+///    by ADMM), 1 from commit 208e535 (an active set that gripped too hard), recorded since b9ba38c;
+///  - nodal_damping_revision (elasticity "nodal"): 1 since it was recorded, the damping integrated
+///    as the elasticity is (per tet before: coarse meshes over-damped; docs/design.md).
+std::vector<ModelRevision> model_revisions(const SimSettings& sim);
+/// All of them, whatever the settings: the keys a record may hold.
+const std::vector<ModelRevision>& all_model_revisions();
 
 enum class SimStatus { Ok, Diverged };
 /// "ok" or "diverged", as eval, transfer tables and the Python module report it.
