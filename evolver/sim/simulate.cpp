@@ -41,7 +41,7 @@ const std::vector<ModelRevision>& all_model_revisions() {
   static const std::vector<ModelRevision> revisions = {
       {"coulomb_contact_revision", 2, 1, "b9ba38c", "ground_contact: \"coulomb\"", "Coulomb contact",
        [](const SimSettings& sim) { return sim.ground_contact == GroundContact::Coulomb; }},
-      {"nodal_damping_revision", 1, 0, "@@NODAL_DAMPING_COMMIT@@", "elasticity: \"nodal\"", "damping",
+      {"nodal_damping_revision", 1, 0, "3a1f1df", "elasticity: \"nodal\"", "damping",
        [](const SimSettings& sim) { return sim.elasticity == Elasticity::NodalBlend; }},
   };
   return revisions;
