@@ -137,9 +137,8 @@ inline int muscle_index(const SoftBodyModel& model, const std::string& name) {
   throw Error("no muscle \"" + name + "\"");
 }
 
-/// The walking tests' leg-wave period (s): one that walks on low, medlow and med (the sweeps that
-/// chose it: docs/journal/2026-12-17-leg-wave-period.md, and under the nodal damping, which made
-/// 0.75 s travel only 0.46 m on low, docs/journal/2026-12-25-nodal-damping.md).
+/// The walking tests' leg-wave period (s): one that walks more than a body length on low, medlow
+/// and med under the nodal damping (the sweep that chose it: docs/journal/2026-12-25-nodal-damping.md).
 inline constexpr double kLegWavePeriod = 0.6;
 
 /// A travelling wave over the shipped robot's legs (names as in assets/quadruped/quadruped.spec.json:

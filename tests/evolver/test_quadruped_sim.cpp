@@ -164,8 +164,8 @@ double rigid_block_slide(double mu, double slope_deg, double ramp, double t0, do
 void expect_grip_is_mu_m_g(double friction) {
   Material material;
   material.friction = friction;
-  // Not on high here: under the nodal damping its 720 steps cost about two minutes; it held and slid
-  // within these bounds at mu 0.5 when the nodal damping was committed (journal 2026-12-25).
+  // Not on high here: its 720 steps cost about two minutes; it holds and slides within these bounds
+  // at mu 0.3 and 0.5 (measured: docs/journal/2026-12-25-nodal-damping.md, The solver).
   for (const char* density : {"low", "medlow", "med"}) {
     const SoftBodyModel& model = quadruped_model(density);
     for (const double ratio : {0.95, 1.05}) {
