@@ -196,6 +196,43 @@ __attribute__((target("avx"))) void assemble_groups_avx(const btSoftBody* psb, c
   }
 }
 
+// NeoHookeanForce::add_node_damping_product's loop over the nodes with a node's gradient L (and
+// then its stress) as three columns in the lanes of vectors: lane i of column c is entry (i, c),
+// each a separate multiply and add in the portable code's order. Lane 3 is padding and never
+// stored.
+__attribute__((target("avx"))) void node_damping_avx(int nodes, const int* off, const int* adj, const V3* grad,
+                                                     const double* volume, double scale, double mu,
+                                                     double kappa, const btVector3* x, btVector3* y) {
+  for (int n = 0; n < nodes; ++n) {
+    v4d l0 = {0, 0, 0, 0}, l1 = {0, 0, 0, 0}, l2 = {0, 0, 0, 0};
+    for (int k = off[n]; k < off[n + 1]; ++k) {
+      const v4d v = simd::load(x[adj[k]].m_floats);
+      const V3 h = grad[k];
+      l0 = l0 + v * h.x;
+      l1 = l1 + v * h.y;
+      l2 = l2 + v * h.z;
+    }
+    const double l[9] = {l0[0], l1[0], l2[0], l0[1], l1[1], l2[1], l0[2], l1[2], l2[2]};
+    const double tr = l[0] + l[4] + l[8];
+    const double s = scale * volume[n];
+    double sigma[9];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) sigma[3 * i + j] = s * mu * (l[3 * i + j] + l[3 * j + i]);
+    for (int i = 0; i < 3; ++i) sigma[4 * i] += s * (kappa - 2.0 / 3.0 * mu) * tr;
+    const v4d s0 = {sigma[0], sigma[3], sigma[6], 0}, s1 = {sigma[1], sigma[4], sigma[7], 0},
+              s2 = {sigma[2], sigma[5], sigma[8], 0};
+    for (int k = off[n]; k < off[n + 1]; ++k) {
+      const V3 h = grad[k];
+      btScalar* out = y[adj[k]].m_floats;
+      v4d t = s0 * h.x;
+      t = t + s1 * h.y;
+      t = t + s2 * h.z;
+      const v4d sum = simd::load(out) + t;
+      std::memcpy(out, &sum, 3 * sizeof(double));
+    }
+  }
+}
+
 // add_elastic for tets [0, 4 * groups), four at a time, in order (rest as for assemble_groups_avx).
 __attribute__((target("avx"))) void elastic_groups_avx(const btSoftBody* psb, const std::array<int, 4>* tets,
                                                        const double* rest, size_t groups, const NeoHookeanTerm& term,
@@ -563,6 +600,13 @@ void NeoHookeanForce::add_node_damping_product(double scale, const TVStack& x, T
   const double a = kNodalDeviatoricFraction, mu = a * m_mu_damp;
   const double kappa = m_lambda_damp + 2.0 / 3.0 * m_mu_damp;
   const V3* grad = m_node_gradient.data();
+#ifdef SOFTGAIT_HAVE_AVX_PATH
+  if (m_simd && avx_available()) {
+    node_damping_avx(m_model.vertex_count(), off.data(), adj.data(), grad, m_node_damp_volume.data(), scale, mu,
+                     kappa, &x[0], &y[0]);
+    return;
+  }
+#endif
   for (int n = 0; n < m_model.vertex_count(); ++n) {
     double l[9] = {};  // row-major
     for (int k = off[n]; k < off[n + 1]; ++k) {

@@ -25,11 +25,21 @@ constexpr bool kDeflateEachIteration = false;
 // Factored damping solves).
 constexpr long kDirectMaxUpdatesPerBlock = 256;
 // The stop rule of the CG that the factor preconditions under the nodal damping (direct_solve):
-// |r| <= this * max(|b|, |r0|). The factor is exact but for the damping's node part, so a few
-// iterations reach it. One step of a random gait on low from rest lands 5.7e-4 of the move away
-// from the converged CG's at 1e-4 (6.4e-3 at 1e-3, below 1e-4 at 1e-5), and low takes 32.7
-// iterations per substep at 1e-4 against 24.6 at 1e-3 and 84 at 1e-6.
+// |r| <= kFactoredCgTolerance * max(|b|, |r0|), tightened to kFactoredCgReduction * |r0| (but not
+// below kFactoredCgFloor * max(|b|, |r0|)) when that is smaller. The factor is exact but for the
+// damping's node part, so a few iterations reach it (each takes about a decade off the residual).
+// One step of a random gait on low from rest lands 5.7e-4 of the move away from the converged
+// CG's at 1e-4 (6.4e-3 at 1e-3, below 1e-4 at 1e-5). The reduction is for the Coulomb contact's
+// rounds, each of which starts from the last one's solution with a slightly changed rhs: at a
+// fixed 1e-4 of |b| the solves' error outweighed what a round changes and the rounds stalled at
+// their cap (309 / 419 / 531 of 600 substeps of a random gait on low / medlow / med), and 300 steps
+// on medlow ended 7% from the converged contact's distance; relative to |r0| each round reduces
+// what is left of its own change, and the rounds converge as with exact solves (12.4 rounds per
+// substep on low, with the reduction as at 1e-8; 0.15-0.6 cost alike, 0.6 lands 5e-4 of the
+// distance from the converged one on low in 300 steps, 0.3 within 1e-5).
 constexpr double kFactoredCgTolerance = 1e-4;
+constexpr double kFactoredCgReduction = 0.3;
+constexpr double kFactoredCgFloor = 1e-6;
 // LinearSolve::Direct refuses a mesh whose factorisation takes more updates than this, and Auto
 // iterates there: the plan keeps one int per update (80 MB here, per simulation running), and
 // each factorisation would take seconds.
@@ -89,10 +99,14 @@ void TunedSolver::project(NodeVectors& y) const {
 }
 
 void TunedSolver::apply_system(const NodeVectors& x, NodeVectors& y) {
+  apply_unprojected(x, y);
+  project(y);
+}
+
+void TunedSolver::apply_unprojected(const NodeVectors& x, NodeVectors& y) {
   m_product.apply(m_model.node_masses().data(), m_solve_dt, x, y);
   m_elastic.add_node_damping_product(m_solve_dt, x, y);
   if (m_coulomb) add_tangential_penalty(x, y);
-  project(y);
 }
 
 void TunedSolver::add_tangential_penalty(const NodeVectors& x, NodeVectors& y) const {
@@ -151,7 +165,7 @@ void TunedSolver::solveDeformableConstraints(btScalar solverdt) {
   // dt-scaled damping force at v*, plus dynamic friction; dv starts at the contact solve's values.
   m_solve_dt = solverdt;
   m_product.update(m_elastic.one_ring_damping_rows());
-  m_factor_current = false;
+  m_factor_current = m_residual_kept = m_residual_given = false;
   m_objective->computeResidual(solverdt, m_residual);
   if (m_coulomb) {
     const int it = coulomb_contact_solve(solverdt);
@@ -229,9 +243,10 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   // mu lambda_n |v_t| over the held nodes. It is solved by ADMM on the split v_t = u: a solve with
   // a tangential penalty rho on the held nodes (M + dt C + rho, factored once while no node is
   // held or freed), then u = the shrinkage of v_t + w by mu lambda_n / rho (0 for a node that
-  // sticks), then w += v_t - u; the friction impulse is f = -rho w. With rho 0.3 of the node's own
-  // diagonal of M + dt C, a substep of a random gait takes about 20 solves on low to med, where a
-  // projected gradient on f took 50-200 (the damping couples the contact nodes stiffly). A free
+  // sticks), then w += v_t - u (both over-relaxed: kRelaxation); the friction impulse is f = -rho w.
+  // With rho 0.3 of the node's own diagonal of M + dt C, a substep of a random gait takes 9-15
+  // rounds on low to med (0.1 and 1.0 took 1.6-2.1x as many, 0.6 1.3-1.5x), where a projected
+  // gradient on f took 50-200 solves (the damping couples the contact nodes stiffly). A free
   // node the solve drives below its target is held; a held node the ground would have to pull is
   // freed and not held again in this substep, so the rounds end. They stop when the split's gap |v_t - u| and the last change of u,
   // both times rho, are below kTolerance of every disc's radius mu lambda_n, or after kMaxRounds.
@@ -246,6 +261,10 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   constexpr int kMaxRounds = 64;
   constexpr double kTolerance = 1e-3;
   constexpr double kPenalty = 0.3;  // rho over the node's own diagonal (0.1 and 1.0 took 1.7-2x the rounds)
+  // Over-relaxation: the u and w updates take kRelaxation v_t + (1 - kRelaxation) u for v_t (Boyd
+  // et al.'s ADMM, section 3.4.3), the same fixed point. 300 steps of a random gait at 1.5 took 0.69
+  // / 0.71 / 0.81 of the rounds of 1.0 on low / medlow / med (1.8: 0.63 / 0.71 / 1.01).
+  constexpr double kRelaxation = 1.5;
   constexpr char kReleased = 1;  // m_round_flags: freed in this substep
   const int n = m_model.vertex_count();
   const auto& mass = m_model.node_masses();
@@ -267,21 +286,39 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   m_factor_current = false;  // the penalty is this substep's
   auto target = [&](int i) { return -(psb->m_nodes[i].m_x.getY() - m_contact_margin) / dt; };
   int iterations = 0;
+  bool pattern = true;  // the contact states changed since the last solve (the first: no last solve)
   for (int round = 0;; ++round) {
+    // Where the states stand, only the held nodes' rhs changes (their dv_y is already at its
+    // target, and the solve keeps it), and so does the kept residual b - A dv, by as much.
+    m_residual_given = !pattern && m_residual_kept;
     for (int i = 0; i < n; ++i) {
-      m_residual[i] = m_b[i];
-      if (m_contact[i] == Contact::Held) {
-        const btVector3& vs = m_backupVelocity[i];
-        m_dv[i].setY(target(i) - vs.getY());
-        const btVector3 pull = m_slip[i] - m_scaled_dual[i] - btVector3(vs.getX(), 0, vs.getZ());
-        m_residual[i] += m_penalty[i] * btVector3(pull.getX(), 0, pull.getZ());
+      if (m_contact[i] != Contact::Held) {
+        m_residual[i] = m_b[i];
+        continue;
       }
+      const btVector3 last = m_residual[i];
+      const btVector3& vs = m_backupVelocity[i];
+      m_dv[i].setY(target(i) - vs.getY());
+      const btVector3 pull = m_slip[i] - m_scaled_dual[i] - btVector3(vs.getX(), 0, vs.getZ());
+      m_residual[i] = m_b[i] + m_penalty[i] * btVector3(pull.getX(), 0, pull.getZ());
+      if (m_residual_given) m_raw_residual[i] += m_residual[i] - last;
     }
     iterations += solve_system(m_dv, m_residual);
-    if (!m_ground || round + 1 == kMaxRounds) break;
-    m_product.apply(mass.data(), dt, m_dv, m_reaction);
-    m_elastic.add_node_damping_product(dt, m_dv, m_reaction);
-    bool pattern = false, moved = false;
+    if (!m_ground) break;
+    if (round + 1 == kMaxRounds) {
+      ++m_stats.contact_capped;
+      break;
+    }
+    // The reaction (M + dt C) dv - rhs at every node (only the held ones' y is read below).
+    if (m_residual_kept) {
+      for (int i = 0; i < n; ++i) m_reaction[i] = -m_raw_residual[i];
+    } else {
+      m_product.apply(mass.data(), dt, m_dv, m_reaction);
+      m_elastic.add_node_damping_product(dt, m_dv, m_reaction);
+      for (int i = 0; i < n; ++i) m_reaction[i] -= m_residual[i];
+    }
+    pattern = false;
+    bool moved = false;
     for (int i = 0; i < n; ++i) {
       Contact& c = m_contact[i];
       const btVector3 v = m_backupVelocity[i] + m_dv[i];
@@ -294,7 +331,7 @@ int TunedSolver::coulomb_contact_solve(double dt) {
         }
         continue;
       }
-      const double normal = m_reaction[i].getY() - m_residual[i].getY();
+      const double normal = m_reaction[i].getY();
       if (!(normal > 0)) {
         c = Contact::Free;
         m_round_flags[i] |= kReleased;
@@ -306,12 +343,13 @@ int TunedSolver::coulomb_contact_solve(double dt) {
       const double rho = m_penalty[i];
       const double limit = m_friction * normal;
       const btVector3 vt(v.getX(), 0, v.getZ());
-      const btVector3 x = vt + m_scaled_dual[i];
+      const btVector3 relaxed = kRelaxation * vt + (1.0 - kRelaxation) * m_slip[i];
+      const btVector3 x = relaxed + m_scaled_dual[i];
       const double size = x.length();
       const btVector3 u = size > limit / rho ? x * (1.0 - limit / (rho * size)) : btVector3(0, 0, 0);
       const double gap = rho * (vt - u).length(), change = rho * (u - m_slip[i]).length();
       if (std::max(gap, change) > kTolerance * limit) moved = true;
-      m_scaled_dual[i] += vt - u;
+      m_scaled_dual[i] += relaxed - u;
       m_slip[i] = u;
     }
     if (pattern)
@@ -392,7 +430,10 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
         m_cholesky.set_input(k, out);
       }
     }
-    if (!m_cholesky.factor_inputs()) return deflated_cg(x, b);
+    if (!m_cholesky.factor_inputs()) {
+      m_residual_kept = m_residual_given = false;
+      return deflated_cg(x, b);
+    }
     m_factor_current = m_coulomb;
   }
   // r = S (b - A x), delta = P^-1 r with P = S A_tet S + I - S the factored matrix (A_tet = M +
@@ -400,32 +441,46 @@ int TunedSolver::direct_solve(NodeVectors& x, const NodeVectors& b) {
   // nodal damping A = M + dt C has a two-ring node part (NeoHookeanForce::damping_blocks) and
   // C <= C_tet: delta starts a CG on A preconditioned by P, which reaches kFactoredCgTolerance in a
   // few iterations.
+  // Under the nodal damping the unprojected residual b - A x is kept beside r (m_raw_residual), or
+  // given by the caller for this b and x.
+  const bool nodal = m_elastic.has_node_damping();
   m_p = b;  // S b, in a buffer free here (no new allocation each solve)
   project(m_p);
-  apply_system(x, m_w);
-  m_r.resize(n);
-  for (int i = 0; i < n; ++i) m_r[i] = m_p[i] - m_w[i];
+  m_w_raw.resize(n);
+  if (!m_residual_given) {
+    apply_unprojected(x, m_w_raw);
+    m_raw_residual.resize(n);
+    for (int i = 0; i < n; ++i) m_raw_residual[i] = b[i] - m_w_raw[i];
+  }
+  m_residual_given = false;
+  m_r = m_raw_residual;
+  project(m_r);
   factored_preconditioner(m_r, m_delta);
   m_converged = true;
-  if (!m_elastic.has_node_damping()) {
+  m_residual_kept = nodal;
+  if (!nodal) {
     for (int i = 0; i < n; ++i) x[i] += m_delta[i];
     return 0;
   }
   const double scale = std::max(std::sqrt(dot(m_p, m_p)), std::sqrt(dot(m_r, m_r)));
   if (!(scale > 0) || !std::isfinite(scale)) return 0;
-  const double stop = kFactoredCgTolerance * scale;
+  const double stop = std::min(kFactoredCgTolerance * scale,
+                               std::max(kFactoredCgFloor * scale, kFactoredCgReduction * std::sqrt(dot(m_r, m_r))));
   if (std::sqrt(dot(m_r, m_r)) <= stop) return 0;
   m_p = m_delta;
   double rz = dot(m_r, m_delta);
   int it = 0;
   while (it < m_max_iterations) {
-    apply_system(m_p, m_w);
+    apply_unprojected(m_p, m_w_raw);
+    m_w = m_w_raw;
+    project(m_w);
     const double pap = dot(m_p, m_w);
     if (!(pap > 0)) break;
     const double alpha = rz / pap;
     for (int i = 0; i < n; ++i) {
       x[i] += alpha * m_p[i];
       m_r[i] -= alpha * m_w[i];
+      m_raw_residual[i] -= alpha * m_w_raw[i];
     }
     ++it;
     if (std::sqrt(dot(m_r, m_r)) <= stop) return it;

@@ -22,6 +22,7 @@ struct SolveStats {
   long solves = 0;
   long capped = 0;      ///< solves that reached the iteration cap without converging
   long iterations = 0;  ///< total CG iterations (a solve's repeats after binding contacts included)
+  long contact_capped = 0;  ///< Coulomb contact: substeps whose rounds reached their cap
 };
 
 /// Explicit-scheme, projection-contact solve of (M + dt C) dv = rhs, either factored (a block
@@ -54,6 +55,7 @@ class TunedSolver : public btDeformableBodySolver {
  private:
   void project(NodeVectors& y) const;  // Bullet's contact projection, then the normals bound here
   void apply_system(const NodeVectors& x, NodeVectors& y);  // y = S (M + dt C) x, S = project()
+  void apply_unprojected(const NodeVectors& x, NodeVectors& y);  // y = (M + dt C) x (Coulomb: + rho x_t)
   void add_tangential_penalty(const NodeVectors& x, NodeVectors& y) const;  // y += rho x_t on held nodes (Coulomb)
   int deflated_cg(NodeVectors& x, const NodeVectors& b);
   // deflated_cg's parts: the Jacobi preconditioner of M + dt C; the rigid modes W, AW and the
@@ -102,6 +104,12 @@ class TunedSolver : public btDeformableBodySolver {
   NodeVectors m_friction_impulse, m_slip, m_scaled_dual, m_b, m_reaction;
   std::vector<double> m_penalty;  ///< per node: the ADMM penalty rho of a held node
   bool m_factor_current = false;  ///< the factor holds this substep's matrix under this projection
+  // Under the nodal damping, direct_solve keeps the unprojected residual b - A x of its b and x
+  // (m_residual_kept): the Coulomb rounds read the ground's reaction from it, and where neither A
+  // nor S changed they add the next round's change of b to it (m_residual_given) instead of a
+  // product.
+  NodeVectors m_raw_residual, m_w_raw;
+  bool m_residual_kept = false, m_residual_given = false;
 };
 
 /// Bullet's own solve (its CG, its stop rule and cap), counting iterations: the benchmark baseline.

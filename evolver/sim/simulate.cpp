@@ -39,7 +39,7 @@ std::string to_string(GroundContact contact) { return contact == GroundContact::
 
 const std::vector<ModelRevision>& all_model_revisions() {
   static const std::vector<ModelRevision> revisions = {
-      {"coulomb_contact_revision", 2, 1, "b9ba38c", "ground_contact: \"coulomb\"", "Coulomb contact",
+      {"coulomb_contact_revision", 3, 1, "b9ba38c", "ground_contact: \"coulomb\"", "Coulomb contact",
        [](const SimSettings& sim) { return sim.ground_contact == GroundContact::Coulomb; }},
       {"nodal_damping_revision", 1, 0, "3a1f1df", "elasticity: \"nodal\"", "damping",
        [](const SimSettings& sim) { return sim.elasticity == Elasticity::NodalBlend; }},
@@ -370,6 +370,7 @@ void finish_result(SimResult& result, const World& w, const SimSettings& s, bool
   result.direct = tuned && static_cast<detail::TunedSolver&>(*w.solver).direct();
   result.cap_fraction = stats.solves ? double(stats.capped) / double(stats.solves) : 0.0;
   result.mean_iterations = stats.solves ? double(stats.iterations) / double(stats.solves) : 0.0;
+  result.contact_cap_fraction = stats.solves ? double(stats.contact_capped) / double(stats.solves) : 0.0;
   const double dx = result.com_end.x - result.com_start.x, dz = result.com_end.z - result.com_start.z;
   result.distance = std::hypot(dx, dz);
   result.heading = std::atan2(dz, dx);

@@ -94,7 +94,7 @@ bool same_result(const SimResult& a, const SimResult& b) {
   return same_bits(a.fitness, b.fitness) && same_bits(a.distance, b.distance) && same_bits(a.heading, b.heading) &&
          same_bits(a.path_length, b.path_length) && same_bits(a.com_start, b.com_start) &&
          same_bits(a.com_end, b.com_end) && same_bits(a.cap_fraction, b.cap_fraction) &&
-         same_bits(a.mean_iterations, b.mean_iterations);
+         same_bits(a.mean_iterations, b.mean_iterations) && same_bits(a.contact_cap_fraction, b.contact_cap_fraction);
 }
 
 std::string seconds_label(double t) {

@@ -350,8 +350,8 @@ TEST(BlockCholesky, SolvesTheProjectedDampingSystem) {
 }
 
 // The damping assembly and the elastic force compute four tets at a time in AVX lanes, and the
-// damping force's product runs on AVX: the same bits as the portable code, also for tets
-// flattened or inverted (damped on their rest shape).
+// damping force's product (under the nodal element also its node part) runs on AVX: the same bits
+// as the portable code, also for tets flattened or inverted (damped on their rest shape).
 TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
   Fixture f;
   // Flatten a few tets: move one node of every 9th tet onto the plane of the other three.
@@ -370,12 +370,15 @@ TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
   }
   ASSERT_GT(flat, 0);
   ASSERT_LT(flat, static_cast<int>(tets.size()));
-  NeoHookeanForce vector(f.model, 9000.0, 20000.0, 0.01), portable(f.model, 9000.0, 20000.0, 0.01);
+  for (const Elasticity elasticity : {Elasticity::Tet, Elasticity::NodalBlend}) {
+  SCOPED_TRACE(elasticity == Elasticity::Tet ? "per tet" : "nodal");
+  NeoHookeanForce vector(f.model, 9000.0, 20000.0, 0.01, elasticity), portable(f.model, 9000.0, 20000.0, 0.01, elasticity);
   portable.set_simd(false);
   for (NeoHookeanForce* nh : {&vector, &portable}) {
     nh->addSoftBody(f.body.get());
     nh->assemble_damping();
   }
+  ASSERT_EQ(vector.has_node_damping(), elasticity == Elasticity::NodalBlend);
   ASSERT_EQ(vector.damping_blocks().size(), portable.damping_blocks().size());
   for (size_t k = 0; k < vector.damping_blocks().size(); ++k)
     for (int q = 0; q < 12; ++q) ASSERT_EQ(vector.damping_blocks()[k][q], portable.damping_blocks()[k][q]) << k << " " << q;
@@ -392,6 +395,7 @@ TEST(NeoHookeanForce, VectorPathGivesTheSameBitsAsThePortableOne) {
   for (int i = 0; i < f.n; ++i)
     for (int c = 0; c < 3; ++c) ASSERT_EQ(dv[i][c], dp[i][c]) << i << " " << c;
   EXPECT_GT(max_abs(dv), 0);
+  }
   if (!MassDampingProduct::simd_available()) GTEST_SKIP() << "no AVX on this CPU: only the portable path ran";
 }
 

@@ -226,6 +226,9 @@ TEST(QuadrupedSim, RandomGaitsMostlyDoNotDiverge) {
     moved += r.distance;
     EXPECT_GT(r.com_end.y, 0.7 * r.com_start.y) << "seed " << seed;  // standing, not lying flat
     EXPECT_LT(r.cap_fraction, 0.01) << "seed " << seed;
+    // The Coulomb contact's rounds converge (their inner solves tighten with the rounds: at a
+    // fixed tolerance they stalled at the cap in half the substeps).
+    EXPECT_LT(r.contact_cap_fraction, 0.01) << "seed " << seed;
   }
   EXPECT_GE(ok, kSeeds - 1);
   EXPECT_GT(moved / std::max(ok, 1), 0.1);  // the muscles do move the robot

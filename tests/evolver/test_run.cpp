@@ -74,7 +74,7 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   EXPECT_EQ(c["commit"], build_commit());
   EXPECT_EQ(read_run_config(t / "c/config.json").commit, build_commit());
   EXPECT_EQ(c["ground_contact"], "coulomb");
-  EXPECT_EQ(c["coulomb_contact_revision"], 2);
+  EXPECT_EQ(c["coulomb_contact_revision"], 3);
   EXPECT_EQ(c["nodal_damping_revision"], 1);
   // A folder written before a setting was recorded ran under that day's default: it is refused in
   // one line naming the key and the commit that began recording it, not read as today's.
@@ -92,22 +92,29 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
   // The recorded runs in docs/results were made before: refused alike.
   const std::string shipped = std::string(SOFTGAIT_SOURCE_DIR) + "/docs/results/reference-2026-12-15/config.json";
   EXPECT_NE(error_of([&] { read_run_config(shipped); }).find("no \"linear_solver\""), std::string::npos);
-  // Under "coulomb" without the revision a run ran the active set that gripped too hard, cannot go
-  // on as it ran, and is refused in one line naming the commit.
-  json::Json active_set = c;
-  active_set.erase("coulomb_contact_revision");
-  std::ofstream(t / "active_set.json") << active_set.dump();
-  try {
-    read_run_config(t / "active_set.json");
-    ADD_FAILURE() << "a Coulomb run of the former contact was read";
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find(t / "active_set.json"), std::string::npos) << what;
-    EXPECT_NE(what.find("ground_contact: \"coulomb\" was recorded without coulomb_contact_revision 2, by a softgait "
-                        "before commit b9ba38c"),
-              std::string::npos)
-        << what;
-    EXPECT_EQ(what.find('\n'), std::string::npos);
+  // Under "coulomb" without the revision a run ran the active set that gripped too hard, and with
+  // revision 2 ADMM rounds that stalled at their cap: neither can go on as it ran, and each is
+  // refused in one line naming the commit.
+  const std::string since = all_model_revisions()[0].since;
+  for (const int recorded : {0, 2}) {
+    json::Json former = c;
+    if (recorded == 0)
+      former.erase("coulomb_contact_revision");
+    else
+      former["coulomb_contact_revision"] = recorded;
+    std::ofstream(t / "former.json") << former.dump();
+    try {
+      read_run_config(t / "former.json");
+      ADD_FAILURE() << "a Coulomb run of a former contact was read (revision " << recorded << ")";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(t / "former.json"), std::string::npos) << what;
+      EXPECT_NE(what.find("ground_contact: \"coulomb\" was recorded without coulomb_contact_revision 3, by a "
+                          "softgait before commit " + since),
+                std::string::npos)
+          << what;
+      EXPECT_EQ(what.find('\n'), std::string::npos);
+    }
   }
   // Under "nodal" without the damping's revision a run was damped per tet (coarse meshes over-damped).
   json::Json per_tet_damping = c;

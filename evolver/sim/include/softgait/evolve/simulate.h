@@ -173,8 +173,10 @@ struct ModelRevision {
   bool (*applies)(const SimSettings&);
 };
 /// The revisions that apply to a run under `sim`:
-///  - coulomb_contact_revision (ground_contact "coulomb"): 2 since commit e7106ae (friction solved
-///    by ADMM), 1 from commit 208e535 (an active set that gripped too hard), recorded since b9ba38c;
+///  - coulomb_contact_revision (ground_contact "coulomb"): 3 since the ADMM's rounds converge (their
+///    inner solves tighten with the rounds; before, under the nodal damping, they stalled at their
+///    cap), 2 since commit e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set
+///    that gripped too hard), recorded since b9ba38c;
 ///  - nodal_damping_revision (elasticity "nodal"): 1 since it was recorded, the damping integrated
 ///    as the elasticity is (per tet before: coarse meshes over-damped; docs/design.md).
 std::vector<ModelRevision> model_revisions(const SimSettings& sim);
@@ -203,6 +205,7 @@ struct SimResult {
   bool direct = false;          ///< the solves were factored (LinearSolve), not iterated
   double cap_fraction = 0;      ///< fraction of solves that hit max_iterations
   double mean_iterations = 0;   ///< CG iterations per solve
+  double contact_cap_fraction = 0;  ///< Coulomb contact: fraction of solves whose rounds reached their cap
   std::vector<Vec3> final_positions;  ///< #V x 3 node positions at the end
 };
 
