@@ -39,7 +39,7 @@ std::string to_string(GroundContact contact) { return contact == GroundContact::
 
 const std::vector<ModelRevision>& all_model_revisions() {
   static const std::vector<ModelRevision> revisions = {
-      {"coulomb_contact_revision", 3, 1, "b9ba38c", "ground_contact: \"coulomb\"", "Coulomb contact",
+      {"coulomb_contact_revision", 3, 1, "fa8379c", "ground_contact: \"coulomb\"", "Coulomb contact",
        [](const SimSettings& sim) { return sim.ground_contact == GroundContact::Coulomb; }},
       {"nodal_damping_revision", 1, 0, "3a1f1df", "elasticity: \"nodal\"", "damping",
        [](const SimSettings& sim) { return sim.elasticity == Elasticity::NodalBlend; }},

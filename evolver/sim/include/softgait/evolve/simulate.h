@@ -173,10 +173,10 @@ struct ModelRevision {
   bool (*applies)(const SimSettings&);
 };
 /// The revisions that apply to a run under `sim`:
-///  - coulomb_contact_revision (ground_contact "coulomb"): 3 since the ADMM's rounds converge (their
-///    inner solves tighten with the rounds; before, under the nodal damping, they stalled at their
-///    cap), 2 since commit e7106ae (friction solved by ADMM), 1 from commit 208e535 (an active set
-///    that gripped too hard), recorded since b9ba38c;
+///  - coulomb_contact_revision (ground_contact "coulomb"): 3 since commit fa8379c (the ADMM's rounds
+///    converge: their inner solves tighten with the rounds; before, under the nodal damping, they
+///    stalled at their cap), 2 from commit e7106ae (friction solved by ADMM), 1 from commit 208e535
+///    (an active set that gripped too hard), recorded since b9ba38c;
 ///  - nodal_damping_revision (elasticity "nodal"): 1 since it was recorded, the damping integrated
 ///    as the elasticity is (per tet before: coarse meshes over-damped; docs/design.md).
 std::vector<ModelRevision> model_revisions(const SimSettings& sim);
