@@ -260,7 +260,7 @@ int TunedSolver::coulomb_contact_solve(double dt) {
   // (QuadrupedSim.ABodyOnATilting...).
   constexpr int kMaxRounds = 64;
   constexpr double kTolerance = 1e-3;
-  constexpr double kPenalty = 0.3;  // rho over the node's own diagonal (0.1 and 1.0 took 1.7-2x the rounds)
+  constexpr double kPenalty = 0.3;  // rho over the node's own diagonal (above)
   // Over-relaxation: the u and w updates take kRelaxation v_t + (1 - kRelaxation) u for v_t (Boyd
   // et al.'s ADMM, section 3.4.3), the same fixed point. 300 steps of a random gait at 1.5 took 0.69
   // / 0.71 / 0.81 of the rounds of 1.0 on low / medlow / med (1.8: 0.63 / 0.71 / 1.01).
