@@ -161,13 +161,14 @@ struct SimSettings {
 
 /// A part of the simulation whose results changed with no settings key to tell them apart. Records
 /// of a run under a setting it applies to (run folders' config.json, transfer checkpoints) carry
-/// its revision since the commit `since`; a record without it or of another revision cannot resume
-/// or replay as it ran, and is refused in one line naming that commit.
+/// its revision; a record without it or of another revision than this build's (which holds since
+/// the commit `since`) cannot resume or replay as it ran, and is refused in one line naming that
+/// commit.
 struct ModelRevision {
   const char* key;       ///< the record's key, e.g. "coulomb_contact_revision"
   int revision;          ///< this build's
   int unrecorded;        ///< the revision of a record without the key
-  const char* since;     ///< the commit that began recording it
+  const char* since;     ///< the commit since which records carry this build's revision (the refusal names it)
   const char* setting;   ///< the setting it applies to, as the refusal names it
   const char* changed;   ///< what moves differently in an older record
   bool (*applies)(const SimSettings&);
