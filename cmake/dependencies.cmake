@@ -31,6 +31,19 @@ find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
 find_library(CHOLMOD_LIBRARY cholmod)
 softgait_require(CHOLMOD_LIBRARY libsuitesparse-dev "CHOLMOD (SuiteSparse)")
 softgait_require(CHOLMOD_INCLUDE_DIR libsuitesparse-dev "CHOLMOD's headers (SuiteSparse)")
+# The BLAS and LAPACK CHOLMOD's supernodal kernels call: ATLAS's, linked by path (and found at run
+# time through the run path), not whichever libblas.so.3 Debian's alternatives select, so that a
+# bundle's bits do not depend on the BLAS a machine has installed. ATLAS's Debian build has no
+# run-time choice of kernels (OpenBLAS and BLIS choose by the CPU), and its kernels take about a
+# third off the reference BLAS's time (docs/performance.md, Authoring the shipped robot).
+find_library(SOFTGAIT_BLAS_LIBRARY NAMES libblas.so.3 PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/atlas NO_DEFAULT_PATH)
+find_library(SOFTGAIT_LAPACK_LIBRARY NAMES liblapack.so.3 PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/atlas NO_DEFAULT_PATH)
+softgait_require(SOFTGAIT_BLAS_LIBRARY libatlas3-base "ATLAS's BLAS")
+softgait_require(SOFTGAIT_LAPACK_LIBRARY libatlas3-base "ATLAS's LAPACK")
+# Linked even though no object of ours calls them (Debian's linker drops such libraries by
+# default), so that the executable loads them before CHOLMOD asks for a libblas.so.3.
+set(SOFTGAIT_BLAS_LINK "-Wl,--push-state,--no-as-needed" ${SOFTGAIT_LAPACK_LIBRARY} ${SOFTGAIT_BLAS_LIBRARY}
+                      "-Wl,--pop-state")
 
 find_package(nlohmann_json CONFIG QUIET)
 softgait_require(nlohmann_json_FOUND nlohmann-json3-dev "nlohmann JSON")

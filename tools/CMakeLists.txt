@@ -34,8 +34,10 @@ target_sources(softgait_author PRIVATE
   author/src/calibration.cpp
 )
 target_link_libraries(softgait_author PRIVATE embree softgait::json softgait::render Eigen3::Eigen Threads::Threads
-                                              ${CHOLMOD_LIBRARY})
+                                              ${CHOLMOD_LIBRARY} ${SOFTGAIT_BLAS_LINK})
 target_include_directories(softgait_author SYSTEM PRIVATE ${CHOLMOD_INCLUDE_DIR})
 
 add_executable(softgait-author cli/main.cpp)
 target_link_libraries(softgait-author PRIVATE softgait::author softgait_warnings CLI11::CLI11)
+# Installed, it keeps the run path to ATLAS's BLAS (cmake/dependencies.cmake).
+set_target_properties(softgait-author PROPERTIES INSTALL_RPATH_USE_LINK_PATH TRUE)

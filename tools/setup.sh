@@ -11,6 +11,7 @@ packages=(
   libassimp-dev libcgal-dev libembree-dev libbullet-dev libbullet-extras-dev libeigen3-dev
   libosmesa6-dev libgtest-dev nlohmann-json3-dev libcli11-dev libstb-dev
   libsuitesparse-dev   # CHOLMOD: the calibration's factorisations
+  libatlas3-base       # the BLAS CHOLMOD calls there (cmake/dependencies.cmake)
   libopenmpi-dev openmpi-bin ffmpeg
   gnuplot-nox chromium   # fitness plots; the HTML report's browser test
   # The Python module and its tests, for Debian's /usr/bin/python3 (docs/python.md)

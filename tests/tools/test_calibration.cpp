@@ -1,5 +1,6 @@
 // Muscle strength calibration: the static linear-elastic strain of a muscle, and scales that make
 // every density strain like the densest one.
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <array>
@@ -8,6 +9,7 @@
 #include <string>
 
 #include "softgait/author/calibration.h"
+#include "softgait/author/mirror.h"
 #include "softgait/error.h"
 #include "../shared/test_meshes.h"
 
@@ -26,7 +28,106 @@ std::vector<Muscle> axial_muscle(const TetMesh& mesh, double length) {
   return remap_muscles({m}, mesh);
 }
 
+// A 1 x 0.2 x 0.2 m bar that is its own mirror image across z = 0.1: a mesh of its half below
+// that plane and the half's mirror image.
+Plane bar_plane() {
+  Plane plane;
+  plane.normal = {0, 0, 1};
+  plane.offset = 0.1;
+  return plane;
+}
+TetMesh mirrored_bar(std::array<int, 3> half_cells) { return mirrored_tet_mesh(box_mesh(1.0, 0.2, 0.1, half_cells), bar_plane()); }
+
+// An axial muscle on the plane, a diagonal one across the bar and the diagonal's mirror image.
+std::vector<Muscle> bar_muscles(const TetMesh& mesh) {
+  Muscle axial, diagonal, image;
+  axial.name = "axial";
+  axial.anchors = {Vec3{0.0, 0.1, 0.1}, Vec3{1.0, 0.1, 0.1}};
+  diagonal.name = "diagonal_l";
+  diagonal.anchors = {Vec3{0.1, 0.0, 0.0}, Vec3{0.9, 0.2, 0.2}};
+  image.name = "diagonal_r";
+  image.anchors = {Vec3{0.1, 0.0, 0.2}, Vec3{0.9, 0.2, 0.0}};
+  return remap_muscles({axial, diagonal, image}, mesh);
+}
+
 }  // namespace
+
+// mirror_map pairs each vertex with its image (itself on the plane); a mesh that is not its own
+// mirror image has none.
+TEST(Calibration, MirrorMapPairsEachVertexWithItsImage) {
+  const TetMesh bar = mirrored_bar({4, 2, 1});
+  const std::optional<std::vector<int>> image = mirror_map(bar.vertices, bar_plane());
+  ASSERT_TRUE(image.has_value());
+  int fixed = 0;
+  for (size_t i = 0; i < bar.vertices.size(); ++i) {
+    const int j = (*image)[i];
+    EXPECT_EQ((*image)[static_cast<size_t>(j)], static_cast<int>(i));
+    const Vec3 p = bar.vertices[i], q = bar.vertices[static_cast<size_t>(j)];
+    EXPECT_NEAR(norm(bar_plane().reflect(p) - q), 0.0, 1e-12);
+    fixed += j == static_cast<int>(i);
+  }
+  EXPECT_EQ(fixed, 5 * 3);  // the 5 x 3 vertices on the plane z = 0.1
+  TetMesh moved = bar;
+  moved.vertices[0].x += 1e-3;
+  EXPECT_FALSE(mirror_map(moved.vertices, bar_plane()).has_value());
+  EXPECT_FALSE(mirror_map(box_mesh(1.0, 0.2, 0.2, {4, 2, 2}).vertices, Plane{{0, 0, 1}, 0.05}).has_value());
+}
+
+// On a mirror-symmetric mesh the static solve in the symmetric and antisymmetric halves gives the
+// whole mesh's strains, for a muscle on the plane and for one across it, under either formulation.
+TEST(Calibration, AMirroredMeshSolvedInHalvesStrainsAsTheWhole) {
+  const TetMesh bar = mirrored_bar({8, 2, 2});
+  const std::vector<Muscle> muscles = bar_muscles(bar);
+  for (const Elasticity e : {Elasticity::Tet, Elasticity::NodalBlend})
+    for (const double nu : kCalibrationPoissonRatios) {
+      const std::vector<double> whole = muscle_compliance(bar, muscles, nu, e);
+      const std::vector<double> halves = muscle_compliance(bar, muscles, nu, e, bar_plane());
+      for (size_t k = 0; k < muscles.size(); ++k)
+        EXPECT_NEAR(halves[k] / whole[k], 1.0, 1e-12) << to_string(e) << " " << muscles[k].name << " at nu " << nu;
+      EXPECT_NEAR(whole[2] / whole[1], 1.0, 1e-9) << to_string(e);  // a muscle and its image strain alike
+    }
+}
+
+// Calibrating mirrored meshes with their plane: the scales of a calibration without it (to the
+// static solves' accuracy), a mirrored muscle's bit for bit its original's, and at the third
+// Poisson ratio, whose stiffness is blended from the first two's, the ratio of the compliances
+// assembled at that ratio.
+TEST(Calibration, MirroredMeshesCalibrateAsWholeOnesAndMirroredMusclesAlike) {
+  const std::array<std::array<int, 3>, 3> grids{{{4, 1, 1}, {8, 2, 1}, {16, 3, 2}}};
+  std::vector<Density> ds(grids.size());
+  for (size_t i = 0; i < ds.size(); ++i) {
+    ds[i].name = "bar" + std::to_string(i);
+    ds[i].tet = mirrored_bar(grids[i]);
+    ds[i].muscles = bar_muscles(ds[i].tet);
+  }
+  for (const CalibrationMethod method : {CalibrationMethod::Linear, CalibrationMethod::Nonlinear}) {
+    std::vector<Density> halves = ds, whole = ds;
+    calibrate_muscles(halves, 2, method, Elasticity::NodalBlend, kDefaultMuscleStrength, bar_plane());
+    calibrate_muscles(whole, 2, method, Elasticity::NodalBlend, kDefaultMuscleStrength);
+    const double tolerance = method == CalibrationMethod::Linear ? 1e-10 : 1e-5;  // the secant search's
+    for (size_t d = 0; d < ds.size(); ++d)
+      for (size_t k = 0; k < 3; ++k)
+        for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n)
+          EXPECT_NEAR(halves[d].muscles[k].strength_scale[n] / whole[d].muscles[k].strength_scale[n], 1.0, tolerance)
+              << ds[d].name << " " << ds[d].muscles[k].name << " " << n;
+    for (const Density& d : halves) EXPECT_EQ(d.muscles[2].strength_scale, d.muscles[1].strength_scale) << d.name;
+    if (method != CalibrationMethod::Linear) continue;
+    const double nu = kCalibrationPoissonRatios[2];
+    const std::vector<double> fine = muscle_compliance(ds[2].tet, ds[2].muscles, nu, Elasticity::NodalBlend);
+    const std::vector<double> coarse = muscle_compliance(ds[0].tet, ds[0].muscles, nu, Elasticity::NodalBlend);
+    for (size_t k = 0; k < 2; ++k) EXPECT_NEAR(halves[0].muscles[k].strength_scale[2] / (fine[k] / coarse[k]), 1.0, 1e-10) << k;
+  }
+}
+
+// CHOLMOD's dense kernels come from ATLAS's BLAS, linked by path, whatever libblas.so.3 Debian's
+// alternatives select: a bundle's bits do not depend on the BLAS a machine has installed.
+TEST(Calibration, CholmodCallsAtlasBlas) {
+  void* dgemm = dlsym(RTLD_DEFAULT, "dgemm_");
+  ASSERT_NE(dgemm, nullptr);
+  Dl_info info;
+  ASSERT_NE(dladdr(dgemm, &info), 0);
+  EXPECT_NE(std::string(info.dli_fname).find("/atlas/"), std::string::npos) << info.dli_fname;
+}
 
 // A 2 m bar of 0.1 x 0.1 m pulled together from its two ends: between the ends' force regions it is
 // under uniform compression, strain F / (E A) = 100 per newton at E = 1 with nu = 0 (no lateral

@@ -13,6 +13,7 @@
 #include <string>
 #include <utility>
 
+#include "softgait/author/mirror.h"
 #include "softgait/error.h"
 #include "softgait/formats.h"
 #include "softgait/neo_hookean.h"
@@ -174,13 +175,104 @@ class NeoHookeanStatics {
   std::vector<Element> m_elements;
 };
 
+// One half of the displacements of a mesh that is its own mirror image across a plane (mirror_map):
+// those the mirror leaves as they are (symmetric) or reverses (antisymmetric). The stiffness of
+// such a mesh does not couple the halves, so a static solve splits into one per half, each with
+// about half the unknowns and a quarter of the factorisation's work. An orthonormal basis Q of
+// the half: per vertex pair (i, its image j > i) and direction c, (e_ic +- e_j R e_c) / sqrt(2)
+// (R the reflection); per vertex on the plane, the two directions in it (symmetric) or its normal
+// (antisymmetric).
+class HalfBasis {
+ public:
+  HalfBasis(const std::vector<int>& image, const Plane& plane, bool symmetric) : m_of_dof(3 * image.size()) {
+    const Vec3 n = plane.normal / norm(plane.normal);
+    // Tangents of the plane: the axis least along n crossed with n, and n crossed with that (for an
+    // axis-aligned plane, two axes exactly).
+    Vec3 axis{1, 0, 0};
+    if (std::abs(n.y) < std::abs(n.x)) axis = {0, 1, 0};
+    if (std::abs(n.z) < std::min(std::abs(n.x), std::abs(n.y))) axis = {0, 0, 1};
+    Vec3 t1 = cross(n, axis);
+    t1 = t1 / norm(t1);
+    const Vec3 t2 = cross(n, t1);
+    const double nv[3] = {n.x, n.y, n.z};
+    const double r = 1.0 / std::sqrt(2.0);
+    for (size_t i = 0; i < image.size(); ++i) {
+      const int j = image[i];
+      if (j == static_cast<int>(i)) {
+        const std::array<Vec3, 2> tangents{t1, t2};
+        const size_t count = symmetric ? 2 : 1;
+        for (size_t c = 0; c < count; ++c) {
+          const Vec3 d = symmetric ? tangents[c] : n;
+          add(3 * i + 0, d.x);
+          add(3 * i + 1, d.y);
+          add(3 * i + 2, d.z);
+          ++m_columns;
+        }
+        continue;
+      }
+      if (j < static_cast<int>(i)) continue;  // the pair's columns were added at i = its image
+      for (int c = 0; c < 3; ++c) {
+        add(3 * i + c, r);
+        for (int row = 0; row < 3; ++row) {  // R e_c = e_c - 2 n n_c
+          const double reflected = (row == c ? 1.0 : 0.0) - 2.0 * nv[row] * nv[c];
+          add(3 * static_cast<size_t>(j) + row, (symmetric ? r : -r) * reflected);
+        }
+        ++m_columns;
+      }
+    }
+  }
+
+  int columns() const { return m_columns; }
+
+  // The lower triangle of Q^T K Q from K's. Q is orthonormal, so a uniform shift of K's diagonal
+  // stays one.
+  SparseMatrix restricted(const SparseMatrix& lower) const {
+    std::vector<Eigen::Triplet<double>> out;
+    out.reserve(static_cast<size_t>(lower.nonZeros()));
+    for (Eigen::Index col = 0; col < lower.outerSize(); ++col)
+      for (SparseMatrix::InnerIterator e(lower, col); e; ++e) {
+        if (e.row() < e.col()) continue;
+        const auto& rows = m_of_dof[static_cast<size_t>(e.row())];
+        const auto& cols = m_of_dof[static_cast<size_t>(e.col())];
+        const bool diagonal = e.row() == e.col();
+        for (const auto& [a, qa] : rows)
+          for (const auto& [b, qb] : cols) {
+            const double v = qa * e.value() * qb;
+            // An off-diagonal entry of K stands for itself and its transpose: on Q^T K Q's diagonal
+            // both land, off it the one below the diagonal.
+            if (a > b)
+              out.emplace_back(a, b, v);
+            else if (a < b) {
+              if (!diagonal) out.emplace_back(b, a, v);
+            } else
+              out.emplace_back(a, a, diagonal ? v : 2.0 * v);
+          }
+      }
+    SparseMatrix k(m_columns, m_columns);
+    k.setFromTriplets(out.begin(), out.end());
+    return k;
+  }
+
+  // Q^T f.
+  Eigen::VectorXd restricted(const Eigen::VectorXd& f) const {
+    Eigen::VectorXd out = Eigen::VectorXd::Zero(m_columns);
+    for (size_t p = 0; p < m_of_dof.size(); ++p)
+      for (const auto& [a, q] : m_of_dof[p]) out(a) += q * f(static_cast<Eigen::Index>(p));
+    return out;
+  }
+
+ private:
+  void add(size_t dof, double coefficient) {
+    if (coefficient != 0) m_of_dof[dof].emplace_back(m_columns, coefficient);
+  }
+  std::vector<std::vector<std::pair<int, double>>> m_of_dof;  // per dof of the whole: (column, Q entry)
+  int m_columns = 0;
+};
+
 // Lower triangle of the linear-elastic stiffness matrix at E = 1 (3 dofs per node, node-major): the
-// Hessian at rest of NeoHookeanStatics, whose small-strain moduli are linear elasticity's, plus a
-// uniform diagonal shift far below every elastic eigenvalue that makes the free body's matrix
-// definite. A self-equilibrated load has no rigid-mode part, so with the shift its solution has
-// none either and its elastic part is scaled by lambda / (lambda + shift) per mode: 1 to within
-// 1e-9 here.
-SparseMatrix stiffness_lower(const TetMesh& mesh, double nu, Elasticity elasticity) {
+// Hessian at rest of NeoHookeanStatics, whose small-strain moduli are linear elasticity's. It is
+// linear in the Lame parameters (lame_blend).
+SparseMatrix elastic_lower(const TetMesh& mesh, double nu, Elasticity elasticity) {
   for (size_t t = 0; t < mesh.tets.size(); ++t) {
     const auto& tet = mesh.tets[t];
     const Vec3 x0 = mesh.vertices[tet[0]];
@@ -196,10 +288,46 @@ SparseMatrix stiffness_lower(const TetMesh& mesh, double nu, Elasticity elastici
   NeoHookeanStatics(mesh, nu, elasticity).add_derivatives(rest, gradient, entries);
   SparseMatrix k(n, n);
   k.setFromTriplets(entries.begin(), entries.end());
-  entries = {};
-  const double shift = 1e-10 * k.diagonal().maxCoeff();
-  for (Eigen::Index d = 0; d < n; ++d) k.coeffRef(d, d) += shift;
   return k;
+}
+
+// `k` plus a uniform diagonal shift far below every elastic eigenvalue that makes the free body's
+// matrix definite. A self-equilibrated load has no rigid-mode part, so with the shift its solution
+// has none either and its elastic part is scaled by lambda / (lambda + shift) per mode: 1 to within
+// 1e-9 here.
+SparseMatrix shifted(SparseMatrix k) {
+  const double shift = 1e-10 * k.diagonal().maxCoeff();
+  for (Eigen::Index d = 0; d < k.rows(); ++d) k.coeffRef(d, d) += shift;
+  return k;
+}
+
+// The stiffness at Poisson ratio nu (E = 1) as a * (the one at nu0) + b * (the one at nu1): at rest
+// the energy's Hessian is linear in the shear modulus and Lame's lambda, each term's moduli being
+// linear in them (softgait/neo_hookean.h), so one assembly at each of two ratios gives every other.
+std::pair<double, double> lame_blend(double nu, double nu0, double nu1) {
+  auto shear = [](double v) { return 1.0 / (2.0 * (1.0 + v)); };
+  auto lambda = [](double v) { return v / ((1.0 + v) * (1.0 - 2.0 * v)); };
+  const double det = shear(nu0) * lambda(nu1) - shear(nu1) * lambda(nu0);
+  return {(shear(nu) * lambda(nu1) - shear(nu1) * lambda(nu)) / det,
+          (shear(nu0) * lambda(nu) - shear(nu) * lambda(nu0)) / det};
+}
+
+// CHOLMOD's Cholesky factorisation LL^T (a matrix that is not positive definite fails it). On
+// the densest meshes, whose factor under Elasticity::NodalBlend holds tens of millions of entries,
+// its supernodal kernels (dense, on ATLAS's BLAS) take a fraction of a simplicial factorisation's
+// time; below kSupernodalUnknowns (the Newton solves on `low` and `medlow` of the shipped robot)
+// the simplicial one is faster.
+using Cholesky = Eigen::CholmodDecomposition<SparseMatrix, Eigen::Lower>;
+constexpr Eigen::Index kSupernodalUnknowns = 2000;
+
+// CHOLMOD's ordering may call METIS, which keeps its random state in a global (reseeded on each
+// call): one analysis at a time keeps the ordering, and so the bits, independent of the threads.
+void analyze_alone(Cholesky& llt, const SparseMatrix& k) {
+  static std::mutex analysis;
+  const std::lock_guard<std::mutex> lock(analysis);
+  llt.setMode(k.rows() >= kSupernodalUnknowns ? Eigen::CholmodSupernodalLLt : Eigen::CholmodSimplicialLLt);
+  llt.cholmod().print = 0;  // a failure is reported by the caller, as an Error
+  llt.analyzePattern(k);
 }
 
 // Static equilibria of one mesh's muscles, one muscle pulling at a time (NeoHookeanStatics).
@@ -246,13 +374,15 @@ class MuscleStatics {
         Eigen::SparseMatrix<double> h(n, n);
         h.setFromTriplets(entries.begin(), entries.end());
         if (m_pattern_of != k) {
-          m_ldlt.analyzePattern(h);  // the muscle's own terms make each muscle's pattern its own
+          analyze_alone(m_llt, h);  // the muscle's own terms make each muscle's pattern its own
           m_pattern_of = k;
         }
-        m_ldlt.factorize(h);
-        definite = m_ldlt.info() == Eigen::Success && (m_ldlt.vectorD().array() > 0).all();
+        if (m_llt.cholmod().status == CHOLMOD_OUT_OF_MEMORY) throw std::bad_alloc();
+        m_llt.factorize(h);  // not definite: info() is NumericalIssue
+        if (m_llt.cholmod().status == CHOLMOD_OUT_OF_MEMORY) throw std::bad_alloc();
+        definite = m_llt.info() == Eigen::Success;
         if (definite) {
-          dx = -m_ldlt.solve(g);
+          dx = -m_llt.solve(g);
           // Converged, at a minimum: the forces balance to 1e-12 of the pull, or to 1e-14 of the
           // elastic force of a unit strain (near rest the rounding of the stress, a difference of
           // two terms of the order of the modulus, leaves about 1e-17). A step length would not do:
@@ -318,8 +448,8 @@ class MuscleStatics {
   std::vector<std::array<MuscleEnd, 2>> m_ends;
   std::vector<std::string> m_names;
   double m_size = 1;
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower> m_ldlt;
-  size_t m_pattern_of = static_cast<size_t>(-1);  // the muscle whose pattern m_ldlt has analysed
+  Cholesky m_llt;
+  size_t m_pattern_of = static_cast<size_t>(-1);  // the muscle whose pattern m_llt has analysed
 };
 
 }  // namespace
@@ -342,77 +472,117 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
   return out;
 }
 
-std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
-                                      Elasticity elasticity) {
+namespace {
+
+// A muscle's unit pull on a mesh: +u on end 0, -u on end 1, by weight (u from end 0's centroid to
+// end 1's), and the distance between the two centroids.
+struct UnitPull {
+  Eigen::VectorXd force;
+  double length = 0;
+};
+
+std::vector<UnitPull> unit_pulls(const TetMesh& mesh, const std::vector<Muscle>& muscles) {
+  const std::vector<double> volumes = lumped_volumes(mesh);
+  std::vector<UnitPull> out;
+  for (const Muscle& m : muscles) {
+    const auto ends = muscle_ends(mesh.vertices, volumes, m, kMuscleRadius);
+    const Vec3 c0 = end_centroid(ends[0], mesh.vertices), c1 = end_centroid(ends[1], mesh.vertices);
+    UnitPull pull;
+    pull.length = norm(c1 - c0);
+    if (!(pull.length > 0)) throw Error("muscle calibration: muscle \"" + m.name + "\" has two ends with the same centre");
+    const Vec3 u = (c1 - c0) / pull.length;
+    pull.force = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(3 * mesh.vertices.size()));
+    for (int e = 0; e < 2; ++e)
+      for (size_t j = 0; j < ends[e].nodes.size(); ++j) {
+        const double s = (e == 0 ? 1.0 : -1.0) * ends[e].weights[j];
+        const int v = ends[e].nodes[j];
+        pull.force(3 * v) += s * u.x;
+        pull.force(3 * v + 1) += s * u.y;
+        pull.force(3 * v + 2) += s * u.z;
+      }
+    out.push_back(std::move(pull));
+  }
+  return out;
+}
+
+// Per muscle f^T K^-1 f of its unit pull f (the shortening of its end centroids' distance at the
+// static equilibrium, times nothing: the strain is this over the length), on the whole mesh or,
+// with `half`, on that half of a mirror-symmetric mesh's displacements (the two halves' sum is the
+// whole's).
+// `stiffness`: the mesh's shifted elastic_lower.
+std::vector<double> pull_work(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                              const SparseMatrix& stiffness, const HalfBasis* half) {
+  const std::vector<UnitPull> pulls = unit_pulls(mesh, muscles);
+  const SparseMatrix restricted = half ? half->restricted(stiffness) : SparseMatrix();
+  const SparseMatrix& k = half ? restricted : stiffness;
+  Cholesky llt;
+  // CHOLMOD reports running out of memory in its status (and leaves no factor to use).
+  auto check_memory = [&] {
+    if (llt.cholmod().status == CHOLMOD_OUT_OF_MEMORY) throw std::bad_alloc();
+  };
+  analyze_alone(llt, k);
+  check_memory();
+  const bool analysed = llt.cholmod().status >= CHOLMOD_OK;
+  if (analysed) {
+    llt.factorize(k);
+    check_memory();
+  }
+  if (!analysed || llt.cholmod().status < CHOLMOD_OK || llt.info() != Eigen::Success)
+    throw Error("muscle calibration: the stiffness matrix at Poisson ratio " + format_double(nu) + " could not be factored");
+  std::vector<double> out;
+  out.reserve(muscles.size());
+  for (size_t m = 0; m < muscles.size(); ++m) {
+    const Eigen::VectorXd f = half ? half->restricted(pulls[m].force) : pulls[m].force;
+    const Eigen::VectorXd x = llt.solve(f);
+    check_memory();
+    if (llt.info() != Eigen::Success)
+      throw Error("muscle calibration: the static solve of muscle \"" + muscles[m].name + "\" failed at Poisson ratio " +
+                  format_double(nu));
+    out.push_back(f.dot(x));
+  }
+  return out;
+}
+
+// elastic_lower of a mesh the calibration accepts: not larger than kMaxCalibrationVertices, one
+// connected piece.
+SparseMatrix checked_elastic(const TetMesh& mesh, double nu, Elasticity elasticity) {
   if (mesh.vertices.size() > static_cast<size_t>(kMaxCalibrationVertices))
     throw Error("muscle calibration: the mesh has " + std::to_string(mesh.vertices.size()) +
                 " vertices (expected at most " + std::to_string(kMaxCalibrationVertices) +
                 ": its static solve grows about as vertices^2.2; use fewer vertices for this density)");
   // In pieces, a load across two of them has no static solution (it would read as a huge strain).
   if (!connected(mesh)) throw Error("muscle calibration: the mesh is not one connected piece (expected one body)");
-  const SparseMatrix k = stiffness_lower(mesh, nu, elasticity);
-  // CHOLMOD's supernodal factorisation: on the densest meshes, whose factor under
-  // Elasticity::NodalBlend holds tens of millions of entries, its dense (BLAS) kernels take about
-  // half the time of a simplicial factorisation with the reference BLAS, and less with a tuned one.
-  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> ldlt;
-  ldlt.cholmod().print = 0;  // a failure is reported below, as an Error
-  // CHOLMOD reports running out of memory in its status (and leaves no factor to use).
-  auto check_memory = [&] {
-    if (ldlt.cholmod().status == CHOLMOD_OUT_OF_MEMORY) throw std::bad_alloc();
-  };
-  {
-    // CHOLMOD's ordering may call METIS, which keeps its random state in a global (reseeded on
-    // each call): one analysis at a time keeps the ordering, and so the bits, independent of the
-    // threads.
-    static std::mutex analysis;
-    const std::lock_guard<std::mutex> lock(analysis);
-    ldlt.analyzePattern(k);
-  }
-  check_memory();
-  const bool analysed = ldlt.cholmod().status >= CHOLMOD_OK;
-  if (analysed) {
-    ldlt.factorize(k);
-    check_memory();
-  }
-  if (!analysed || ldlt.cholmod().status < CHOLMOD_OK || ldlt.info() != Eigen::Success)
-    throw Error("muscle calibration: the stiffness matrix at Poisson ratio " + format_double(nu) + " could not be factored");
-  const std::vector<double> volumes = lumped_volumes(mesh);
+  return elastic_lower(mesh, nu, elasticity);
+}
+
+// The static strains of `muscles` from their pull_work (summed over the halves).
+std::vector<double> strains(const TetMesh& mesh, const std::vector<Muscle>& muscles, const std::vector<double>& work) {
+  const std::vector<UnitPull> pulls = unit_pulls(mesh, muscles);
   std::vector<double> out;
-  out.reserve(muscles.size());
-  for (const Muscle& m : muscles) {
-    const auto ends = muscle_ends(mesh.vertices, volumes, m, kMuscleRadius);
-    const Vec3 c0 = end_centroid(ends[0], mesh.vertices), c1 = end_centroid(ends[1], mesh.vertices);
-    const double length = norm(c1 - c0);
-    if (!(length > 0)) throw Error("muscle calibration: muscle \"" + m.name + "\" has two ends with the same centre");
-    const Vec3 u = (c1 - c0) / length;
-    // Unit pull: +u on end 0, -u on end 1, by weight; the strain is -(change of (c1 - c0).u) / length.
-    Eigen::VectorXd f = Eigen::VectorXd::Zero(k.rows());
-    for (int e = 0; e < 2; ++e)
-      for (size_t j = 0; j < ends[e].nodes.size(); ++j) {
-        const double s = (e == 0 ? 1.0 : -1.0) * ends[e].weights[j];
-        const int v = ends[e].nodes[j];
-        f(3 * v) += s * u.x;
-        f(3 * v + 1) += s * u.y;
-        f(3 * v + 2) += s * u.z;
-      }
-    const Eigen::VectorXd x = ldlt.solve(f);
-    check_memory();
-    if (ldlt.info() != Eigen::Success)
-      throw Error("muscle calibration: the static solve of muscle \"" + m.name + "\" failed at Poisson ratio " + format_double(nu));
-    double change = 0;
-    for (int e = 0; e < 2; ++e)
-      for (size_t j = 0; j < ends[e].nodes.size(); ++j) {
-        const double s = (e == 0 ? -1.0 : 1.0) * ends[e].weights[j];
-        const int v = ends[e].nodes[j];
-        change += s * (x(3 * v) * u.x + x(3 * v + 1) * u.y + x(3 * v + 2) * u.z);
-      }
-    const double strain = -change / length;
+  for (size_t m = 0; m < muscles.size(); ++m) {
+    const double strain = work[m] / pulls[m].length;
     if (!(strain > 0) || !std::isfinite(strain))
-      throw Error("muscle calibration: muscle \"" + m.name + "\" does not shorten under its own pull (static strain " +
+      throw Error("muscle calibration: muscle \"" + muscles[m].name + "\" does not shorten under its own pull (static strain " +
                   std::to_string(strain) + ")");
     out.push_back(strain);
   }
   return out;
+}
+
+}  // namespace
+
+std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+                                      Elasticity elasticity, const std::optional<Plane>& mirror) {
+  const SparseMatrix k = shifted(checked_elastic(mesh, nu, elasticity));
+  const std::optional<std::vector<int>> image = mirror ? mirror_map(mesh.vertices, *mirror) : std::nullopt;
+  if (!image) return strains(mesh, muscles, pull_work(mesh, muscles, nu, k, nullptr));
+  std::vector<double> work(muscles.size(), 0.0);
+  for (const bool symmetric : {true, false}) {
+    const HalfBasis half(*image, *mirror, symmetric);
+    const std::vector<double> part = pull_work(mesh, muscles, nu, k, &half);
+    for (size_t m = 0; m < work.size(); ++m) work[m] += part[m];
+  }
+  return strains(mesh, muscles, work);
 }
 
 namespace {
@@ -468,9 +638,44 @@ double matching_scale(MuscleStatics& statics, size_t k, double load, double targ
 
 }  // namespace
 
+namespace {
+
+// Per muscle of `muscles` on `mesh`, the first muscle whose ends are its ends' mirror images under
+// `image` (mirror_map), node for node with equal weights (either end first): by symmetry it has
+// the same scales. Itself when there is none.
+std::vector<size_t> mirror_originals(const TetMesh& mesh, const std::vector<Muscle>& muscles, const std::vector<int>& image) {
+  const std::vector<double> volumes = lumped_volumes(mesh);
+  std::vector<std::array<MuscleEnd, 2>> ends;
+  for (const Muscle& m : muscles) ends.push_back(muscle_ends(mesh.vertices, volumes, m, kMuscleRadius));
+  auto mirrored = [&](const MuscleEnd& a) {
+    std::vector<std::pair<int, double>> out;
+    for (size_t j = 0; j < a.nodes.size(); ++j) out.emplace_back(image[static_cast<size_t>(a.nodes[j])], a.weights[j]);
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  auto same = [](const std::vector<std::pair<int, double>>& a, const MuscleEnd& b) {
+    if (a.size() != b.nodes.size()) return false;
+    for (size_t j = 0; j < a.size(); ++j)
+      if (a[j].first != b.nodes[j] || !(std::abs(a[j].second - b.weights[j]) <= 1e-12)) return false;
+    return true;
+  };
+  std::vector<size_t> out(muscles.size());
+  for (size_t k = 0; k < muscles.size(); ++k) {
+    out[k] = k;
+    for (size_t j = 0; j < k && out[k] == k; ++j) {
+      if (out[j] != j) continue;
+      const auto e0 = mirrored(ends[j][0]), e1 = mirrored(ends[j][1]);
+      if ((same(e0, ends[k][0]) && same(e1, ends[k][1])) || (same(e0, ends[k][1]) && same(e1, ends[k][0]))) out[k] = j;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads,
                                                   CalibrationMethod method, Elasticity elasticity,
-                                                  std::optional<double> strength) {
+                                                  std::optional<double> strength, const std::optional<Plane>& mirror) {
   const double match_strength = strength ? *strength : default_match_strength(elasticity);
   if (!(match_strength > 0) || !std::isfinite(match_strength))
     throw Error("muscle calibration: match strength " + format_double(match_strength) + " (expected a positive number)");
@@ -495,26 +700,89 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
     return "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
            format_double(kCalibrationPoissonRatios[n]) + ": ";
   };
-  // Linear: one task per (density, Poisson ratio); the reference's, the most costly, first.
-  auto density_of_task = [&](size_t t) { return t / nn == 0 ? ref : (t / nn <= ref ? t / nn - 1 : t / nn); };
-  std::vector<std::vector<double>> compliance(nd * nn);
+  // Per density that is its own mirror image across `mirror`: its mirror map, its halves, and per
+  // muscle the one whose scales it takes (mirror_originals; itself if none).
+  std::vector<std::optional<std::vector<int>>> image(nd);
+  std::vector<std::vector<size_t>> original(nd, std::vector<size_t>(nm));
+  std::vector<std::vector<HalfBasis>> halves(nd);
+  for (size_t d = 0; d < nd; ++d) {
+    for (size_t k = 0; k < nm; ++k) original[d][k] = k;
+    if (mirror) image[d] = mirror_map(densities[d].tet.vertices, *mirror);
+    if (!image[d]) continue;
+    original[d] = mirror_originals(densities[d].tet, densities[d].muscles, *image[d]);
+    for (const bool symmetric : {true, false}) halves[d].emplace_back(*image[d], *mirror, symmetric);
+  }
+  // Linear, in two rounds of tasks: per density the stiffness at the first two Poisson ratios
+  // (the others are their lame_blend), then the solves per density, Poisson ratio and half (the
+  // whole mesh where it has none), the reference's (the most costly) first in both. The halves'
+  // work is summed in their order.
+  static_assert(kCalibrationPoissonRatios.size() >= 2);
+  std::vector<size_t> by_cost;  // densities, the reference first
+  for (size_t o = 0; o < nd; ++o) by_cost.push_back(o == 0 ? ref : (o <= ref ? o - 1 : o));
+  std::vector<SparseMatrix> base(nd * 2);
   run_tasks(
-      nd * nn, threads,
+      nd * 2, threads,
       [&](size_t t) {
-        const size_t d = density_of_task(t), n = t % nn;
-        compliance[d * nn + n] =
-            muscle_compliance(densities[d].tet, densities[d].muscles, kCalibrationPoissonRatios[n], elasticity);
+        const size_t d = by_cost[t / 2], n = t % 2;
+        base[d * 2 + n] = checked_elastic(densities[d].tet, kCalibrationPoissonRatios[n], elasticity);
       },
-      [&](size_t t) { return where(density_of_task(t), t % nn); });
+      [&](size_t t) { return where(by_cost[t / 2], t % 2); });
+  auto stiffness = [&](size_t d, size_t n) {
+    if (n < 2) return shifted(base[d * 2 + n]);
+    const auto [a, b] = lame_blend(kCalibrationPoissonRatios[n], kCalibrationPoissonRatios[0], kCalibrationPoissonRatios[1]);
+    return shifted(a * base[d * 2] + b * base[d * 2 + 1]);
+  };
+  struct Part {
+    size_t density, ratio, half;  // half: an index into halves[density], or 0 for the whole mesh
+  };
+  std::vector<Part> parts;
+  for (const size_t d : by_cost)
+    for (size_t n = 0; n < nn; ++n)
+      for (size_t h = 0; h < std::max<size_t>(1, halves[d].size()); ++h) parts.push_back({d, n, h});
+  std::vector<std::vector<double>> work(parts.size());
+  run_tasks(
+      parts.size(), threads,
+      [&](size_t t) {
+        const Part& p = parts[t];
+        const Density& d = densities[p.density];
+        const HalfBasis* half = halves[p.density].empty() ? nullptr : &halves[p.density][p.half];
+        work[t] = pull_work(d.tet, d.muscles, kCalibrationPoissonRatios[p.ratio], stiffness(p.density, p.ratio), half);
+      },
+      [&](size_t t) { return where(parts[t].density, parts[t].ratio); });
+  base = {};
+  std::vector<std::vector<double>> compliance(nd * nn);
+  {
+    std::vector<std::vector<double>> summed(nd * nn, std::vector<double>(nm, 0.0));
+    for (size_t t = 0; t < parts.size(); ++t)
+      for (size_t k = 0; k < nm; ++k) summed[parts[t].density * nn + parts[t].ratio][k] += work[t][k];
+    for (size_t d = 0; d < nd; ++d)
+      for (size_t n = 0; n < nn; ++n) {
+        try {
+          compliance[d * nn + n] = strains(densities[d].tet, densities[d].muscles, summed[d * nn + n]);
+        } catch (const Error& e) {
+          const std::string what = e.what(), prefix = "muscle calibration: ";
+          throw Error(where(d, n) + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what));
+        }
+      }
+  }
   for (size_t d = 0; d < nd; ++d)
     for (size_t k = 0; k < nm; ++k)
       for (size_t n = 0; n < nn; ++n)
         densities[d].muscles[k].strength_scale[n] =
             d == ref ? 1.0 : compliance[ref * nn + n][k] / compliance[d * nn + n][k];
+  // A mirrored muscle takes its original's scales: equal but for rounding, and so a gait and its
+  // mirror image pull with mirrored forces to the last bit.
+  auto copy_mirrored = [&] {
+    for (size_t d = 0; d < nd; ++d)
+      for (size_t k = 0; k < nm; ++k)
+        if (original[d][k] != k) densities[d].muscles[k].strength_scale = densities[d].muscles[original[d][k]].strength_scale;
+  };
+  copy_mirrored();
   if (method == CalibrationMethod::Linear) return record;
 
   // Nonlinear: the densest mesh the static solve affords is matched to the densest mesh linearly
-  // (above); every coarser one is matched to it at the default muscle strength.
+  // (above); every coarser one is matched to it at the default muscle strength. A mirrored muscle
+  // is not solved: it takes its original's scales.
   size_t match = nd;
   for (size_t d = 0; d < nd; ++d)
     if (densities[d].tet.vertices.size() <= static_cast<size_t>(kMaxNonlinearCalibrationVertices) &&
@@ -526,16 +794,19 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
     if (densities[d].tet.vertices.size() < densities[match].tet.vertices.size()) coarser.push_back(d);
   if (coarser.empty()) return record;
   const double load = match_strength * kMuscleReferenceArea;  // N at Young's modulus 1
+  std::vector<size_t> solved;  // the match mesh's muscles that are their own originals
+  for (size_t k = 0; k < nm; ++k)
+    if (original[match][k] == k) solved.push_back(k);
   std::vector<double> target(nn * nm);
   run_tasks(
-      nn * nm, threads,
+      nn * solved.size(), threads,
       [&](size_t t) {
-        const size_t n = t / nm, k = t % nm;
+        const size_t n = t / solved.size(), k = solved[t % solved.size()];
         MuscleStatics statics(densities[match].tet, {densities[match].muscles[k]}, kCalibrationPoissonRatios[n], elasticity);
         Eigen::VectorXd x;
-        target[t] = statics.contraction(0, densities[match].muscles[k].strength_scale[n] * load, x);
+        target[n * nm + k] = statics.contraction(0, densities[match].muscles[k].strength_scale[n] * load, x);
       },
-      [&](size_t t) { return where(match, t / nm); });
+      [&](size_t t) { return where(match, t / solved.size()); });
   std::vector<std::array<double, 3>> scale(coarser.size() * nm);
   run_tasks(
       coarser.size() * nn, threads,
@@ -543,13 +814,17 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
         const size_t c = t / nn, n = t % nn;
         Density& d = densities[coarser[c]];
         MuscleStatics statics(d.tet, d.muscles, kCalibrationPoissonRatios[n], elasticity);
-        for (size_t k = 0; k < nm; ++k)
-          scale[c * nm + k][n] =
-              matching_scale(statics, k, load, target[n * nm + k], d.muscles[k].strength_scale[n], densities[match].name);
+        for (size_t k = 0; k < nm; ++k) {
+          if (original[coarser[c]][k] != k) continue;
+          scale[c * nm + k][n] = matching_scale(statics, k, load, target[n * nm + original[match][k]],
+                                                d.muscles[k].strength_scale[n], densities[match].name);
+        }
       },
       [&](size_t t) { return where(coarser[t / nn], t % nn); });
   for (size_t c = 0; c < coarser.size(); ++c)
-    for (size_t k = 0; k < nm; ++k) densities[coarser[c]].muscles[k].strength_scale = scale[c * nm + k];
+    for (size_t k = 0; k < nm; ++k)
+      if (original[coarser[c]][k] == k) densities[coarser[c]].muscles[k].strength_scale = scale[c * nm + k];
+  copy_mirrored();
   record.match = densities[match].name;
   record.matched_strength = match_strength;
   return record;

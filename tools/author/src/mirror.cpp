@@ -50,6 +50,31 @@ std::vector<char> on_plane(const std::vector<Vec3>& points, const Plane& plane) 
   return out;
 }
 
+std::optional<std::vector<int>> mirror_map(const std::vector<Vec3>& vertices, const Plane& plane) {
+  const double tolerance = kOnPlaneTolerance * bounding_box(vertices).diagonal();
+  // The vertices in x order: each image is looked up among those within the tolerance in x.
+  std::vector<int> by_x(vertices.size());
+  for (size_t i = 0; i < by_x.size(); ++i) by_x[i] = static_cast<int>(i);
+  std::sort(by_x.begin(), by_x.end(), [&](int a, int b) { return vertices[a].x < vertices[b].x; });
+  std::vector<int> image(vertices.size(), -1);
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    const Vec3 p = plane.reflect(vertices[i]);
+    auto it = std::lower_bound(by_x.begin(), by_x.end(), p.x - tolerance,
+                               [&](int v, double x) { return vertices[v].x < x; });
+    int found = -1;
+    for (; it != by_x.end() && vertices[*it].x <= p.x + tolerance; ++it)
+      if (norm(vertices[*it] - p) <= tolerance) {
+        if (found >= 0) return std::nullopt;  // two candidates: the tolerance cannot tell them apart
+        found = *it;
+      }
+    if (found < 0) return std::nullopt;
+    image[i] = found;
+  }
+  for (size_t i = 0; i < image.size(); ++i)
+    if (image[static_cast<size_t>(image[i])] != static_cast<int>(i)) return std::nullopt;
+  return image;
+}
+
 TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane, std::string* problem) {
   const int n = static_cast<int>(half.vertices.size());
   const std::vector<char> shared = on_plane(half.vertices, plane);

@@ -18,6 +18,7 @@
 #include "softgait/file_io.h"
 #include "softgait/formats.h"
 #include "softgait/json_reader.h"
+#include "softgait/parallel.h"
 
 namespace softgait::author {
 
@@ -70,16 +71,20 @@ std::function<void(const std::string&)> preview_writer(const std::vector<Density
   if (!enabled) return {};
   return [&densities, spec, written](const std::string& dir) {
     fs::create_directories(fs::path(dir) / "previews");
-    for (const std::string& view : spec.views) {
+    // One view per thread (each image its own OSMesa context and file; the list in view order).
+    std::vector<std::vector<std::string>> names(spec.views.size());
+    parallel_for(spec.views.size(), 0, [&](size_t v) {
+      const std::string& view = spec.views[v];
       for (const Density& d : densities) {
         std::string name = "previews/" + d.name + "-" + view + ".png";
         write_density_preview(d, view, spec.width, spec.height, (fs::path(dir) / name).string());
-        written->push_back(name);
+        names[v].push_back(name);
       }
       std::string sheet = "previews/contact-sheet-" + view + ".png";
       write_contact_sheet(densities, view, spec.width / 2, spec.height / 2, (fs::path(dir) / sheet).string());
-      written->push_back(sheet);
-    }
+      names[v].push_back(sheet);
+    });
+    for (const auto& view : names) written->insert(written->end(), view.begin(), view.end());
   };
 }
 
@@ -144,9 +149,12 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& pla
   for (TetMesh& m : meshes) ok = ok && in.get(m);
   if (!ok || !in.done()) throw Error(where, 0, "the mesher sent a malformed result" + task.expected);
   if (reports) *reports = found;
-  std::vector<Density> out;
-  for (size_t i = 0; i < meshes.size(); ++i) {
-    Density d;
+  // Each density's shape on its own thread (a Hausdorff distance takes about a second on the
+  // shipped robot, whatever the density: its samples of the model dominate); the first density
+  // that fails, in order, is the error.
+  std::vector<Density> out(meshes.size());
+  parallel_for(meshes.size(), 0, [&](size_t i) {
+    Density& d = out[i];
     d.name = specs[i].name;
     d.tet = std::move(meshes[i]);
     d.surface = checked_boundary(d.tet, d.name);
@@ -155,8 +163,7 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& pla
     if (!violation.empty() && !accept)
       throw Error(where, 0, "density \"" + d.name + "\" strays from the model's shape: " + violation + " (" +
                                 how_to_accept + ")");
-    out.push_back(std::move(d));
-  }
+  });
   for (size_t i = 1; i < out.size(); ++i)
     if (out[i].tet.vertices.size() <= out[i - 1].tet.vertices.size())
       throw Error("density \"" + out[i].name + "\" has no more vertices than \"" + out[i - 1].name +
@@ -177,30 +184,14 @@ int place_muscles(std::vector<Density>& densities, const AuthorSpec& spec, const
   for (Density& d : densities) d.muscles = snap_muscles(muscles, d.tet, spec.muscles.surface_only, d.name);
   say(options, "calibrating muscle strengths on " + std::to_string(densities.size()) + " densities");
   try {
+    // On meshes that are their own mirror images (mirrored across `plane`), the calibration
+    // splits their solves by symmetry and gives mirrored muscles their originals' scales.
     manifest.calibration = calibrate_muscles(densities, 0, spec.muscles.calibration, spec.muscles.elasticity,
-                                             spec.muscles.match_strength);
+                                             spec.muscles.match_strength,
+                                             manifest.mirrored_mesh ? std::optional<Plane>(plane) : std::nullopt);
   } catch (const Error& e) {
     throw Error(spec_file, 0, std::string("muscles: ") + e.what());  // the spec's muscles are what failed
   }
-  // On a mesh that is its own mirror image a mirrored muscle is its original's exact image, so their
-  // scales are equal but for the solves' rounding (about 1e-13): the mirror takes its original's,
-  // and a gait and its mirror image run on mirrored forces to the last bit. Scales further apart
-  // than rounding (a mirror that snapped to a vertex other than the image) are kept as computed.
-  if (manifest.mirrored_mesh)
-    for (Density& d : densities)
-      for (const ResolvedMuscle& m : muscles) {
-        if (m.mirror_of.empty()) continue;
-        const auto named = [&d](const std::string& name) {
-          return std::find_if(d.muscles.begin(), d.muscles.end(), [&](const Muscle& x) { return x.name == name; });
-        };
-        const auto mirror = named(m.name), original = named(m.mirror_of);
-        if (mirror == d.muscles.end() || original == d.muscles.end()) continue;
-        bool rounding = true;
-        for (size_t n = 0; n < kCalibrationPoissonRatios.size(); ++n)
-          rounding = rounding && std::abs(mirror->strength_scale[n] - original->strength_scale[n]) <=
-                                     1e-9 * std::abs(original->strength_scale[n]);
-        if (rounding) mirror->strength_scale = original->strength_scale;
-      }
   return static_cast<int>(muscles.size());
 }
 

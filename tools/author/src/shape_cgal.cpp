@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <vector>
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Simple_cartesian.h>
 #include <CGAL/Polygon_mesh_processing/distance.h>
 #include <CGAL/Surface_mesh.h>
 
@@ -16,7 +16,9 @@
 namespace softgait::author {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+// Plain double arithmetic: the distances are a measurement, and on a density whose boundary lies on
+// the model (distance 0) the exact fallback of a filtered kernel decides every box test (Mpzf).
+using Kernel = CGAL::Simple_cartesian<double>;
 using CgalSurface = CGAL::Surface_mesh<Kernel::Point_3>;
 
 // Grid spacing of the samples, as a fraction of the source's bounding-box diagonal: fine against

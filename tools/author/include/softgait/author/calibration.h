@@ -46,9 +46,12 @@ std::optional<CalibrationMethod> calibration_method(const std::string& name);
 /// of the distance between its two end centroids (ends as muscle_ends at kMuscleRadius) when
 /// equal and opposite unit forces pull them together, spread over each end's nodes by mass.
 /// Throws Error if the mesh is larger than kMaxCalibrationVertices, is not one connected piece, or
-/// its stiffness matrix cannot be factored.
+/// its stiffness matrix cannot be factored. With `mirror`, a mesh that is its own mirror image
+/// across that plane (mirror_map) is solved as its symmetric and antisymmetric halves, about half
+/// the work; the strains agree with the whole mesh's to rounding.
 std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
-                                      Elasticity elasticity = kDefaultElasticity);
+                                      Elasticity elasticity = kDefaultElasticity,
+                                      const std::optional<Plane>& mirror = std::nullopt);
 
 /// Static contraction of each muscle on the free body when it alone pulls with `load[k]` (N at
 /// Young's modulus 1): the relative shortening of the distance between its end centroids at the
@@ -67,9 +70,14 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
 /// muscles in the same order. Runs the solves on up to `threads` threads (0: every usable CPU); the result
 /// does not depend on the number. Returns what was done, for the bundle's manifest (none when the
 /// densities have no muscles); `match` stays empty when no density is coarser than the match mesh.
+/// With `mirror`, on each density that is its own mirror image across it (mirror_map) the linear
+/// solves split into the symmetric and antisymmetric halves (muscle_compliance), and a muscle
+/// whose ends are the mirror images of an earlier muscle's ends is not solved: it takes that
+/// muscle's scales, so that mirrored muscles pull alike to the last bit.
 std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densities, int threads = 0,
                                                   CalibrationMethod method = CalibrationMethod::Nonlinear,
                                                   Elasticity elasticity = kDefaultElasticity,
-                                                  std::optional<double> match_strength = std::nullopt);
+                                                  std::optional<double> match_strength = std::nullopt,
+                                                  const std::optional<Plane>& mirror = std::nullopt);
 
 }  // namespace softgait::author

@@ -3,6 +3,7 @@
 /// mesh of that half completed by its mirror image. A body meshed this way is its own mirror image
 /// at every density, so a gait and its left-right swap move it alike (docs/design.md, "One robot at
 /// every density").
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,11 @@ std::vector<char> on_plane(const std::vector<Vec3>& points, const Plane& plane);
 /// the vertex or tet; with `problem`, says so there instead and returns the union all the same (a
 /// mesh with the mirrored vertex count, for the size search to count).
 TetMesh mirrored_tet_mesh(const TetMesh& half, const Plane& plane, std::string* problem = nullptr);
+
+/// Per vertex of `vertices`, the index of its mirror image across `plane` (itself for a vertex on
+/// the plane), each image within kOnPlaneTolerance of the diagonal of where plane.reflect() puts
+/// it; none when a vertex has no image or two share one (not a mirror-symmetric set).
+std::optional<std::vector<int>> mirror_map(const std::vector<Vec3>& vertices, const Plane& plane);
 
 /// `mesh` with its vertices in lexicographic position order, each tet positively oriented and
 /// rotated (by an even permutation) to start at its smallest index, and the tets sorted: equal
