@@ -77,17 +77,20 @@ TEST(QuadrupedSim, AMuscleAndItsMirrorImageHaveTheSameStrengthScales) {
 }
 
 // Every density is meshed as a half and its mirror image (softgait-author's mesh symmetry), so a
-// gait and its left-right swap move the body alike: the same distance, the path mirrored, within
-// the gait's own chaos (the change a 1e-9 m shift of the start makes; the two runs differ only in
-// rounding). A mesh made whole (mesh_symmetry "whole") has a handedness of its own, and the two
-// can travel several times apart on it.
+// gait and its left-right swap move the body alike: the same distance, the path mirrored, to the
+// rounding that tells the two runs apart. Measured on gaits that are not chaotic at these lengths
+// (a 1e-9 m shift of the start changes their end by under 1e-6 of the distance; checked first),
+// where the two agree to about 1e-13. A chaotic gait cannot show it: seed 11's end moves by 6% on
+// medlow under that shift, 16 such shifts spread its distance over 1.04-1.35 m, and its mirror
+// image lands among them (1.07 m). A mesh made whole (mesh_symmetry "whole") has a handedness of
+// its own, and the two can travel several times apart on it.
 TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
   ASSERT_TRUE(quadruped_bundle().manifest.mirrored_mesh);
   for (const char* density : {"low", "medlow", "med"}) {
     const SoftBodyModel& model = quadruped_model(density);
     SimSettings settings;
     settings.steps = std::string(density) == "low" ? 1500 : std::string(density) == "medlow" ? 1000 : 400;
-    for (const std::uint64_t seed : {11u, 12u}) {
+    for (const std::uint64_t seed : {12u, 16u}) {
       SCOPED_TRACE(testing::Message() << density << " seed " << seed);
       const Genome0 g = eval_seed_genome(model, seed);
       const SimResult a = simulate(model, g.material, g.gait, settings);
@@ -98,25 +101,16 @@ TEST(QuadrupedSim, AGaitAndItsMirrorImageMoveTheBodyAlikeOnEveryDensity) {
       ASSERT_EQ(a.status, SimStatus::Ok);
       ASSERT_EQ(b.status, SimStatus::Ok);
       EXPECT_GT(a.distance, 0.01);
-      // The paths' ends, the mirrored run's reflected back (z -> -z), against 3x the nudge's change.
+      // The paths' ends, the mirrored run's reflected back (z -> -z).
       const Vec3 path_a = a.com_end - a.com_start, path_c = c.com_end - c.com_start;
       const Vec3 path_b{b.com_end.x - b.com_start.x, b.com_end.y - b.com_start.y, -(b.com_end.z - b.com_start.z)};
-      const double chaos = 3 * norm(path_c - path_a) + 1e-4 * a.distance;
       RecordProperty(std::string("mirror_change_") + density + "_" + std::to_string(seed),
                      std::to_string(norm(path_b - path_a) / a.distance));
       RecordProperty(std::string("nudge_change_") + density + "_" + std::to_string(seed),
                      std::to_string(norm(path_c - path_a) / a.distance));
-      EXPECT_NEAR(b.distance, a.distance, chaos);
-      EXPECT_LE(norm(path_b - path_a), chaos);
-      // The nudge's change is small (nudge_change, recorded), so the bound is tight. The nodal
-      // damping damps the body less than per tet did, so these gaits are more chaotic: the nudge moves
-      // seed 11's end by up to 17% of its distance (on med). On low the two runs agree to 1.5e-4
-      // (measured): the CG that the factor preconditions stops by a rule, and a mirrored run's rounding
-      // can end one of its solves an iteration apart (the exact factor alone agreed to the last digits).
-      EXPECT_LT(norm(path_c - path_a), 0.25 * a.distance);
-      if (std::string(density) == "low") {
-        EXPECT_NEAR(b.distance, a.distance, 1e-3 * a.distance);
-      }
+      ASSERT_LE(norm(path_c - path_a), 1e-6 * a.distance) << "chaotic at this length: measure on another seed";
+      EXPECT_NEAR(b.distance, a.distance, 1e-6 * a.distance);
+      EXPECT_LE(norm(path_b - path_a), 1e-6 * a.distance);
     }
   }
 }
