@@ -13,6 +13,7 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Simple_cartesian.h>
 #include <CGAL/Polygon_mesh_processing/border.h>
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
 #include <CGAL/Polygon_mesh_processing/orientation.h>
@@ -32,7 +33,10 @@ namespace {
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
-using Triangle = Kernel::Triangle_3;
+// The distance measure's triangles, in plain doubles: a repaired surface lies on the model but
+// where it changed, and there the exact fallback of a filtered kernel would decide every box test.
+using MeasureKernel = CGAL::Simple_cartesian<double>;
+using Triangle = MeasureKernel::Triangle_3;
 using CgalSurface = CGAL::Surface_mesh<Point>;
 namespace pmp = CGAL::Polygon_mesh_processing;
 
@@ -45,15 +49,15 @@ using import_detail::fmt_percent;
 std::vector<Triangle> triangles_of(const SurfaceMesh& s) {
   std::vector<Triangle> out;
   out.reserve(s.faces.size());
-  auto p = [&](int i) { return Point(s.vertices[i].x, s.vertices[i].y, s.vertices[i].z); };
+  auto p = [&](int i) { return MeasureKernel::Point_3(s.vertices[i].x, s.vertices[i].y, s.vertices[i].z); };
   for (const auto& f : s.faces) out.emplace_back(p(f[0]), p(f[1]), p(f[2]));
   return out;
 }
 
 // The largest distance from a sample of `from` to the triangles of `to` (both may be soups).
 double one_sided_distance(const std::vector<Triangle>& from, const std::vector<Triangle>& to, double spacing) {
-  using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
-  using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+  using Primitive = CGAL::AABB_triangle_primitive<MeasureKernel, std::vector<Triangle>::const_iterator>;
+  using Tree = CGAL::AABB_tree<CGAL::AABB_traits<MeasureKernel, Primitive>>;
   Tree tree(to.begin(), to.end());
   tree.accelerate_distance_queries();
   double worst = 0;
@@ -64,7 +68,7 @@ double one_sided_distance(const std::vector<Triangle>& from, const std::vector<T
     for (int i = 0; i <= n; ++i)
       for (int j = 0; i + j <= n; ++j) {
         const double a = double(i) / n, b = double(j) / n, c = 1.0 - a - b;
-        const Point q(a * t[0].x() + b * t[1].x() + c * t[2].x(), a * t[0].y() + b * t[1].y() + c * t[2].y(),
+        const MeasureKernel::Point_3 q(a * t[0].x() + b * t[1].x() + c * t[2].x(), a * t[0].y() + b * t[1].y() + c * t[2].y(),
                       a * t[0].z() + b * t[1].z() + c * t[2].z());
         worst = std::max(worst, tree.squared_distance(q));
       }
