@@ -178,7 +178,8 @@ class NeoHookeanStatics {
 // One half of the displacements of a mesh that is its own mirror image across a plane (mirror_map):
 // those the mirror leaves as they are (symmetric) or reverses (antisymmetric). The stiffness of
 // such a mesh does not couple the halves, so a static solve splits into one per half, each with
-// about half the unknowns and a quarter of the factorisation's work. An orthonormal basis Q of
+// about half the unknowns (and, a sparse factorisation's work growing about as the square of
+// them, about a quarter of its work). An orthonormal basis Q of
 // the half: per vertex pair (i, its image j > i) and direction c, (e_ic +- e_j R e_c) / sqrt(2)
 // (R the reflection); per vertex on the plane, the two directions in it (symmetric) or its normal
 // (antisymmetric).
