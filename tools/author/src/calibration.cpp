@@ -475,9 +475,11 @@ std::vector<double> muscle_contraction(const TetMesh& mesh, const std::vector<Mu
 
 namespace {
 
-// A muscle's unit pull on a mesh: +u on end 0, -u on end 1, by weight (u from end 0's centroid to
-// end 1's), and the distance between the two centroids.
+// A muscle's unit pull on a mesh: its ends (muscle_ends), +u on end 0 and -u on end 1 by weight (u
+// from end 0's centroid to end 1's), and the distance between the two centroids. One per muscle
+// and mesh, whatever the Poisson ratio or half.
 struct UnitPull {
+  std::array<MuscleEnd, 2> ends;
   Eigen::VectorXd force;
   double length = 0;
 };
@@ -486,9 +488,10 @@ std::vector<UnitPull> unit_pulls(const TetMesh& mesh, const std::vector<Muscle>&
   const std::vector<double> volumes = lumped_volumes(mesh);
   std::vector<UnitPull> out;
   for (const Muscle& m : muscles) {
-    const auto ends = muscle_ends(mesh.vertices, volumes, m, kMuscleRadius);
-    const Vec3 c0 = end_centroid(ends[0], mesh.vertices), c1 = end_centroid(ends[1], mesh.vertices);
     UnitPull pull;
+    pull.ends = muscle_ends(mesh.vertices, volumes, m, kMuscleRadius);
+    const auto& ends = pull.ends;
+    const Vec3 c0 = end_centroid(ends[0], mesh.vertices), c1 = end_centroid(ends[1], mesh.vertices);
     pull.length = norm(c1 - c0);
     if (!(pull.length > 0)) throw Error("muscle calibration: muscle \"" + m.name + "\" has two ends with the same centre");
     const Vec3 u = (c1 - c0) / pull.length;
@@ -511,9 +514,8 @@ std::vector<UnitPull> unit_pulls(const TetMesh& mesh, const std::vector<Muscle>&
 // with `half`, on that half of a mirror-symmetric mesh's displacements (the two halves' sum is the
 // whole's).
 // `stiffness`: the mesh's shifted elastic_lower.
-std::vector<double> pull_work(const TetMesh& mesh, const std::vector<Muscle>& muscles, double nu,
+std::vector<double> pull_work(const std::vector<UnitPull>& pulls, const std::vector<Muscle>& muscles, double nu,
                               const SparseMatrix& stiffness, const HalfBasis* half) {
-  const std::vector<UnitPull> pulls = unit_pulls(mesh, muscles);
   const SparseMatrix restricted = half ? half->restricted(stiffness) : SparseMatrix();
   const SparseMatrix& k = half ? restricted : stiffness;
   Cholesky llt;
@@ -557,8 +559,8 @@ SparseMatrix checked_elastic(const TetMesh& mesh, double nu, Elasticity elastici
 }
 
 // The static strains of `muscles` from their pull_work (summed over the halves).
-std::vector<double> strains(const TetMesh& mesh, const std::vector<Muscle>& muscles, const std::vector<double>& work) {
-  const std::vector<UnitPull> pulls = unit_pulls(mesh, muscles);
+std::vector<double> strains(const std::vector<UnitPull>& pulls, const std::vector<Muscle>& muscles,
+                            const std::vector<double>& work) {
   std::vector<double> out;
   for (size_t m = 0; m < muscles.size(); ++m) {
     const double strain = work[m] / pulls[m].length;
@@ -576,14 +578,15 @@ std::vector<double> muscle_compliance(const TetMesh& mesh, const std::vector<Mus
                                       Elasticity elasticity, const std::optional<Plane>& mirror) {
   const SparseMatrix k = shifted(checked_elastic(mesh, nu, elasticity));
   const std::optional<std::vector<int>> image = mirror ? mirror_map(mesh.vertices, *mirror) : std::nullopt;
-  if (!image) return strains(mesh, muscles, pull_work(mesh, muscles, nu, k, nullptr));
+  const std::vector<UnitPull> pulls = unit_pulls(mesh, muscles);
+  if (!image) return strains(pulls, muscles, pull_work(pulls, muscles, nu, k, nullptr));
   std::vector<double> work(muscles.size(), 0.0);
   for (const bool symmetric : {true, false}) {
     const HalfBasis half(*image, *mirror, symmetric);
-    const std::vector<double> part = pull_work(mesh, muscles, nu, k, &half);
+    const std::vector<double> part = pull_work(pulls, muscles, nu, k, &half);
     for (size_t m = 0; m < work.size(); ++m) work[m] += part[m];
   }
-  return strains(mesh, muscles, work);
+  return strains(pulls, muscles, work);
 }
 
 namespace {
@@ -641,13 +644,10 @@ double matching_scale(MuscleStatics& statics, size_t k, double load, double targ
 
 namespace {
 
-// Per muscle of `muscles` on `mesh`, the first muscle whose ends are its ends' mirror images under
-// `image` (mirror_map), node for node with equal weights (either end first): by symmetry it has
-// the same scales. Itself when there is none.
-std::vector<size_t> mirror_originals(const TetMesh& mesh, const std::vector<Muscle>& muscles, const std::vector<int>& image) {
-  const std::vector<double> volumes = lumped_volumes(mesh);
-  std::vector<std::array<MuscleEnd, 2>> ends;
-  for (const Muscle& m : muscles) ends.push_back(muscle_ends(mesh.vertices, volumes, m, kMuscleRadius));
+// Per muscle (its unit_pulls on a mesh), the first muscle whose ends are its ends' mirror images
+// under `image` (mirror_map), node for node with equal weights (either end first): by symmetry it
+// has the same scales. Itself when there is none.
+std::vector<size_t> mirror_originals(const std::vector<UnitPull>& pulls, const std::vector<int>& image) {
   auto mirrored = [&](const MuscleEnd& a) {
     std::vector<std::pair<int, double>> out;
     for (size_t j = 0; j < a.nodes.size(); ++j) out.emplace_back(image[static_cast<size_t>(a.nodes[j])], a.weights[j]);
@@ -660,13 +660,14 @@ std::vector<size_t> mirror_originals(const TetMesh& mesh, const std::vector<Musc
       if (a[j].first != b.nodes[j] || !(std::abs(a[j].second - b.weights[j]) <= 1e-12)) return false;
     return true;
   };
-  std::vector<size_t> out(muscles.size());
-  for (size_t k = 0; k < muscles.size(); ++k) {
+  std::vector<size_t> out(pulls.size());
+  for (size_t k = 0; k < pulls.size(); ++k) {
     out[k] = k;
+    const auto& ends = pulls[k].ends;
     for (size_t j = 0; j < k && out[k] == k; ++j) {
       if (out[j] != j) continue;
-      const auto e0 = mirrored(ends[j][0]), e1 = mirrored(ends[j][1]);
-      if ((same(e0, ends[k][0]) && same(e1, ends[k][1])) || (same(e0, ends[k][1]) && same(e1, ends[k][0]))) out[k] = j;
+      const auto e0 = mirrored(pulls[j].ends[0]), e1 = mirrored(pulls[j].ends[1]);
+      if ((same(e0, ends[0]) && same(e1, ends[1])) || (same(e0, ends[1]) && same(e1, ends[0]))) out[k] = j;
     }
   }
   return out;
@@ -701,18 +702,6 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
     return "muscle calibration of density \"" + densities[d].name + "\" at Poisson ratio " +
            format_double(kCalibrationPoissonRatios[n]) + ": ";
   };
-  // Per density that is its own mirror image across `mirror`: its mirror map, its halves, and per
-  // muscle the one whose scales it takes (mirror_originals; itself if none).
-  std::vector<std::optional<std::vector<int>>> image(nd);
-  std::vector<std::vector<size_t>> original(nd, std::vector<size_t>(nm));
-  std::vector<std::vector<HalfBasis>> halves(nd);
-  for (size_t d = 0; d < nd; ++d) {
-    for (size_t k = 0; k < nm; ++k) original[d][k] = k;
-    if (mirror) image[d] = mirror_map(densities[d].tet.vertices, *mirror);
-    if (!image[d]) continue;
-    original[d] = mirror_originals(densities[d].tet, densities[d].muscles, *image[d]);
-    for (const bool symmetric : {true, false}) halves[d].emplace_back(*image[d], *mirror, symmetric);
-  }
   // Linear, in two rounds of tasks: per density the stiffness at the first two Poisson ratios
   // (the others are their lame_blend), then the solves per density, Poisson ratio and half (the
   // whole mesh where it has none), the reference's (the most costly) first in both. The halves'
@@ -728,6 +717,21 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
         base[d * 2 + n] = checked_elastic(densities[d].tet, kCalibrationPoissonRatios[n], elasticity);
       },
       [&](size_t t) { return where(by_cost[t / 2], t % 2); });
+  // Per density its muscles' unit pulls and, where it is its own mirror image across `mirror`, its
+  // halves and per muscle the one whose scales it takes (mirror_originals; itself if none).
+  std::vector<std::vector<UnitPull>> pulls(nd);
+  run_tasks(
+      nd, threads, [&](size_t d) { pulls[d] = unit_pulls(densities[d].tet, densities[d].muscles); },
+      [&](size_t d) { return where(d, 0); });
+  std::vector<std::vector<size_t>> original(nd, std::vector<size_t>(nm));
+  std::vector<std::vector<HalfBasis>> halves(nd);
+  for (size_t d = 0; d < nd; ++d) {
+    for (size_t k = 0; k < nm; ++k) original[d][k] = k;
+    const std::optional<std::vector<int>> image = mirror ? mirror_map(densities[d].tet.vertices, *mirror) : std::nullopt;
+    if (!image) continue;
+    original[d] = mirror_originals(pulls[d], *image);
+    for (const bool symmetric : {true, false}) halves[d].emplace_back(*image, *mirror, symmetric);
+  }
   auto stiffness = [&](size_t d, size_t n) {
     if (n < 2) return shifted(base[d * 2 + n]);
     const auto [a, b] = lame_blend(kCalibrationPoissonRatios[n], kCalibrationPoissonRatios[0], kCalibrationPoissonRatios[1]);
@@ -747,25 +751,17 @@ std::optional<MuscleCalibration> calibrate_muscles(std::vector<Density>& densiti
         const Part& p = parts[t];
         const Density& d = densities[p.density];
         const HalfBasis* half = halves[p.density].empty() ? nullptr : &halves[p.density][p.half];
-        work[t] = pull_work(d.tet, d.muscles, kCalibrationPoissonRatios[p.ratio], stiffness(p.density, p.ratio), half);
+        work[t] = pull_work(pulls[p.density], d.muscles, kCalibrationPoissonRatios[p.ratio], stiffness(p.density, p.ratio), half);
       },
       [&](size_t t) { return where(parts[t].density, parts[t].ratio); });
   base = {};
-  std::vector<std::vector<double>> compliance(nd * nn);
-  {
-    std::vector<std::vector<double>> summed(nd * nn, std::vector<double>(nm, 0.0));
-    for (size_t t = 0; t < parts.size(); ++t)
-      for (size_t k = 0; k < nm; ++k) summed[parts[t].density * nn + parts[t].ratio][k] += work[t][k];
-    for (size_t d = 0; d < nd; ++d)
-      for (size_t n = 0; n < nn; ++n) {
-        try {
-          compliance[d * nn + n] = strains(densities[d].tet, densities[d].muscles, summed[d * nn + n]);
-        } catch (const Error& e) {
-          const std::string what = e.what(), prefix = "muscle calibration: ";
-          throw Error(where(d, n) + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what));
-        }
-      }
-  }
+  std::vector<std::vector<double>> summed(nd * nn, std::vector<double>(nm, 0.0)), compliance(nd * nn);
+  for (size_t t = 0; t < parts.size(); ++t)
+    for (size_t k = 0; k < nm; ++k) summed[parts[t].density * nn + parts[t].ratio][k] += work[t][k];
+  run_tasks(
+      nd * nn, threads,
+      [&](size_t t) { compliance[t] = strains(pulls[t / nn], densities[t / nn].muscles, summed[t]); },
+      [&](size_t t) { return where(t / nn, t % nn); });
   for (size_t d = 0; d < nd; ++d)
     for (size_t k = 0; k < nm; ++k)
       for (size_t n = 0; n < nn; ++n)

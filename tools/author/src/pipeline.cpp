@@ -149,9 +149,8 @@ std::vector<Density> mesh_densities(const SurfaceMesh& surface, const Plane& pla
   for (TetMesh& m : meshes) ok = ok && in.get(m);
   if (!ok || !in.done()) throw Error(where, 0, "the mesher sent a malformed result" + task.expected);
   if (reports) *reports = found;
-  // Each density's shape on its own thread (a Hausdorff distance takes about a second on the
-  // shipped robot, whatever the density: its samples of the model dominate); the first density
-  // that fails, in order, is the error.
+  // Each density's shape on its own thread (a Hausdorff distance samples the whole model, whatever
+  // the density); the first density that fails, in order, is the error.
   std::vector<Density> out(meshes.size());
   parallel_for(meshes.size(), 0, [&](size_t i) {
     Density& d = out[i];

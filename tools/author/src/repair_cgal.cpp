@@ -13,7 +13,6 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Simple_cartesian.h>
 #include <CGAL/Polygon_mesh_processing/border.h>
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
 #include <CGAL/Polygon_mesh_processing/orientation.h>
@@ -24,6 +23,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/alpha_wrap_3.h>
 
+#include "distance_measure.h"
 #include "import_parts.h"
 #include "softgait/author/import.h"
 #include "softgait/error.h"
@@ -33,16 +33,14 @@ namespace {
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
-// The distance measure's triangles, in plain doubles: a repaired surface lies on the model but
-// where it changed, and there the exact fallback of a filtered kernel would decide every box test.
-using MeasureKernel = CGAL::Simple_cartesian<double>;
+using MeasureKernel = distance_measure::Kernel;
 using Triangle = MeasureKernel::Triangle_3;
 using CgalSurface = CGAL::Surface_mesh<Point>;
 namespace pmp = CGAL::Polygon_mesh_processing;
 
-// Samples of the distance measure: grid points on every triangle no farther apart than this
-// fraction of the bounding-box diagonal (the shape check's spacing), and its corners and centre.
-constexpr double kSampleSpacing = 1.0 / 400;
+// Samples of the distance measure: grid points on every triangle no farther apart than the
+// measure's spacing (distance_measure.h), and its corners and centre.
+using distance_measure::kSampleSpacing;
 
 using import_detail::fmt_percent;
 

@@ -7,23 +7,18 @@
 #include <cstdio>
 #include <vector>
 
-#include <CGAL/Simple_cartesian.h>
 #include <CGAL/Polygon_mesh_processing/distance.h>
 #include <CGAL/Surface_mesh.h>
 
+#include "distance_measure.h"
 #include "softgait/error.h"
 
 namespace softgait::author {
 namespace {
 
-// Plain double arithmetic: the distances are a measurement, and on a density whose boundary lies on
-// the model (distance 0) the exact fallback of a filtered kernel decides every box test (Mpzf).
-using Kernel = CGAL::Simple_cartesian<double>;
+using distance_measure::Kernel;
+using distance_measure::kSampleSpacing;
 using CgalSurface = CGAL::Surface_mesh<Kernel::Point_3>;
-
-// Grid spacing of the samples, as a fraction of the source's bounding-box diagonal: fine against
-// the 3% bound, and about 10^5 samples on the shipped robot.
-constexpr double kSampleSpacing = 1.0 / 400;
 
 CgalSurface to_cgal(const SurfaceMesh& surface, const char* what) {
   CgalSurface out;
