@@ -560,10 +560,14 @@ void TunedSolver::build_rigid_modes() {
   com /= m_model.total_mass();
   // C annihilates unprojected rigid modes (C W = 0: the damping is frame-independent), so
   // A W_s = S (M W_s - dt C (W - W_s)), and W - W_s is non-zero only at contact nodes: a sparse
-  // product instead of six full mat-vecs (C is symmetric: C_ij = C_ji^T).
+  // product for C's one-ring part instead of six full mat-vecs (symmetric: C_ij = C_ji^T), and
+  // the node part's product (NeoHookeanForce::add_node_damping_product) on W - W_s. Both parts:
+  // with the one-ring part alone (C_tet's blocks, C under the per-tet damping) the coarse
+  // correction's residual update was not the product's, the CG converged its recurrence to the
+  // wrong answer, and the body sank (high settled 5.9% below its factored solve, med 5.6%).
   const auto& off = m_model.adjacency_offsets();
   const auto& adj = m_model.adjacency();
-  const auto& blocks = m_elastic.damping_blocks();
+  const PaddedBlock* blocks = m_elastic.one_ring_damping_rows().blocks;
   for (int k = 0; k < 6; ++k) {
     m_basis[k].resize(n, btVector3(0, 0, 0));
     m_abasis[k].resize(n, btVector3(0, 0, 0));
@@ -592,6 +596,7 @@ void TunedSolver::build_rigid_modes() {
                                         b[at(0, 2)] * d.getX() + b[at(1, 2)] * d.getY() + b[at(2, 2)] * d.getZ());
       }
     }
+    m_elastic.add_node_damping_product(-m_solve_dt, m_removed, aw);
     if (m_coulomb) add_tangential_penalty(w, aw);
     project(aw);
   }

@@ -603,6 +603,28 @@ TEST(QuadrupedSim, RunRefusesToFactorATooLargeMeshBeforeEvaluating) {
   fs::remove_all(dir);
 }
 
+// The iterated and the factored solve settle the body at the same height. The CG's coarse
+// correction once took the damping's one-ring part for all of it (the nodal damping's node part
+// was missing from the rigid modes' products at the contact nodes): it converged to another
+// answer, and `med` settled 5.6% lower under the CG (measured: 0.2647 against 0.2804 m; fixed,
+// both 0.2804). Muscles off, 120 steps (2 s), the default material.
+TEST(QuadrupedSim, TheCgSettlesWhereTheFactorDoes) {
+  const SoftBodyModel& model = quadruped_model("med");
+  SimSettings s;
+  s.steps = 120;
+  s.solver.linear = LinearSolve::Direct;
+  const SimResult direct = simulate(model, Material{}, muscles_off(model), s);
+  s.solver.linear = LinearSolve::Cg;
+  const SimResult cg = simulate(model, Material{}, muscles_off(model), s);
+  ASSERT_EQ(direct.status, SimStatus::Ok) << direct.diverged_reason;
+  ASSERT_EQ(cg.status, SimStatus::Ok) << cg.diverged_reason;
+  EXPECT_FALSE(cg.direct);
+  EXPECT_EQ(cg.cap_fraction, 0.0);
+  RecordProperty("direct_height_m", std::to_string(direct.com_end.y));
+  RecordProperty("cg_height_m", std::to_string(cg.com_end.y));
+  EXPECT_NEAR(cg.com_end.y / direct.com_end.y, 1.0, 0.002);
+}
+
 // The damping systems are factored where that is cheaper (`low` to `high`) and iterated on `max`.
 // Per tet the factored solve is the CG's answer: on `low` a random gait run with the CG to 1e-12
 // and factored ends at the same positions (measured: 4.5e-11 m apart after 300 steps). Under the
