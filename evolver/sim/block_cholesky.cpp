@@ -103,10 +103,13 @@ __attribute__((target("avx"))) bool factor_columns_avx(int n, const int* col, co
 
 // BlockCholesky::solve's two sweeps with a node's three values in one vector (work: 4 doubles per
 // position, lane 3 unused): the forward sweep subtracts L_s v as (c_0 v_0 + c_1 v_1) + c_2 v_2 from
-// L_s's columns c, the backward one L_s^T w as (r_0 w_0 + r_1 w_1) + r_2 w_2 from its rows r (lt:
-// the blocks transposed, the same layout), the portable code's operations in its order.
+// L_s's columns c, the backward one L_s^T w as (r_0 w_0 + r_1 w_1) + r_2 w_2 from its rows r, the
+// portable code's operations in its order. The rows are the columns transposed in registers: a
+// transposed copy of the factor for the backward sweep (the former layout) doubled the memory the
+// solves stream, and on `high` (a factor of tens of MB, solved about 30 times per factorisation)
+// took 1.3x the CPU of an evaluation beside another evaluation, for the same bits.
 __attribute__((target("avx"))) void solve_sweeps_avx(int n, const int* col, const int* rows, const double* l,
-                                                     const double* lt, const double* dg, double* work) {
+                                                     const double* dg, double* work) {
   for (int k = 0; k < n; ++k) {
     const double* d = dg + kStride * k;
     double* v = work + 4 * k;
@@ -120,13 +123,19 @@ __attribute__((target("avx"))) void solve_sweeps_avx(int n, const int* col, cons
       store(w, load(w) - ((load(c) * v0 + load(c + 4) * v1) + load(c + 8) * v2));
     }
   }
+  typedef long long v4i __attribute__((vector_size(32)));
   for (int k = n - 1; k >= 0; --k) {
     double* v = work + 4 * k;
     v4d acc = load(v);
     for (int s = col[k]; s < col[k + 1]; ++s) {
-      const double* r = lt + kStride * s;
+      const double* c = l + kStride * s;
       const double* w = work + 4 * rows[s];
-      acc = acc - ((load(r) * w[0] + load(r + 4) * w[1]) + load(r + 8) * w[2]);
+      const v4d c0 = load(c), c1 = load(c + 4), c2 = load(c + 8);
+      // r_j = (c0[j], c1[j], c2[j], c2[3]), by lo = (c0[0], c1[0], c0[2], c1[2]), hi the odd lanes
+      const v4d lo = __builtin_shuffle(c0, c1, v4i{0, 4, 2, 6}), hi = __builtin_shuffle(c0, c1, v4i{1, 5, 3, 7});
+      const v4d r0 = __builtin_shuffle(lo, c2, v4i{0, 1, 4, 7}), r1 = __builtin_shuffle(hi, c2, v4i{0, 1, 5, 7}),
+                r2 = __builtin_shuffle(lo, c2, v4i{2, 3, 6, 7});
+      acc = acc - ((r0 * w[0] + r1 * w[1]) + r2 * w[2]);
     }
     store(v, acc);
     const double* d = dg + kStride * k;
@@ -272,16 +281,6 @@ bool BlockCholesky::factor_inputs(bool allow_simd) {
 #ifdef SOFTGAIT_HAVE_AVX_PATH
   if (m_simd) {
     if (!factor_columns_avx(m_n, m_col.data(), dest, m_l.data(), m_d.data())) return false;
-    // The blocks transposed, for solve()'s backward sweep.
-    m_lt.resize(m_l.size());
-    for (size_t s = 0; s < m_rows.size(); ++s) {
-      const double* b = &m_l[kStride * s];
-      double* t = &m_lt[kStride * s];
-      for (int j = 0; j < 3; ++j) {
-        for (int i = 0; i < 3; ++i) t[4 * j + i] = b[4 * i + j];
-        t[4 * j + 3] = 0.0;
-      }
-    }
     m_factored = true;
     return true;
   }
@@ -300,7 +299,7 @@ void BlockCholesky::solve(const std::vector<double>& b, std::vector<double>& x) 
     w.assign(4 * static_cast<size_t>(m_n), 0.0);
     for (int k = 0; k < m_n; ++k)
       for (int c = 0; c < 3; ++c) w[4 * static_cast<size_t>(k) + c] = b[3 * static_cast<size_t>(m_order[k]) + c];
-    solve_sweeps_avx(m_n, m_col.data(), m_rows.data(), m_l.data(), m_lt.data(), m_d.data(), w.data());
+    solve_sweeps_avx(m_n, m_col.data(), m_rows.data(), m_l.data(), m_d.data(), w.data());
     x.resize(3 * static_cast<size_t>(m_n));
     for (int k = 0; k < m_n; ++k)
       for (int c = 0; c < 3; ++c) x[3 * static_cast<size_t>(m_order[k]) + c] = w[4 * static_cast<size_t>(k) + c];

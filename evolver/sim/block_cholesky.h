@@ -60,7 +60,6 @@ class BlockCholesky {
   bool m_planned = false;
   std::vector<double> m_l;    ///< off-diagonal blocks of L (by slot), 12 doubles each (the .cpp's layout)
   std::vector<double> m_d;    ///< lower Cholesky factors of the pivots (by position), likewise
-  std::vector<double> m_lt;   ///< m_l's blocks transposed (the AVX solve's backward sweep)
   bool m_simd = false;        ///< the last factor() took the AVX path, and solve() does
   bool m_factored = false;    ///< the last factor() succeeded
   mutable std::vector<double> m_work;  ///< solve()'s vector in elimination order (kept, not reallocated)
