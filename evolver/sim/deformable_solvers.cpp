@@ -20,9 +20,9 @@ constexpr bool kDeflateEachIteration = false;
 // damping one over the node part), and a solve takes 35-100 of them. On the shipped robot that
 // factors `low` (3.4 updates per block), `medlow` (6.1), `med` (38.6) and `high` (211): under the
 // per-tet damping `high` iterated (factoring was slower and took 2.4x the memory), under the nodal
-// damping its Jacobi CG takes 1.8x the CPU of the factor and loses grip on a slope (it slid at
-// 0.95 mu). `max` (138 million updates, above kDirectMaxUpdates) iterates (docs/performance.md,
-// Factored damping solves).
+// damping its Jacobi CG takes 1.36x the CPU of the factor (100 steps of a random gait: 35 s
+// against 25.7 s). `max` (138 million updates, above kDirectMaxUpdates) iterates
+// (docs/performance.md, Factored damping solves).
 constexpr long kDirectMaxUpdatesPerBlock = 256;
 // The stop rule of the CG that the factor preconditions under the nodal damping (direct_solve):
 // |r| <= kFactoredCgTolerance * max(|b|, |r0|), tightened to kFactoredCgReduction * |r0| (but not
