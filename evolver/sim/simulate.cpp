@@ -43,6 +43,11 @@ const std::vector<ModelRevision>& all_model_revisions() {
        [](const SimSettings& sim) { return sim.ground_contact == GroundContact::Coulomb; }},
       {"nodal_damping_revision", 1, 0, "3a1f1df", "elasticity: \"nodal\"", "damping",
        [](const SimSettings& sim) { return sim.elasticity == Elasticity::NodalBlend; }},
+      {"iterated_solve_revision", 1, 0, "337e484", "linear_solver: \"cg\" under elasticity: \"nodal\"",
+       "iterated damping solves",
+       [](const SimSettings& sim) {
+         return sim.solver.linear == LinearSolve::Cg && sim.elasticity == Elasticity::NodalBlend;
+       }},
   };
   return revisions;
 }

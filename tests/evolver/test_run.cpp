@@ -128,6 +128,23 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
             std::string::npos)
       << damping;
   EXPECT_EQ(damping.find('\n'), std::string::npos);
+  // Under "cg" (and "nodal") without the iterated solve's revision the CG converged to another
+  // answer (the body sank): refused naming the commit; a "direct" or "auto" run does not carry it.
+  EXPECT_FALSE(c.contains("iterated_solve_revision"));
+  json::Json iterated = c;
+  iterated["linear_solver"] = "cg";
+  std::ofstream(t / "iterated.json") << iterated.dump();
+  const std::string cg = error_of([&] { read_run_config(t / "iterated.json"); });
+  EXPECT_EQ(cg.rfind(t / "iterated.json", 0), 0u) << cg;
+  EXPECT_NE(cg.find("linear_solver: \"cg\" under elasticity: \"nodal\" was recorded without iterated_solve_revision 1, "
+                    "by a softgait before commit " +
+                    std::string(all_model_revisions()[2].since)),
+            std::string::npos)
+      << cg;
+  EXPECT_EQ(cg.find('\n'), std::string::npos);
+  iterated["iterated_solve_revision"] = 1;
+  std::ofstream(t / "iterated.json") << iterated.dump();
+  EXPECT_EQ(read_run_config(t / "iterated.json").settings.sim.solver.linear, LinearSolve::Cg);
 }
 
 TEST(Run, ResumeGivesTheUninterruptedRun) {

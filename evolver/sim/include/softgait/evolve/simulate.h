@@ -179,7 +179,11 @@ struct ModelRevision {
 ///    stalled at their cap), 2 from commit e7106ae (friction solved by ADMM), 1 from commit 208e535
 ///    (an active set that gripped too hard), recorded since b9ba38c;
 ///  - nodal_damping_revision (elasticity "nodal"): 1 since it was recorded, the damping integrated
-///    as the elasticity is (per tet before: coarse meshes over-damped; docs/design.md).
+///    as the elasticity is (per tet before: coarse meshes over-damped; docs/design.md);
+///  - iterated_solve_revision (linear_solver "cg" under elasticity "nodal"): 1 since commit 337e484
+///    (the CG's coarse correction takes the nodal damping's node part; before, it converged to
+///    another answer and the body sank). `"auto"` iterates only on meshes too large to factor
+///    (the shipped robot's `max`), which its settings cannot tell: not covered.
 std::vector<ModelRevision> model_revisions(const SimSettings& sim);
 /// All of them, whatever the settings: the keys a record may hold.
 const std::vector<ModelRevision>& all_model_revisions();
