@@ -104,10 +104,9 @@ __attribute__((target("avx"))) bool factor_columns_avx(int n, const int* col, co
 // BlockCholesky::solve's two sweeps with a node's three values in one vector (work: 4 doubles per
 // position, lane 3 unused): the forward sweep subtracts L_s v as (c_0 v_0 + c_1 v_1) + c_2 v_2 from
 // L_s's columns c, the backward one L_s^T w as (r_0 w_0 + r_1 w_1) + r_2 w_2 from its rows r, the
-// portable code's operations in its order. The rows are the columns transposed in registers: a
-// transposed copy of the factor for the backward sweep (the former layout) doubled the memory the
-// solves stream, and on `high` (a factor of tens of MB, solved about 30 times per factorisation)
-// took 1.3x the CPU of an evaluation beside another evaluation, for the same bits.
+// portable code's operations in its order. The rows are the columns transposed in registers, so
+// that both sweeps stream the one factor (a transposed copy would double what the solves read;
+// docs/performance.md).
 __attribute__((target("avx"))) void solve_sweeps_avx(int n, const int* col, const int* rows, const double* l,
                                                      const double* dg, double* work) {
   for (int k = 0; k < n; ++k) {

@@ -20,9 +20,8 @@ constexpr bool kDeflateEachIteration = false;
 // damping one over the node part), and a solve takes 35-100 of them. On the shipped robot that
 // factors `low` (3.4 updates per block), `medlow` (6.1), `med` (38.6) and `high` (211): under the
 // per-tet damping `high` iterated (factoring was slower and took 2.4x the memory), under the nodal
-// damping its Jacobi CG takes 1.36x the CPU of the factor (100 steps of a random gait: 35 s
-// against 25.7 s). `max` (138 million updates, above kDirectMaxUpdates) iterates
-// (docs/performance.md, Factored damping solves).
+// damping its Jacobi CG takes more CPU than the factor. `max` (138 million updates, above
+// kDirectMaxUpdates) iterates (docs/performance.md, Factored damping solves).
 constexpr long kDirectMaxUpdatesPerBlock = 256;
 // The stop rule of the CG that the factor preconditions under the nodal damping (direct_solve):
 // |r| <= kFactoredCgTolerance * max(|b|, |r0|), tightened to kFactoredCgReduction * |r0| (but not
@@ -562,9 +561,8 @@ void TunedSolver::build_rigid_modes() {
   // A W_s = S (M W_s - dt C (W - W_s)), and W - W_s is non-zero only at contact nodes: a sparse
   // product for C's one-ring part instead of six full mat-vecs (symmetric: C_ij = C_ji^T), and
   // the node part's product (NeoHookeanForce::add_node_damping_product) on W - W_s. Both parts:
-  // with the one-ring part alone (C_tet's blocks, C under the per-tet damping) the coarse
-  // correction's residual update was not the product's, the CG converged its recurrence to the
-  // wrong answer, and the body sank (high settled 5.9% below its factored solve, med 5.6%).
+  // the coarse correction's residual update must be the operator's product, or the CG converges
+  // its recurrence to another answer (QuadrupedSim.TheCgSettlesWhereTheFactorDoes).
   const auto& off = m_model.adjacency_offsets();
   const auto& adj = m_model.adjacency();
   const PaddedBlock* blocks = m_elastic.one_ring_damping_rows().blocks;

@@ -603,11 +603,10 @@ TEST(QuadrupedSim, RunRefusesToFactorATooLargeMeshBeforeEvaluating) {
   fs::remove_all(dir);
 }
 
-// The iterated and the factored solve settle the body at the same height. The CG's coarse
-// correction once took the damping's one-ring part for all of it (the nodal damping's node part
-// was missing from the rigid modes' products at the contact nodes): it converged to another
-// answer, and `med` settled 5.6% lower under the CG (measured: 0.2647 against 0.2804 m; fixed,
-// both 0.2804). Muscles off, 120 steps (2 s), the default material.
+// The iterated and the factored solve settle the body at the same height. A CG whose coarse
+// correction leaves the nodal damping's node part out of the rigid modes' products converges to
+// another answer: `med` settles 5.6% lower (0.2647 against 0.2804 m; both 0.2804 with it).
+// Muscles off, 120 steps (2 s), the default material.
 TEST(QuadrupedSim, TheCgSettlesWhereTheFactorDoes) {
   const SoftBodyModel& model = quadruped_model("med");
   SimSettings s;

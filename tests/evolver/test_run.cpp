@@ -116,32 +116,29 @@ TEST(Run, SameSeedSameLogAndSerialEqualsThreads) {
       EXPECT_EQ(what.find('\n'), std::string::npos);
     }
   }
+  // A config under a revised part without its revision is refused in one line that names the
+  // setting, the revision key and the commit since which records carry it.
+  auto expect_refused = [&](const json::Json& config, const std::string& name, const std::string& setting,
+                            const ModelRevision& r) {
+    std::ofstream(t / name) << config.dump();
+    const std::string what = error_of([&] { read_run_config(t / name); });
+    EXPECT_EQ(what.rfind(t / name, 0), 0u) << what;
+    EXPECT_NE(what.find(setting + " was recorded without " + r.key + " " + std::to_string(r.revision) +
+                        ", by a softgait before commit " + r.since),
+              std::string::npos)
+        << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos);
+  };
   // Under "nodal" without the damping's revision a run was damped per tet (coarse meshes over-damped).
   json::Json per_tet_damping = c;
   per_tet_damping.erase("nodal_damping_revision");
-  std::ofstream(t / "per_tet_damping.json") << per_tet_damping.dump();
-  const std::string damping = error_of([&] { read_run_config(t / "per_tet_damping.json"); });
-  EXPECT_EQ(damping.rfind(t / "per_tet_damping.json", 0), 0u) << damping;
-  EXPECT_NE(damping.find("elasticity: \"nodal\" was recorded without nodal_damping_revision 1, by a softgait before "
-                         "commit " +
-                         std::string(all_model_revisions()[1].since)),
-            std::string::npos)
-      << damping;
-  EXPECT_EQ(damping.find('\n'), std::string::npos);
+  expect_refused(per_tet_damping, "per_tet_damping.json", "elasticity: \"nodal\"", all_model_revisions()[1]);
   // Under "cg" (and "nodal") without the iterated solve's revision the CG converged to another
-  // answer (the body sank): refused naming the commit; a "direct" or "auto" run does not carry it.
+  // answer (the body sank): refused; a "direct" or "auto" run does not carry it.
   EXPECT_FALSE(c.contains("iterated_solve_revision"));
   json::Json iterated = c;
   iterated["linear_solver"] = "cg";
-  std::ofstream(t / "iterated.json") << iterated.dump();
-  const std::string cg = error_of([&] { read_run_config(t / "iterated.json"); });
-  EXPECT_EQ(cg.rfind(t / "iterated.json", 0), 0u) << cg;
-  EXPECT_NE(cg.find("linear_solver: \"cg\" under elasticity: \"nodal\" was recorded without iterated_solve_revision 1, "
-                    "by a softgait before commit " +
-                    std::string(all_model_revisions()[2].since)),
-            std::string::npos)
-      << cg;
-  EXPECT_EQ(cg.find('\n'), std::string::npos);
+  expect_refused(iterated, "iterated.json", "linear_solver: \"cg\" under elasticity: \"nodal\"", all_model_revisions()[2]);
   iterated["iterated_solve_revision"] = 1;
   std::ofstream(t / "iterated.json") << iterated.dump();
   EXPECT_EQ(read_run_config(t / "iterated.json").settings.sim.solver.linear, LinearSolve::Cg);
